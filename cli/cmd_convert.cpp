@@ -1,0 +1,143 @@
+// dmap convert: scene / mesh / mask / grid -> .vdb or .nvdb, with an error report.
+#include "commands.h"
+
+#include "core/error_metrics.h"
+#include "core/errors.h"
+#include "core/nano.h"
+#include "vdbio/vdb_file.h"
+
+#include <tbb/global_control.h>
+
+#include <chrono>
+#include <iostream>
+
+namespace dmap::cli {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+
+nlohmann::json errorJson(const ErrorStats& e, double bound) {
+    return {{"max_abs_voxels", e.maxAbsVoxels}, {"mean_abs_voxels", e.meanAbsVoxels},
+            {"samples", e.samples}, {"bound_voxels", bound}};
+}
+
+} // namespace
+
+int runConvert(const ConvertArgs& a) {
+    const auto t0 = Clock::now();
+    const GridFileKind outKind = gridFileKind(a.output);
+    std::error_code ec;
+    if (std::filesystem::exists(a.input, ec) && std::filesystem::equivalent(a.input, a.output, ec))
+        throw UserError(a.output.string() + ": the output would overwrite the input");
+    if (a.build.encoding) {
+        const Encoding e = *a.build.encoding;
+        if (outKind == GridFileKind::Vdb && isNanoOnly(e))
+            throw UserError(std::string("--encoding ") + toString(e) + " is a NanoVDB encoding; write a .nvdb file, or use float or half for .vdb");
+        if (outKind == GridFileKind::Nvdb && e == Encoding::Half)
+            throw UserError("--encoding half is a .vdb storage; for .nvdb use float, fp16 or fp8");
+    }
+
+    const Scene scene = sceneForInput(a.input, a.flags);
+    if (scene.objects.empty()) throw UserError(a.input.string() + ": the scene has no objects to convert");
+
+    // Resolve every object's encoding against the output before the heavy work.
+    for (const auto& o : scene.objects) {
+        const Encoding e = a.build.encoding ? *a.build.encoding : o.encoding;
+        if (outKind == GridFileKind::Vdb && isNanoOnly(e))
+            throw UserError(a.input.string() + ": object \"" + o.name + "\" asks for encoding " + toString(e) + ", which needs a .nvdb output");
+        if (outKind == GridFileKind::Nvdb && e == Encoding::Half)
+            throw UserError(a.input.string() + ": object \"" + o.name + "\" asks for encoding half, which needs a .vdb output");
+    }
+
+    nlohmann::json report;
+    report["command"] = "convert";
+    report["input"] = a.input.string();
+    report["output"] = a.output.string();
+    report["dmap_version"] = DMAP_VERSION;
+    report["threads"] = tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism);
+    nlohmann::json grids = nlohmann::json::array();
+    nlohmann::json warnings = nlohmann::json::array();
+
+    openvdb::GridPtrVec vdbGrids;
+    std::vector<NanoHandle> nanoGrids;
+    const auto buildStart = Clock::now();
+    for (const auto& o : scene.objects) {
+        for (BuiltObject& b : buildObject(o, a.build)) {
+            checkEncodingRange(b.encoding, b.halfWidth * b.voxelSize);
+            for (const auto& w : b.warnings) {
+                warn(w);
+                warnings.push_back(w);
+            }
+            const auto tEnc = Clock::now();
+            nlohmann::json g;
+            g["name"] = b.name;
+            g["encoding"] = toString(b.encoding);
+            g["voxel_size"] = b.voxelSize;
+            g["half_width"] = b.halfWidth;
+            g["active_voxels"] = b.grid->activeVoxelCount();
+            const double bound = errorBoundVoxels(b.encoding, b.halfWidth, b.voxelSize);
+            std::optional<ErrorStats> err;
+            ExactDistance exact;
+            if (b.exact) {
+                const AnalyticSdf sdf = *b.exact;
+                exact = [sdf](const Vec3d& p) { return sdf.distance(p); };
+            }
+            double maxErr = -1;
+            if (outKind == GridFileKind::Nvdb) {
+                NanoHandle h = toNano(*b.grid, b.encoding);
+                if (exact) err = measureNanoError(*b.grid, h, exact);
+                g["memory_bytes"] = h.size();
+                nanoGrids.push_back(std::move(h));
+            } else {
+                if (exact) err = measureGridError(*b.grid, b.encoding, exact);
+                g["memory_bytes"] = b.grid->memUsage();
+                b.grid->setSaveFloatAsHalf(b.encoding == Encoding::Half);
+            }
+            if (err) {
+                g["error"] = errorJson(*err, bound);
+                maxErr = err->maxAbsVoxels;
+            } else if (b.extra.contains("error")) {
+                g["error"] = b.extra["error"];
+                maxErr = b.extra["error"].value("max_abs_voxels", -1.0);
+            } else {
+                g["error"] = nullptr;
+            }
+            b.stages.emplace_back("encode", since(tEnc));
+            nlohmann::json stages = nlohmann::json::object();
+            for (const auto& [name, s] : b.stages) stages[name] = s;
+            g["stages"] = stages;
+            g["seconds"] = b.seconds + since(tEnc);
+            g["source"] = b.sourceDescription;
+            for (auto it = b.extra.begin(); it != b.extra.end(); ++it)
+                if (it.key() != "error") report[it.key()] = it.value();
+            if (outKind == GridFileKind::Vdb) {
+                stampMetadata(*b.grid, b.sourceDescription, b.halfWidth, maxErr);
+                vdbGrids.push_back(b.grid);
+            }
+            if (!a.quiet) {
+                std::cerr << "dmap: " << b.name << ": " << b.grid->activeVoxelCount() << " active voxels, "
+                          << toString(b.encoding);
+                if (err) std::cerr << ", max error " << err->maxAbsVoxels << " voxels (bound " << bound << ")";
+                std::cerr << ", " << g["seconds"].get<double>() << " s\n";
+            }
+            grids.push_back(std::move(g));
+        }
+    }
+    const double buildSeconds = since(buildStart);
+
+    const auto tWrite = Clock::now();
+    if (outKind == GridFileKind::Vdb) {
+        writeVdb(a.output, vdbGrids);
+    } else {
+        writeNvdb(a.output, nanoGrids);
+    }
+    report["stages"] = {{"build", buildSeconds}, {"write", since(tWrite)}};
+    report["grids"] = grids;
+    report["warnings"] = warnings;
+    report["seconds"] = since(t0);
+    if (!a.report.empty()) writeJsonReport(a.report, report);
+    return 0;
+}
+
+} // namespace dmap::cli

@@ -1,0 +1,41 @@
+// The only translation unit that instantiates NanoVDB's OpenToNanoVDB (heavy templates).
+#include "nano.h"
+
+#include "errors.h"
+
+#include <nanovdb/util/OpenToNanoVDB.h>
+
+namespace dmap {
+
+NanoHandle toNano(const openvdb::FloatGrid& grid, Encoding e) {
+    using Buf = nanovdb::HostBuffer;
+    const auto stats = nanovdb::StatsMode::Default;
+    const auto checksum = nanovdb::ChecksumMode::Default;
+    switch (e) {
+    case Encoding::Float:
+        return nanovdb::openToNanoVDB<Buf, openvdb::FloatTree, float>(grid, stats, checksum);
+    case Encoding::Fp16:
+        return nanovdb::openToNanoVDB<Buf, openvdb::FloatTree, nanovdb::Fp16>(grid, stats, checksum);
+    case Encoding::Fp8:
+        return nanovdb::openToNanoVDB<Buf, openvdb::FloatTree, nanovdb::Fp8>(grid, stats, checksum);
+    case Encoding::Half: break;
+    }
+    throw UserError("encoding half exists only in .vdb files; for .nvdb use float, fp16 or fp8");
+}
+
+Encoding nanoEncoding(const NanoHandle& h) {
+    const auto* meta = h.gridMetaData();
+    if (meta) {
+        switch (meta->gridType()) {
+        case nanovdb::GridType::Float: return Encoding::Float;
+        case nanovdb::GridType::Fp16: return Encoding::Fp16;
+        case nanovdb::GridType::Fp8: return Encoding::Fp8;
+        default: break;
+        }
+    }
+    throw UserError(std::string("NanoVDB grid has value type ") +
+                    (meta ? nanovdb::toStr(meta->gridType()) : "unknown") +
+                    "; dmap reads float, Fp16 and Fp8 distance grids");
+}
+
+} // namespace dmap

@@ -1,0 +1,25 @@
+// nano.h: OpenVDB FloatGrid -> NanoVDB grid (float, Fp16 or Fp8).
+//
+// Fp16/Fp8 quantize each leaf as code * quantum + minimum (NanoVDB's FpN with
+// rounding, no dithering), error <= quantum / 2; see encoding.h for the bound in
+// voxels. The grid name, class and transform are kept.
+#pragma once
+
+#include "encoding.h"
+
+#include <nanovdb/util/GridHandle.h>
+#include <nanovdb/util/HostBuffer.h>
+#include <openvdb/openvdb.h>
+
+namespace dmap {
+
+using NanoHandle = nanovdb::GridHandle<nanovdb::HostBuffer>;
+
+/// Converts a float grid; encoding must be Float, Fp16 or Fp8 (UserError otherwise).
+NanoHandle toNano(const openvdb::FloatGrid& grid, Encoding encoding);
+
+/// Encoding of a NanoVDB float-family grid handle (Float, Fp16, Fp8); throws
+/// UserError for other value types.
+Encoding nanoEncoding(const NanoHandle& handle);
+
+} // namespace dmap

@@ -1,0 +1,95 @@
+// shapes.h: analytic shapes with exact signed Euclidean distance.
+//
+// Every distance is in world units, negative inside, positive outside (OpenVDB's
+// sign; the 1998 paper uses the opposite). distance() is exact (1-Lipschitz, equal
+// to the distance to the closest surface point), which the narrow-band sampler
+// relies on to skip whole blocks. normal() is the unit outward gradient of the
+// distance, the exact surface normal on the surface.
+#pragma once
+
+#include <openvdb/math/BBox.h>
+#include <openvdb/math/Mat3.h>
+#include <openvdb/math/Vec3.h>
+
+#include <array>
+#include <string>
+#include <variant>
+
+namespace dmap {
+
+using Vec3d = openvdb::math::Vec3<double>;
+using BBoxd = openvdb::math::BBox<Vec3d>;
+using Mat3d = openvdb::math::Mat3<double>;
+
+struct Sphere {
+    Vec3d center{0.0};
+    double radius = 1.0; ///< world units, > 0
+};
+
+/// Ring torus: the points at distance minorRadius from a circle of majorRadius.
+struct Torus {
+    Vec3d center{0.0};
+    double majorRadius = 2.0; ///< world units, > minorRadius
+    double minorRadius = 1.0; ///< world units, > 0
+    Vec3d axis{0.0, 1.0, 0.0}; ///< normal of the circle's plane; any length > 0
+};
+
+/// Box of full edge lengths `size`, rotated about its centre by rotationDeg
+/// (degrees about x, then y, then z).
+struct Box {
+    Vec3d center{0.0};
+    Vec3d size{1.0};
+    Vec3d rotationDeg{0.0};
+};
+
+/// Regular tetrahedron with the given edge length, centroid at `center`, rotated
+/// like Box. Unrotated, its vertices are edge/(2*sqrt(2)) * (1,1,1), (1,-1,-1),
+/// (-1,1,-1), (-1,-1,1).
+struct Tetrahedron {
+    Vec3d center{0.0};
+    double edge = 1.0;
+    Vec3d rotationDeg{0.0};
+};
+
+using ShapeParams = std::variant<Sphere, Torus, Box, Tetrahedron>;
+
+/// Rotation matrix for rotationDeg applied about x, then y, then z: R = Rz*Ry*Rx.
+Mat3d rotationXYZ(const Vec3d& rotationDeg);
+
+/// An analytic shape prepared for evaluation. Construction validates the
+/// parameters and throws UserError naming the bad one and its valid range.
+class AnalyticSdf {
+public:
+    explicit AnalyticSdf(const ShapeParams& params);
+
+    /// Exact signed distance in world units.
+    double distance(const Vec3d& p) const;
+    double operator()(const Vec3d& p) const { return distance(p); }
+    /// Unit outward gradient of distance() at p (exact surface normal on the surface).
+    Vec3d normal(const Vec3d& p) const;
+    /// Tight world-space bounding box of the solid.
+    BBoxd bounds() const { return mBounds; }
+    /// Surface area in world units squared (for memory estimates).
+    double surfaceArea() const;
+    /// Short human description, e.g. "sphere radius 30 at (32, 32, 32)".
+    std::string describe() const;
+    const ShapeParams& params() const { return mParams; }
+
+private:
+    ShapeParams mParams;
+    int mKind = 0;
+    Mat3d mLocalToWorld = Mat3d::identity(); // rotation
+    Mat3d mWorldToLocal = Mat3d::identity();
+    Vec3d mHalf{0.0};                  // box half sizes
+    Vec3d mAxis{0.0, 1.0, 0.0};        // torus unit axis
+    std::array<Vec3d, 4> mVerts{};     // tetrahedron vertices, local frame
+    std::array<Vec3d, 4> mFaceN{};     // tetrahedron outward unit face normals, local
+    double mInradius = 0.0;            // tetrahedron
+    BBoxd mBounds;
+};
+
+/// Exact Euclidean distance from p to triangle (a, b, c); also returns the closest point.
+double pointTriangleDistance(const Vec3d& p, const Vec3d& a, const Vec3d& b, const Vec3d& c,
+                             Vec3d* closest = nullptr);
+
+} // namespace dmap

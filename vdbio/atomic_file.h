@@ -1,0 +1,29 @@
+// atomic_file.h: write-to-temporary-then-rename, so a failed run leaves any
+// earlier file untouched and no partial file behind.
+#pragma once
+
+#include <filesystem>
+#include <string>
+
+namespace dmap {
+
+class AtomicFile {
+public:
+    /// Prepares a hidden temporary path in the target's folder. Throws UserError
+    /// if that folder does not exist or the target is a directory.
+    explicit AtomicFile(std::filesystem::path target);
+    ~AtomicFile(); ///< removes the temporary if commit() was not reached
+    AtomicFile(const AtomicFile&) = delete;
+    AtomicFile& operator=(const AtomicFile&) = delete;
+
+    const std::filesystem::path& tempPath() const { return mTemp; }
+    const std::filesystem::path& target() const { return mTarget; }
+    /// Renames the temporary onto the target (atomic on one file system).
+    void commit();
+
+private:
+    std::filesystem::path mTarget, mTemp;
+    bool mDone = false;
+};
+
+} // namespace dmap

@@ -1,0 +1,86 @@
+#include "vdb_file.h"
+
+#include "atomic_file.h"
+#include "core/errors.h"
+
+#include <nanovdb/util/IO.h>
+#include <openvdb/io/File.h>
+
+#include <fstream>
+#include <mutex>
+
+namespace dmap {
+
+void initVdb() {
+    static std::once_flag once;
+    std::call_once(once, [] { openvdb::initialize(); });
+}
+
+GridFileKind gridFileKind(const std::filesystem::path& p) {
+    const std::string ext = p.extension().string();
+    if (ext == ".vdb") return GridFileKind::Vdb;
+    if (ext == ".nvdb") return GridFileKind::Nvdb;
+    throw UserError(p.string() + ": unknown grid file extension \"" + ext + "\"; valid: .vdb, .nvdb");
+}
+
+void stampMetadata(openvdb::GridBase& g, const std::string& source, double hw, double maxErr) {
+    g.insertMeta("dmap:version", openvdb::StringMetadata(DMAP_VERSION));
+    g.insertMeta("dmap:source", openvdb::StringMetadata(source));
+    g.insertMeta("dmap:half_width", openvdb::DoubleMetadata(hw));
+    if (maxErr >= 0) g.insertMeta("dmap:max_error", openvdb::DoubleMetadata(maxErr));
+}
+
+void writeVdb(const std::filesystem::path& path, const openvdb::GridPtrVec& grids) {
+    initVdb();
+    AtomicFile out(path);
+    try {
+        openvdb::io::File file(out.tempPath().string());
+        file.setCompression(openvdb::io::COMPRESS_ACTIVE_MASK | openvdb::io::COMPRESS_BLOSC);
+        file.write(grids);
+        file.close();
+    } catch (const openvdb::Exception& e) {
+        throw UserError(path.string() + ": cannot write: " + e.what());
+    }
+    out.commit();
+}
+
+void writeNvdb(const std::filesystem::path& path, const std::vector<NanoHandle>& handles) {
+    AtomicFile out(path);
+    {
+        std::ofstream os(out.tempPath(), std::ios::binary);
+        if (!os) throw UserError(path.string() + ": cannot write to the folder");
+        nanovdb::io::writeGrids<nanovdb::HostBuffer, std::vector>(os, handles, nanovdb::io::Codec::NONE);
+        os.flush();
+        if (!os) throw UserError(path.string() + ": write failed (disk full?)");
+    }
+    out.commit();
+}
+
+openvdb::GridPtrVec readVdb(const std::filesystem::path& path) {
+    initVdb();
+    std::error_code ec;
+    if (!std::filesystem::is_regular_file(path, ec))
+        throw UserError(path.string() + ": no such file");
+    try {
+        openvdb::io::File file(path.string());
+        file.open(/*delayLoad=*/false);
+        openvdb::GridPtrVecPtr grids = file.getGrids();
+        file.close();
+        return grids ? *grids : openvdb::GridPtrVec{};
+    } catch (const std::exception& e) {
+        throw UserError(path.string() + ": not a readable OpenVDB file (" + e.what() + ")");
+    }
+}
+
+std::vector<NanoHandle> readNvdb(const std::filesystem::path& path) {
+    std::error_code ec;
+    if (!std::filesystem::is_regular_file(path, ec))
+        throw UserError(path.string() + ": no such file");
+    try {
+        return nanovdb::io::readGrids<nanovdb::HostBuffer, std::vector>(path.string());
+    } catch (const std::exception& e) {
+        throw UserError(path.string() + ": not a readable NanoVDB file (" + e.what() + ")");
+    }
+}
+
+} // namespace dmap
