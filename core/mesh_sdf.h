@@ -1,0 +1,50 @@
+// mesh_sdf.h: triangle meshes -> exact narrow-band level sets (the mesh issue, #4).
+//
+// Contract (implemented in core/mesh_sdf.cpp, the only translation unit that
+// instantiates OpenVDB's mesh-to-volume): band voxels hold the exact distance to the
+// nearest triangle in world units; the sign comes from the chosen SignMethod; grid
+// conventions as core/narrowband.h (level-set class, background = halfWidth *
+// voxelSize, interior at -background). `core` sees only plain arrays, never OpenMesh.
+#pragma once
+
+#include <openvdb/openvdb.h>
+
+#include <cstdint>
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace dmap {
+
+struct TriangleMesh {
+    std::vector<openvdb::Vec3d> points;    ///< world units
+    std::vector<openvdb::Vec3I> triangles; ///< indices into points
+};
+
+enum class SignMethod { Auto, Flood, Winding, Unsigned };
+
+struct MeshTopology {
+    uint64_t vertices = 0, triangles = 0, boundaryEdges = 0, nonmanifoldEdges = 0, components = 0;
+};
+
+struct MeshBandOptions {
+    double voxelSize = 1.0;  ///< world units
+    double halfWidth = 3.0;  ///< voxels
+    SignMethod sign = SignMethod::Auto;
+    bool threaded = true;
+};
+
+struct MeshBandResult {
+    openvdb::FloatGrid::Ptr grid;
+    SignMethod signUsed = SignMethod::Flood;
+    MeshTopology topology;
+    std::vector<std::pair<std::string, double>> stages; ///< seconds per stage
+};
+
+/// Builds the narrow band; throws UserError on invalid meshes (no triangles, NaN
+/// coordinates, indices out of range) and ResourceError above the memory budget.
+MeshBandResult meshToNarrowBand(const TriangleMesh& mesh, const MeshBandOptions& options);
+
+const char* toString(SignMethod s);
+
+} // namespace dmap
