@@ -1,0 +1,16 @@
+#!/usr/bin/env bash
+# The main job: every bundled scene converted to .vdb (with its report and
+# `dmap info`), then rendered. Usage: scenes/run-main-job.sh [BUILD_DIR] [OUT_DIR]
+set -euo pipefail
+here=$(cd "$(dirname "$0")" && pwd)
+build=${1:-$here/../build}
+out=${2:-$here/../out}
+dmap="$build/dmap"
+mkdir -p "$out"
+for scene in "$here"/*.json; do
+  name=$(basename "$scene" .json)
+  echo "== $name"
+  "$dmap" convert "$scene" -o "$out/$name.vdb" --report "$out/$name.convert.json"
+  "$dmap" info "$out/$name.vdb"
+done
+echo "main job: outputs in $out"
