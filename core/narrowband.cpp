@@ -44,7 +44,7 @@ BlockClass classify(const Sdf& sdf, const Coord& origin, int dim, double vs, dou
 struct Node1Result {
     std::vector<std::unique_ptr<LeafT>> leaves;
     std::vector<Coord> leafTiles; // interior 8^3 tiles
-    uint64_t active = 0, inside = 0;
+    uint64_t active = 0, inside = 0, evaluations = 0;
 };
 
 template <typename Sdf>
@@ -56,6 +56,7 @@ void fillNode1(const Sdf& sdf, const Coord& origin, double vs, double band, floa
             for (int k = 0; k < kNode1Dim; k += kLeafDim) {
                 const Coord lo = origin.offsetBy(i, j, k);
                 const BlockClass bc = classify(sdf, lo, kLeafDim, vs, band);
+                ++out.evaluations;
                 if (bc == BlockClass::Outside) continue;
                 if (bc == BlockClass::Inside) {
                     out.leafTiles.push_back(lo);
@@ -63,6 +64,7 @@ void fillNode1(const Sdf& sdf, const Coord& origin, double vs, double band, floa
                     continue;
                 }
                 auto leaf = std::make_unique<LeafT>(lo, background, false);
+                out.evaluations += LeafT::NUM_VOXELS;
                 uint64_t active = 0, negative = 0;
                 for (openvdb::Index n = 0; n < LeafT::NUM_VOXELS; ++n) {
                     const Coord ijk = LeafT::offsetToLocalCoord(n) + lo;
@@ -147,12 +149,13 @@ openvdb::FloatGrid::Ptr sampleNarrowBand(const AnalyticSdf& sdf, double vs, doub
     // Level 2 (4096^3) and level 1 (128^3) classification, serial and cheap.
     std::vector<Coord> node1Band;
     std::vector<std::pair<int, Coord>> tiles; // (tree level, origin) of interior tiles
-    uint64_t insideFromTiles = 0;
+    uint64_t insideFromTiles = 0, evaluations = 0;
     for (int x = alignDown(lo.x(), kNode2Dim); x <= hi.x(); x += kNode2Dim)
         for (int y = alignDown(lo.y(), kNode2Dim); y <= hi.y(); y += kNode2Dim)
             for (int z = alignDown(lo.z(), kNode2Dim); z <= hi.z(); z += kNode2Dim) {
                 const Coord o2(x, y, z);
                 const BlockClass c2 = classify(sdf, o2, kNode2Dim, vs, band);
+                ++evaluations;
                 if (c2 == BlockClass::Outside) continue;
                 if (c2 == BlockClass::Inside) {
                     tiles.emplace_back(3, o2);
@@ -165,6 +168,7 @@ openvdb::FloatGrid::Ptr sampleNarrowBand(const AnalyticSdf& sdf, double vs, doub
                         for (int k = std::max(z, alignDown(lo.z(), kNode1Dim)); k < z + kNode2Dim && k <= hi.z(); k += kNode1Dim) {
                             const Coord o1(i, j, k);
                             const BlockClass c1 = classify(sdf, o1, kNode1Dim, vs, band);
+                            ++evaluations;
                             if (c1 == BlockClass::Outside) continue;
                             if (c1 == BlockClass::Inside) {
                                 tiles.emplace_back(2, o1);
@@ -186,6 +190,7 @@ openvdb::FloatGrid::Ptr sampleNarrowBand(const AnalyticSdf& sdf, double vs, doub
 
     BandStats st;
     st.insideVoxels = insideFromTiles;
+    st.evaluations = evaluations;
     auto& tree = grid->tree();
     for (const auto& t : tiles) tree.addTile(t.first, t.second, -background, false);
     st.tiles = tiles.size();
@@ -198,10 +203,11 @@ openvdb::FloatGrid::Ptr sampleNarrowBand(const AnalyticSdf& sdf, double vs, doub
         }
         st.activeVoxels += res.active;
         st.insideVoxels += res.inside;
+        st.evaluations += res.evaluations;
     }
     if (st.insideVoxels == 0) {
         tree.clear();
-        st = BandStats{};
+        st = BandStats{0, 0, 0, 0, st.evaluations};
     }
     if (stats) *stats = st;
     return grid;

@@ -28,6 +28,7 @@ struct BandStats {
     uint64_t activeVoxels = 0;
     uint64_t insideVoxels = 0; ///< voxel centres with d < 0, counting interior tiles
     uint64_t tiles = 0;        ///< interior tiles of any level
+    uint64_t evaluations = 0;  ///< SDF evaluations made (the cost measure)
 };
 
 /// Upper-bound style estimate of the memory a band needs, from the surface area,
