@@ -76,7 +76,12 @@ json nanoGridInfo(const NanoHandle& h) {
     const nanovdb::GridMetaData* m = h.gridMetaData();
     json j;
     j["name"] = m->shortGridName();
-    j["class"] = nanovdb::toStr(m->gridClass());
+    switch (m->gridClass()) { // the same names as OpenVDB's, so both formats read alike
+    case nanovdb::GridClass::LevelSet: j["class"] = "level set"; break;
+    case nanovdb::GridClass::FogVolume: j["class"] = "fog volume"; break;
+    case nanovdb::GridClass::Staggered: j["class"] = "staggered"; break;
+    default: j["class"] = nanovdb::toStr(m->gridClass()); break;
+    }
     j["value_type"] = nanovdb::toStr(m->gridType());
     std::string enc = nanovdb::toStr(m->gridType());
     json bg = nullptr;

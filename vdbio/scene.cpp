@@ -52,6 +52,7 @@ json parseWithLines(const std::string& text, const std::string& name, LineMap& l
         std::string key;
     };
     std::vector<Frame> stack;
+    std::string lastKey; // pointer of the last key read, to place lexer errors
     auto childPath = [&](const Frame& f) {
         return f.path + "/" + (f.array ? std::to_string(f.index) : f.key);
     };
@@ -61,7 +62,8 @@ json parseWithLines(const std::string& text, const std::string& name, LineMap& l
         switch (ev) {
         case json::parse_event_t::key:
             stack.back().key = parsed.get<std::string>();
-            lines[childPath(stack.back())] = line;
+            lastKey = childPath(stack.back());
+            lines[lastKey] = line;
             break;
         case json::parse_event_t::object_start:
         case json::parse_event_t::array_start: {
@@ -91,7 +93,11 @@ json parseWithLines(const std::string& text, const std::string& name, LineMap& l
         return json::parse(first, last, cb);
     } catch (const json::parse_error& e) {
         throw UserError(name + ": not valid JSON (line " + std::to_string(lineAt(furthest)) +
-                        "): " + e.what());
+                        (lastKey.empty() ? std::string() : ", after key " + lastKey) + "): " + e.what());
+    } catch (const json::out_of_range& e) { // e.g. a number beyond double range
+        throw UserError(name + ": " + (lastKey.empty() ? std::string("/") : lastKey) + " (line " +
+                        std::to_string(lineAt(furthest)) + "): a number is out of range (" + e.what() +
+                        "); numbers must be finite doubles");
     }
 }
 

@@ -1,0 +1,144 @@
+// dmap convert / info end to end: reports, encodings, warnings, and bad input that
+// exits 1, names the problem and writes nothing.
+#include "cli_util.h"
+
+#include <doctest/doctest.h>
+
+using namespace dmap::test;
+
+namespace {
+const char* kSphere = R"({"objects": [{"name": "ball", "source": {"sphere": {"center": [1, 2, 3], "radius": 12}}}]})";
+}
+
+TEST_CASE("convert writes a level set and a report whose error is within the encoding bound") {
+    TempDir t;
+    writeText(t / "s.json", kSphere);
+    for (const std::string enc : {"float", "half"}) {
+        CAPTURE(enc);
+        const auto r = runDmap("convert " + (t / "s.json") + " -o " + (t / "s.vdb") + " --encoding " + enc +
+                               " --report " + (t / "r.json"));
+        REQUIRE(r.status == 0);
+        const auto rep = readJson(t / "r.json");
+        REQUIRE(rep["grids"].size() == 1);
+        const auto& g = rep["grids"][0];
+        CHECK(g["name"] == "ball");
+        CHECK(g["encoding"] == enc);
+        CHECK(g["active_voxels"].get<long>() > 1000);
+        CHECK(g["memory_bytes"].get<long>() > 0);
+        CHECK(g["seconds"].get<double>() >= 0);
+        CHECK(g["error"]["samples"] == g["active_voxels"]);
+        CHECK(g["error"]["max_abs_voxels"].get<double>() <= g["error"]["bound_voxels"].get<double>());
+        CHECK(rep["seconds"].get<double>() > 0);
+    }
+    for (const std::string enc : {"float", "fp16", "fp8"}) {
+        CAPTURE(enc);
+        const auto r = runDmap("convert " + (t / "s.json") + " -o " + (t / "s.nvdb") + " --encoding " + enc +
+                               " --report " + (t / "r.json"));
+        REQUIRE(r.status == 0);
+        const auto g = readJson(t / "r.json")["grids"][0];
+        CHECK(g["error"]["max_abs_voxels"].get<double>() <= g["error"]["bound_voxels"].get<double>());
+        const auto info = runDmap("info " + (t / "s.nvdb") + " --json");
+        REQUIRE(info.status == 0);
+        const auto j = nlohmann::json::parse(info.output);
+        CHECK(j["grids"][0]["encoding"] == enc);
+        CHECK(j["grids"][0]["class"] == "level set");
+        CHECK(j["grids"][0]["background"].get<double>() == 3.0);
+    }
+}
+
+TEST_CASE("info describes our files and files written by other tools") {
+    TempDir t;
+    writeText(t / "s.json", kSphere);
+    REQUIRE(runDmap("convert " + (t / "s.json") + " -o " + (t / "s.vdb") + " --half-width 2").status == 0);
+    const auto r = runDmap("info " + (t / "s.vdb") + " --json");
+    REQUIRE(r.status == 0);
+    const auto j = nlohmann::json::parse(r.output);
+    const auto& g = j["grids"][0];
+    CHECK(g["name"] == "ball");
+    CHECK(g["class"] == "level set");
+    CHECK(g["background"].get<double>() == 2.0);
+    CHECK(g["metadata"]["dmap:half_width"].get<double>() == 2.0);
+    CHECK(g["metadata"]["dmap:source"].get<std::string>().find("sphere radius 12") == 0);
+    CHECK(g["metadata"].contains("dmap:max_error"));
+    CHECK(g["index_bbox"][0][0].get<double>() == -12.0);
+    CHECK(runDmap("info " + (t / "s.vdb")).output.find("active voxels") != std::string::npos);
+
+    if (std::system(("vdb_tool -sphere dim=64 radius=1 width=3 -write " + (t / "peer.vdb") + " >/dev/null 2>&1").c_str()) == 0) {
+        const auto p = runDmap("info " + (t / "peer.vdb") + " --json");
+        REQUIRE(p.status == 0);
+        const auto pj = nlohmann::json::parse(p.output);
+        CHECK(pj["grids"][0]["class"] == "level set");
+        CHECK(pj["grids"][0]["active_voxels"].get<long>() > 1000);
+    } else {
+        MESSAGE("vdb_tool not installed: peer-file check skipped");
+    }
+}
+
+TEST_CASE("a shape too small for the voxels gives an empty grid and a clear warning") {
+    TempDir t;
+    writeText(t / "s.json", R"({"objects": [{"source": {"sphere": {"center": [0.5, 0.5, 0.5], "radius": 0.2}}}]})");
+    const auto r = runDmap("convert " + (t / "s.json") + " -o " + (t / "s.vdb") + " --report " + (t / "r.json"));
+    CHECK(r.status == 0);
+    CHECK(r.output.find("warning") != std::string::npos);
+    CHECK(r.output.find("no voxel centre") != std::string::npos);
+    const auto rep = readJson(t / "r.json");
+    CHECK(rep["grids"][0]["active_voxels"] == 0);
+    CHECK(rep["warnings"].size() == 1);
+}
+
+TEST_CASE("bad input: exit 1, a message naming key, place and range, nothing written or overwritten") {
+    TempDir t;
+    const std::string out = t / "keep.vdb";
+    writeText(out, "earlier output");
+    struct Case { const char* scene; const char* expect; };
+    const Case cases[] = {
+        {R"({"objects": [{"source": {"sphere": {"radius": -1}}}]})", "/objects/0/source/sphere/radius"},
+        {R"({"objects": [{"source": {"sphere": {"radius": 1e400}}}]})", "radius"},
+        {R"({"objects": [{"source": {"sphere": {"radius": 1}}, "voxel_size": 0}]})", "/objects/0/voxel_size"},
+        {R"({"objects": [{"source": {"sphere": {"radius": 1, "centre": [0, 0, 0]}}}]})", "unknown key \"centre\""},
+        {R"({"objects": [{"source": {"sphere": {"radius": 1}}, "voxelsize": 1}]})", "voxel_size"},
+        {R"({"objects": [{"source": {"sphere": {"radius": NaN}}}]})", "not valid JSON"},
+        {R"({"objects": []})", "no objects"},
+        {R"({"objects": [{"source": {"sphere": {"radius": 1}}, "encoding": "fp8"}]})", ".nvdb"},
+    };
+    for (const auto& c : cases) {
+        CAPTURE(c.scene);
+        writeText(t / "bad.json", c.scene);
+        const auto r = runDmap("convert " + (t / "bad.json") + " -o " + out + " --report " + (t / "r.json"));
+        CHECK(r.status == 1);
+        CHECK(r.output.find(c.expect) != std::string::npos);
+        CHECK(r.output.find("bad.json") != std::string::npos);
+        CHECK(readText(out) == "earlier output");
+        CHECK(fileCount(t.path) == 2); // keep.vdb and bad.json only: no report, no temporaries
+    }
+    writeText(t / "ok.json", kSphere);
+    const std::string flagCases[] = {"--voxel-size 0", "--voxel-size nan", "--half-width 0.1", "--encoding int4",
+                                     "--encoding fp8", "--resolution 0"};
+    for (const auto& f : flagCases) {
+        CAPTURE(f);
+        const auto r = runDmap("convert " + (t / "ok.json") + " -o " + out + " " + f);
+        CHECK(r.status == 1);
+        CHECK(readText(out) == "earlier output");
+    }
+    CHECK(runDmap("convert " + (t / "missing.json") + " -o " + out).status == 1);
+    CHECK(runDmap("convert " + (t / "ok.json") + " -o " + (t / "x.png")).status == 1);
+    CHECK(runDmap("convert " + (t / "ok.json") + " -o " + (t / "nofolder/x.vdb")).status == 1);
+    CHECK(runDmap("info " + (t / "ok.json")).status == 1);
+    writeText(t / "trunc.vdb", readText(out).substr(0, 5));
+    CHECK(runDmap("info " + (t / "trunc.vdb")).status == 1);
+    const auto mem = runDmap("convert " + (t / "ok.json") + " -o " + out + " --voxel-size 1e-5");
+    CHECK(mem.status == 1);
+    CHECK(mem.output.find("memory") != std::string::npos);
+    CHECK(readText(out) == "earlier output");
+}
+
+TEST_CASE("a truncated .vdb is refused, not crashed on") {
+    TempDir t;
+    writeText(t / "s.json", kSphere);
+    REQUIRE(runDmap("convert " + (t / "s.json") + " -o " + (t / "s.vdb")).status == 0);
+    const std::string full = readText(t / "s.vdb");
+    writeText(t / "cut.vdb", full.substr(0, full.size() / 2));
+    const auto r = runDmap("info " + (t / "cut.vdb"));
+    CHECK(r.status == 1);
+    CHECK(r.output.find("cut.vdb") != std::string::npos);
+}
