@@ -1,12 +1,314 @@
-// dmap render: placeholder until the renderer lands (issue 3).
+// dmap render: scene / grid / mesh / mask -> EXR (+ PNG preview, report).
+//
+// Scene objects are built in memory (vdbio/build.h) and converted to NanoVDB for
+// the marcher; .vdb/.nvdb inputs render every level-set grid (or --grid NAME),
+// .nvdb Fp16/Fp8 grids as they are stored.
 #include "commands.h"
 
 #include "core/errors.h"
+#include "render/renderer.h"
+#include "vdbio/exr_io.h"
+#include "vdbio/png_io.h"
+#include "vdbio/vdb_file.h"
+
+#include <tbb/global_control.h>
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <iostream>
+#include <sstream>
 
 namespace dmap::cli {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+using json = nlohmann::json;
+double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+
+std::vector<std::string> split(const std::string& s, char sep) {
+    std::vector<std::string> out;
+    std::stringstream ss(s);
+    std::string item;
+    while (std::getline(ss, item, sep)) out.push_back(item);
+    return out;
+}
+
+double number(const std::string& s, const std::string& flag) {
+    try {
+        size_t n = 0;
+        const double v = std::stod(s, &n);
+        if (n == s.size() && std::isfinite(v)) return v;
+    } catch (const std::exception&) {
+    }
+    throw UserError(flag + ": \"" + s + "\" is not a finite number");
+}
+
+Vec3d parseVec(const std::string& s, const std::string& flag) {
+    const auto p = split(s, ',');
+    if (p.size() != 3) throw UserError(flag + " \"" + s + "\" needs three numbers X,Y,Z");
+    return Vec3d(number(p[0], flag), number(p[1], flag), number(p[2], flag));
+}
+
+std::pair<int, int> parseRes(const std::string& s) {
+    const auto p = split(s, 'x');
+    if (p.size() == 2) {
+        const double w = number(p[0], "--res"), h = number(p[1], "--res");
+        if (w >= 1 && h >= 1 && w <= 65536 && h <= 65536 && w == std::floor(w) && h == std::floor(h)) return {int(w), int(h)};
+    }
+    throw UserError("--res \"" + s + "\" must be WxH with integers 1..65536, e.g. 1920x1080");
+}
+
+AovFlags parseAov(const std::string& s) {
+    AovFlags f;
+    for (const auto& a : split(s, ',')) {
+        if (a == "depth") f.depth = true;
+        else if (a == "normal") f.normal = true;
+        else if (a == "error") f.error = true;
+        else if (a == "irregular") f.irregular = true;
+        else if (!a.empty()) throw UserError("--aov \"" + a + "\" is unknown; valid: depth, normal, error, irregular");
+    }
+    return f;
+}
+
+std::string lowerExt(const std::filesystem::path& p) {
+    std::string e = p.extension().string();
+    std::transform(e.begin(), e.end(), e.begin(), [](unsigned char c) { return char(std::tolower(c)); });
+    return e;
+}
+
+void checkOutputPath(const std::filesystem::path& p, const std::string& ext, const std::string& flag) {
+    if (lowerExt(p) != ext) throw UserError(flag + " " + p.string() + ": the file name must end in " + ext);
+    const auto dir = p.parent_path().empty() ? std::filesystem::path(".") : p.parent_path();
+    std::error_code ec;
+    if (!std::filesystem::is_directory(dir, ec)) throw UserError(p.string() + ": folder " + dir.string() + " does not exist");
+    if (std::filesystem::is_directory(p, ec)) throw UserError(p.string() + ": is a folder, not a file");
+}
+
+/// Every level-set grid of a .vdb / .nvdb file (or the one named by --grid).
+std::vector<RenderObject> loadGridFile(const RenderArgs& a, const SceneObject& proto,
+                                       std::vector<std::pair<std::string, double>>& stages) {
+    std::vector<RenderObject> out;
+    double convertSeconds = 0.0;
+    const auto t0 = Clock::now();
+    std::string names;
+    auto note = [&](const std::string& n, const std::string& type, const std::string& cls) {
+        names += (names.empty() ? "" : ", ") + n + " (" + type + ", " + cls + ")";
+    };
+    if (gridFileKind(a.input) == GridFileKind::Vdb) {
+        for (const auto& g : readVdb(a.input)) {
+            auto fg = openvdb::gridPtrCast<openvdb::FloatGrid>(g);
+            note(g->getName(), g->valueType(), openvdb::GridBase::gridClassToString(g->getGridClass()));
+            if (!fg) continue;
+            if (a.grid.empty() ? fg->getGridClass() != openvdb::GRID_LEVEL_SET : fg->getName() != a.grid) continue;
+            if (!fg->hasUniformVoxels())
+                throw UserError(a.input.string() + ": grid \"" + fg->getName() + "\" has non-uniform voxels; dmap renders uniform voxels only");
+            Encoding e = a.build.encoding ? *a.build.encoding : Encoding::Float;
+            if (e == Encoding::Half) e = Encoding::Float;
+            SceneObject so = proto;
+            so.name = fg->getName();
+            const auto tc = Clock::now();
+            out.push_back(prepareObject(toNano(*fg, e), so));
+            convertSeconds += since(tc);
+        }
+    } else {
+        for (auto& h : readNvdb(a.input)) {
+            const auto* m = h.gridMetaData();
+            const std::string name = m->shortGridName();
+            note(name, nanovdb::toStr(m->gridType()), nanovdb::toStr(m->gridClass()));
+            const bool floaty = m->gridType() == nanovdb::GridType::Float || m->gridType() == nanovdb::GridType::Fp16 ||
+                                m->gridType() == nanovdb::GridType::Fp8;
+            if (!floaty) continue;
+            if (a.grid.empty() ? m->gridClass() != nanovdb::GridClass::LevelSet : name != a.grid) continue;
+            SceneObject so = proto;
+            so.name = name;
+            out.push_back(prepareObject(std::move(h), so));
+        }
+    }
+    stages.emplace_back("read", since(t0) - convertSeconds);
+    stages.emplace_back("to_nano", convertSeconds);
+    if (out.empty())
+        throw UserError(a.input.string() + ": no " +
+                        (a.grid.empty() ? std::string("float level-set grid") : "float grid named \"" + a.grid + "\"") +
+                        "; grids in the file: " + (names.empty() ? "none" : names));
+    return out;
+}
+
+json errorJson(const ObjectStats& o) {
+    json j;
+    j["name"] = o.name;
+    j["hits"] = o.hits;
+    if (o.analytic && o.hits > 0) {
+        j["normal_error_deg"] = {{"mean", o.normalErrorDeg.mean}, {"p95", o.normalErrorDeg.p95}, {"max", o.normalErrorDeg.max}};
+        j["hit_error_voxels"] = {{"mean", o.hitErrorMeanVoxels}, {"max", o.hitErrorMaxVoxels}};
+    } else {
+        j["normal_error_deg"] = nullptr;
+        j["hit_error_voxels"] = nullptr;
+    }
+    j["irregular_fraction"] = o.hits > 0 ? double(o.irregular) / double(o.hits) : 0.0;
+    return j;
+}
+
+std::string fmt(const Vec3d& v) {
+    std::ostringstream s;
+    s << v[0] << "," << v[1] << "," << v[2];
+    return s.str();
+}
+
+} // namespace
 
 int runRender(const RenderArgs& a) {
-    throw UserError(a.input.string() + ": rendering is not available in this build yet");
+    const auto t0 = Clock::now();
+    const bool debug = !a.debugPixel.empty();
+    if (!debug) checkOutputPath(a.output, ".exr", "-o");
+    if (!a.png.empty()) checkOutputPath(a.png, ".png", "--png");
+    const AovFlags aov = parseAov(a.aov);
+    std::optional<std::pair<int, int>> res;
+    if (!a.res.empty()) res = parseRes(a.res);
+    if (!a.projection.empty() && a.projection != "perspective" && a.projection != "orthographic")
+        throw UserError("--projection \"" + a.projection + "\" is unknown; valid: perspective, orthographic");
+    std::optional<std::pair<int, int>> dbg;
+    if (debug) {
+        const auto p = split(a.debugPixel, ',');
+        if (p.size() != 2) throw UserError("--debug-pixel \"" + a.debugPixel + "\" needs X,Y (pixel column and row)");
+        dbg = std::make_pair(int(number(p[0], "--debug-pixel")), int(number(p[1], "--debug-pixel")));
+    }
+
+    // Objects.
+    const InputKind kind = inputKind(a.input);
+    Scene scene;
+    std::vector<RenderObject> objects;
+    json warnings = json::array();
+    std::vector<std::pair<std::string, double>> stages;
+    if (kind == InputKind::Grid) {
+        std::error_code ec;
+        if (!std::filesystem::is_regular_file(a.input, ec)) throw UserError(a.input.string() + ": no such file");
+        objects = loadGridFile(a, SceneObject{}, stages);
+    } else {
+        scene = sceneForInput(a.input, a.flags);
+        if (!a.grid.empty()) throw UserError("--grid selects a grid of a .vdb/.nvdb input; " + a.input.string() + " is not one");
+        const auto tb = Clock::now();
+        for (const auto& so : scene.objects) {
+            for (auto& b : buildObject(so, a.build)) {
+                for (const auto& w : b.warnings) {
+                    warnings.push_back(w);
+                    if (!a.quiet) warn(w);
+                }
+                objects.push_back(prepareObject(b, so));
+            }
+        }
+        stages.emplace_back("build", since(tb));
+    }
+
+    // Camera, image, lights: the scene's, then the flags.
+    CameraSpec cam = scene.camera ? *scene.camera : CameraSpec{};
+    if (!a.eye.empty()) cam.eye = parseVec(a.eye, "--eye");
+    if (!a.lookAt.empty()) cam.lookAt = parseVec(a.lookAt, "--look-at");
+    if (!a.up.empty()) cam.up = parseVec(a.up, "--up");
+    if (a.fov) cam.fovDeg = *a.fov;
+    if (!a.projection.empty()) cam.orthographic = a.projection == "orthographic";
+    if (a.orthoWidth) cam.width = *a.orthoWidth;
+    int width = scene.image.width, height = scene.image.height;
+    if (res) std::tie(width, height) = *res;
+    const Camera camera = makeCamera(cam, width, height, sceneBounds(objects));
+    RenderSettings rs;
+    rs.samples = a.samples ? *a.samples : scene.image.samples;
+    rs.background = scene.image.background;
+    for (const auto& l : scene.lights) {
+        const double len = l.direction.length();
+        if (!(len > 0.0)) throw UserError(a.input.string() + ": a light has a zero direction");
+        rs.lights.push_back(Light{l.direction / len, l.color});
+    }
+    rs.aov = aov;
+    rs.irregularFallback = !a.noIrregularFallback;
+
+    if (dbg) {
+        debugPixel(objects, camera, rs, dbg->first, dbg->second, std::cout);
+        return 0;
+    }
+
+    const bool tty = !a.quiet && isatty(2);
+    if (tty)
+        rs.progress = [](double f) { std::cerr << "\rdmap render: " << int(f * 100.0 + 0.5) << "%" << std::flush; };
+    const RenderResult rr = render(objects, camera, rs);
+    if (tty) std::cerr << "\r                  \r";
+    stages.emplace_back("render", rr.stats.seconds);
+
+    // EXR.
+    const auto tw = Clock::now();
+    const RenderImage& img = rr.image;
+    ExrImage ex;
+    ex.width = img.width;
+    ex.height = img.height;
+    const bool half = !a.floatOut;
+    const char* rgbaNames[4] = {"R", "G", "B", "A"};
+    for (int c = 0; c < 4; ++c) ex.channels.push_back({rgbaNames[c], img.rgba.data() + c, 4, half});
+    if (aov.depth) ex.channels.push_back({"Z", img.depth.data(), 1, false});
+    if (aov.normal) {
+        ex.channels.push_back({"N.X", img.normal.data() + 0, 3, false});
+        ex.channels.push_back({"N.Y", img.normal.data() + 1, 3, false});
+        ex.channels.push_back({"N.Z", img.normal.data() + 2, 3, false});
+    }
+    if (aov.error) ex.channels.push_back({"error", img.error.data(), 1, false});
+    if (aov.irregular) ex.channels.push_back({"irregular", img.irregular.data(), 1, true});
+    ex.strings["software"] = std::string("dmap ") + DMAP_VERSION;
+    ex.strings["dmapVersion"] = DMAP_VERSION;
+    ex.strings["dmapInput"] = a.input.filename().string();
+    std::ostringstream camText;
+    camText << (camera.orthographic ? "orthographic" : "perspective") << " eye=" << fmt(camera.eye)
+            << " look_at=" << fmt(camera.lookAt) << " up=" << fmt(camera.up)
+            << (camera.orthographic ? " width=" + std::to_string(camera.orthoWidth) : " fov=" + std::to_string(camera.fovDeg));
+    ex.strings["dmapCamera"] = camText.str();
+    ex.floats["renderTime"] = float(rr.stats.seconds);
+    ex.floats["dmapFovDeg"] = float(camera.fovDeg);
+    ex.ints["samples"] = rs.samples;
+    const int threads = int(tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism));
+    writeExr(a.output, ex, threads);
+    if (!a.png.empty()) {
+        const auto px = toSrgb8(img.rgba.data(), img.width, img.height);
+        writePng(a.png, px.data(), img.width, img.height);
+    }
+    stages.emplace_back("write", since(tw));
+
+    const double seconds = since(t0);
+    json report;
+    report["command"] = "render";
+    report["input"] = a.input.string();
+    report["output"] = a.output.string();
+    report["dmap_version"] = DMAP_VERSION;
+    report["threads"] = threads;
+    report["seconds"] = seconds;
+    report["render_seconds"] = rr.stats.seconds;
+    report["width"] = img.width;
+    report["height"] = img.height;
+    report["samples"] = rs.samples;
+    report["rays"] = rr.stats.rays;
+    report["rays_per_second"] = rr.stats.seconds > 0 ? double(rr.stats.rays) / rr.stats.seconds : 0.0;
+    report["camera"] = camText.str();
+    json objs = json::array();
+    for (const auto& o : rr.stats.objects) objs.push_back(errorJson(o));
+    report["objects"] = objs;
+    json st = json::object();
+    for (const auto& [k, v] : stages) st[k] = v;
+    report["stages"] = st;
+    report["warnings"] = warnings;
+    if (!a.report.empty()) writeJsonReport(a.report, report);
+    if (!a.quiet) {
+        std::cerr << "dmap render: " << a.output.string() << " " << img.width << "x" << img.height << ", " << rs.samples
+                  << " sample(s), " << rr.stats.rays << " rays in " << rr.stats.seconds << " s ("
+                  << (rr.stats.seconds > 0 ? rr.stats.rays / rr.stats.seconds / 1e6 : 0.0) << " Mrays/s), total "
+                  << seconds << " s\n";
+        for (const auto& o : rr.stats.objects) {
+            std::cerr << "  " << o.name << ": " << o.hits << " hits";
+            if (o.analytic && o.hits) std::cerr << ", normal error mean " << o.normalErrorDeg.mean << " deg (p95 " << o.normalErrorDeg.p95
+                                                << ", max " << o.normalErrorDeg.max << "), hit error mean " << o.hitErrorMeanVoxels
+                                                << " vox (max " << o.hitErrorMaxVoxels << ")";
+            std::cerr << ", irregular " << (o.hits ? double(o.irregular) / o.hits : 0.0) << "\n";
+        }
+    }
+    return 0;
 }
 
 } // namespace dmap::cli

@@ -41,6 +41,7 @@ struct RenderArgs {
     std::optional<int> samples;
     bool floatOut = false;
     bool quiet = false;
+    bool noIrregularFallback = false; ///< keep central differences at irregular hits
     BuildOptions build;
     InputFlags flags;
 };

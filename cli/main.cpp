@@ -71,6 +71,7 @@ int main(int argc, char** argv) {
     r->add_option("--report", rend.report, "write a JSON report (\"-\" for stdout)");
     r->add_option("--debug-pixel", rend.debugPixel, "trace one pixel X,Y serially and print its steps");
     r->add_flag("--quiet", rend.quiet, "no progress or summary on stderr");
+    r->add_flag("--no-irregular-fallback", rend.noIrregularFallback, "keep central-difference normals at irregular hits");
     r->add_option("--threads", threads, "worker threads")->check(CLI::Range(1, 4096));
     addBuildFlags(r, rend.build, rendEncoding);
     addInputFlags(r, rend.flags);

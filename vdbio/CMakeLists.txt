@@ -5,3 +5,4 @@ add_library(dmap_vdbio ${DMAP_VDBIO_SOURCES})
 add_library(dmap::vdbio ALIAS dmap_vdbio)
 target_link_libraries(dmap_vdbio PUBLIC dmap_core nlohmann_json::nlohmann_json)
 # Format libraries (one line each, so parallel work does not collide):
+target_link_libraries(dmap_vdbio PRIVATE OpenEXR::OpenEXR PNG::PNG)

@@ -1,0 +1,451 @@
+#include "renderer.h"
+
+#include "march.h"
+
+#include "core/errors.h"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <mutex>
+
+namespace dmap {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+/// Pixels per tile side: coherent rays share accessor caches; <= 32 per the style guide.
+constexpr int kTileSize = 16;
+/// After a transparent hit the object's march restarts this far past it (voxels):
+/// beyond the root bracket (kRootToleranceVoxels), well inside one cell.
+constexpr double kRestartVoxels = 1e-4;
+/// Bound on composited layers per ray (each transparent crossing is one).
+constexpr int kMaxLayers = 64;
+
+/// The marcher of one object with its grid type erased; one per object per task.
+struct Tracer {
+    virtual ~Tracer() = default;
+    /// World ray -> index ray (o, d) and its [t0, t1] inside the grid's box; false on a miss.
+    virtual bool clip(const Ray& ray, Vec3d& o, Vec3d& d, double& t0, double& t1) const = 0;
+    virtual bool march(const Vec3d& o, const Vec3d& d, double t0, double t1, int sign, detail::MarchHit& hit,
+                       std::ostream* log) const = 0;
+    virtual void stencil(const Vec3d& p, double& f0, double fm[3], double fp[3]) const = 0;
+    virtual Vec3d gradientToWorld(const Vec3d& g) const = 0;
+};
+
+template <typename BuildT>
+struct TracerT final : Tracer {
+    using GridT = nanovdb::NanoGrid<BuildT>;
+    detail::Marcher<BuildT> m;
+    Vec3d lo{0.0}, hi{-1.0};
+    bool empty = true;
+
+    TracerT(const GridT& grid, double quantVoxels) : m(grid, quantVoxels) {
+        const auto b = grid.indexBBox();
+        empty = grid.activeVoxelCount() == 0 || b.empty();
+        if (!empty) {
+            lo = Vec3d(b.min()[0] - 1.0, b.min()[1] - 1.0, b.min()[2] - 1.0);
+            hi = Vec3d(b.max()[0] + 1.0, b.max()[1] + 1.0, b.max()[2] + 1.0);
+        }
+    }
+    bool clip(const Ray& ray, Vec3d& o, Vec3d& d, double& t0, double& t1) const override {
+        if (empty) return false;
+        const auto& g = m.grid();
+        const auto oi = g.worldToIndex(nanovdb::Vec3d(ray.origin[0], ray.origin[1], ray.origin[2]));
+        const auto di = g.worldToIndexDir(nanovdb::Vec3d(ray.dir[0], ray.dir[1], ray.dir[2]));
+        o = Vec3d(oi[0], oi[1], oi[2]);
+        d = Vec3d(di[0], di[1], di[2]);
+        return detail::clipBox(o, d, lo, hi, t0, t1);
+    }
+    bool march(const Vec3d& o, const Vec3d& d, double t0, double t1, int sign, detail::MarchHit& hit,
+               std::ostream* log) const override {
+        return m.march(o, d, t0, t1, sign, hit, log);
+    }
+    void stencil(const Vec3d& p, double& f0, double fm[3], double fp[3]) const override { m.stencil(p, f0, fm, fp); }
+    Vec3d gradientToWorld(const Vec3d& g) const override {
+        const auto w = m.grid().indexToWorldGrad(nanovdb::Vec3d(g[0], g[1], g[2]));
+        return Vec3d(w[0], w[1], w[2]);
+    }
+};
+
+template <typename BuildT>
+std::unique_ptr<Tracer> makeTracerT(const RenderObject& o) {
+    const auto* grid = o.handle.grid<BuildT>();
+    const double vs = grid->voxelSize()[0];
+    const double halfWidth = double(grid->tree().background()) / vs;
+    return std::make_unique<TracerT<BuildT>>(*grid, errorBoundVoxels(o.encoding, halfWidth, vs));
+}
+
+std::unique_ptr<Tracer> makeTracer(const RenderObject& o) {
+    switch (o.encoding) {
+    case Encoding::Fp16: return makeTracerT<nanovdb::Fp16>(o);
+    case Encoding::Fp8: return makeTracerT<nanovdb::Fp8>(o);
+    default: return makeTracerT<float>(o);
+    }
+}
+
+struct ObjAcc {
+    long long hits = 0, irregular = 0;
+    double sumErr = 0.0, maxErr = 0.0, sumHit = 0.0, maxHit = 0.0;
+    std::vector<float> errors;
+};
+
+/// What one sample returns besides colour: the first hit, for AOVs.
+struct SampleInfo {
+    bool hit = false;
+    double depth = 0.0;
+    Vec3d normal{0.0};
+    double errorDeg = 0.0;
+    bool irregular = false;
+};
+
+struct Context {
+    const std::vector<RenderObject>& objects;
+    const Camera& camera;
+    const RenderSettings& settings;
+    std::vector<Light> lights;
+};
+
+struct ObjRay {
+    Vec3d o, d;
+    double from = 0.0, to = 0.0;
+    int sign = 0;
+    bool active = false, haveHit = false;
+    detail::MarchHit hit;
+};
+
+double angleDeg(const Vec3d& a, const Vec3d& b) {
+    const double c = std::max(-1.0, std::min(1.0, a.dot(b)));
+    return std::acos(c) * 180.0 / M_PI;
+}
+
+/// Outward normal (index-space gradient, voxel per voxel) at a hit, with the
+/// irregularity test and the one-sided fallback.
+Vec3d estimateGradient(const Tracer& tr, const RenderObject& obj, const Vec3d& p, bool fallback, bool& irregular,
+                       std::ostream* log) {
+    double f0, fm[3], fp[3];
+    tr.stencil(p, f0, fm, fp);
+    Vec3d g(0.5 * (fp[0] - fm[0]), 0.5 * (fp[1] - fm[1]), 0.5 * (fp[2] - fm[2]));
+    const double dev = std::abs(g.length() - 1.0);
+    irregular = dev > kIrregularGradientTolerance;
+    if (log) *log << "  gradient " << g << " |g|=" << g.length() << (irregular ? " IRREGULAR" : "") << "\n";
+    if (obj.normals.kind != NormalsSpec::Kind::Distance && obj.normalField) {
+        const Vec3d n = obj.normalField->outward(p);
+        if (n.length() > 0.0) return n;
+        return g; // the mask is flat over the stencil: keep the distance normal
+    }
+    if (irregular && fallback) {
+        // One-sided differences, per axis forward or backward: of the 8 choices keep
+        // the one whose magnitude is closest to 1 (a true distance has |grad| = 1 on
+        // each smooth side of an edge; the central stencil straddles the edge).
+        Vec3d best = g;
+        double bestDev = dev;
+        for (int m = 0; m < 8; ++m) {
+            Vec3d c;
+            for (int a = 0; a < 3; ++a) c[a] = (m >> a) & 1 ? fp[a] - f0 : f0 - fm[a];
+            const double cd = std::abs(c.length() - 1.0);
+            if (cd < bestDev) {
+                bestDev = cd;
+                best = c;
+            }
+        }
+        if (log) *log << "  fallback one-sided " << best << "\n";
+        return best;
+    }
+    return g;
+}
+
+Vec3d shade(const Material& m, const Vec3d& n, const Vec3d& view, const std::vector<Light>& lights) {
+    Vec3d col = m.color * m.ambient;
+    for (const Light& l : lights) {
+        const Vec3d L = -l.direction;
+        const double ndl = n.dot(L);
+        if (ndl <= 0.0) continue;
+        col += Vec3d(l.color[0] * m.color[0], l.color[1] * m.color[1], l.color[2] * m.color[2]) * (m.diffuse * ndl);
+        const Vec3d r = n * (2.0 * ndl) - L;
+        const double rv = r.dot(view);
+        if (rv > 0.0 && m.specular > 0.0) col += l.color * (m.specular * std::pow(rv, m.shininess));
+    }
+    return col;
+}
+
+/// Traces one camera ray through every object, compositing front to back.
+std::array<double, 4> traceSample(const Context& ctx, const std::vector<std::unique_ptr<Tracer>>& tracers,
+                                  std::vector<ObjRay>& st, std::vector<ObjAcc>* acc, const Ray& ray, SampleInfo& info,
+                                  std::ostream* log) {
+    const size_t n = tracers.size();
+    for (size_t k = 0; k < n; ++k) {
+        ObjRay& s = st[k];
+        s.active = tracers[k]->clip(ray, s.o, s.d, s.from, s.to);
+        s.sign = 0;
+        s.haveHit = false;
+        if (log) *log << "object " << ctx.objects[k].name << (s.active ? " box t=[" + std::to_string(s.from) + ", " + std::to_string(s.to) + "]" : " missed by the ray") << "\n";
+    }
+    double r = 0.0, g = 0.0, b = 0.0, A = 0.0;
+    info = SampleInfo{};
+    for (int layer = 0; layer < kMaxLayers; ++layer) {
+        int best = -1;
+        for (size_t k = 0; k < n; ++k) {
+            ObjRay& s = st[k];
+            if (!s.active) continue;
+            if (!s.haveHit) {
+                if (log) *log << "march " << ctx.objects[k].name << " from t=" << s.from << "\n";
+                s.haveHit = tracers[k]->march(s.o, s.d, s.from, s.to, s.sign, s.hit, log);
+                if (!s.haveHit) {
+                    s.active = false;
+                    continue;
+                }
+            }
+            if (best < 0 || s.hit.t < st[best].hit.t) best = int(k);
+        }
+        if (best < 0) break;
+        ObjRay& s = st[best];
+        const RenderObject& obj = ctx.objects[best];
+        bool irregular = false;
+        const Vec3d gi = estimateGradient(*tracers[best], obj, s.hit.ijk, ctx.settings.irregularFallback, irregular, log);
+        Vec3d nw = tracers[best]->gradientToWorld(gi);
+        const double len = nw.length();
+        nw = len > 0.0 ? nw / len : -ray.dir;
+        const Vec3d xw = ray(s.hit.t);
+        double err = 0.0;
+        if (acc) {
+            ObjAcc& a = (*acc)[best];
+            ++a.hits;
+            a.irregular += irregular;
+            if (obj.exact) {
+                err = angleDeg(nw, obj.exact->normal(xw));
+                const double he = std::abs(obj.exact->distance(xw)) / obj.voxelSize;
+                a.sumErr += err;
+                a.maxErr = std::max(a.maxErr, err);
+                a.sumHit += he;
+                a.maxHit = std::max(a.maxHit, he);
+                a.errors.push_back(float(err));
+            }
+        } else if (obj.exact) {
+            err = angleDeg(nw, obj.exact->normal(xw));
+        }
+        if (!info.hit) {
+            info.hit = true;
+            info.depth = s.hit.t;
+            info.normal = nw;
+            info.errorDeg = err;
+            info.irregular = irregular;
+        }
+        const Vec3d nf = nw.dot(ray.dir) > 0.0 ? -nw : nw; // face the viewer (back faces, camera inside)
+        const Vec3d c = shade(obj.material, nf, -ray.dir, ctx.lights);
+        const double alpha = std::max(0.0, std::min(1.0, obj.material.opacity));
+        const double w = (1.0 - A) * alpha;
+        r += w * c[0];
+        g += w * c[1];
+        b += w * c[2];
+        A += w;
+        if (log) *log << "hit " << obj.name << " t=" << s.hit.t << " world " << xw << " normal " << nw
+                      << " colour " << c << " alpha " << alpha << " accumulated " << A
+                      << (obj.exact ? " normal error " + std::to_string(err) + " deg" : std::string()) << "\n";
+        if (A >= ctx.settings.opacityCutoff || alpha >= 1.0) break;
+        s.from = s.hit.t + kRestartVoxels / s.d.length();
+        s.sign = -s.hit.fromSign;
+        s.haveHit = false;
+    }
+    const auto& bg = ctx.settings.background;
+    return {r + (1.0 - A) * bg[0], g + (1.0 - A) * bg[1], b + (1.0 - A) * bg[2], A + (1.0 - A) * bg[3]};
+}
+
+/// Deterministic jitter in [0, 1) from the pixel and sample index (no shared RNG
+/// state, so images do not depend on the thread schedule).
+double jitter(uint32_t x, uint32_t y, uint32_t s, uint32_t axis) {
+    uint64_t h = (uint64_t(x) * 0x9E3779B97F4A7C15ull) ^ (uint64_t(y) * 0xC2B2AE3D27D4EB4Full) ^
+                 (uint64_t(s) * 0x165667B19E3779F9ull) ^ (uint64_t(axis) * 0x27D4EB2F165667C5ull);
+    h ^= h >> 33;
+    h *= 0xFF51AFD7ED558CCDull;
+    h ^= h >> 33;
+    h *= 0xC4CEB9FE1A85EC53ull;
+    h ^= h >> 33;
+    return double(h >> 11) * (1.0 / 9007199254740992.0);
+}
+
+std::vector<std::unique_ptr<Tracer>> makeTracers(const std::vector<RenderObject>& objects) {
+    std::vector<std::unique_ptr<Tracer>> t;
+    for (const auto& o : objects) t.push_back(makeTracer(o));
+    return t;
+}
+
+} // namespace
+
+std::vector<Light> defaultLights(const Camera& c) {
+    Vec3d key = c.forward + c.up * -0.7 + c.right * 0.6;   // from above-left of the camera
+    Vec3d fill = c.forward + c.right * -0.9 + c.up * 0.2;  // from the right, slightly below
+    return {Light{key / key.length(), Vec3d(0.9)}, Light{fill / fill.length(), Vec3d(0.35)}};
+}
+
+BBoxd sceneBounds(const std::vector<RenderObject>& objects) {
+    BBoxd box; // empty: min > max
+    box.min() = Vec3d(std::numeric_limits<double>::max());
+    box.max() = Vec3d(-std::numeric_limits<double>::max());
+    for (const auto& o : objects) {
+        const auto* meta = o.handle.gridMetaData();
+        if (!meta || meta->activeVoxelCount() == 0) continue;
+        const auto& wb = meta->worldBBox();
+        for (int a = 0; a < 3; ++a) {
+            box.min()[a] = std::min(box.min()[a], wb.min()[a]);
+            box.max()[a] = std::max(box.max()[a], wb.max()[a]);
+        }
+    }
+    return box;
+}
+
+RenderObject prepareObject(NanoHandle handle, const SceneObject& spec) {
+    RenderObject r;
+    r.encoding = nanoEncoding(handle);
+    const auto* meta = handle.gridMetaData();
+    const auto vs = meta->voxelSize();
+    if (std::abs(vs[0] - vs[1]) > 1e-9 * vs[0] || std::abs(vs[0] - vs[2]) > 1e-9 * vs[0])
+        throw UserError("grid \"" + std::string(meta->shortGridName()) + "\" has non-uniform voxels; dmap renders uniform voxels only");
+    r.voxelSize = vs[0];
+    r.name = spec.name;
+    r.material = spec.material;
+    r.normals = spec.normals;
+    r.handle = std::move(handle);
+    if (r.normals.kind != NormalsSpec::Kind::Distance) r.normalField = buildNormalField(r.handle, r.normals);
+    return r;
+}
+
+RenderObject prepareObject(const BuiltObject& built, const SceneObject& spec) {
+    const Encoding e = built.encoding == Encoding::Half ? Encoding::Float : built.encoding;
+    RenderObject r = prepareObject(toNano(*built.grid, e), spec);
+    r.name = built.name;
+    r.exact = built.exact;
+    return r;
+}
+
+RenderResult render(const std::vector<RenderObject>& objects, const Camera& camera, const RenderSettings& s) {
+    const auto t0 = Clock::now();
+    const int W = camera.width, H = camera.height;
+    if (W < 1 || H < 1) throw UserError("image size must be at least 1x1");
+    if (s.samples < 1) throw UserError("samples must be >= 1");
+    const double pixels = double(W) * double(H);
+    int channels = 4 + (s.aov.depth ? 1 : 0) + (s.aov.normal ? 3 : 0) + (s.aov.error ? 1 : 0) + (s.aov.irregular ? 1 : 0);
+    bool anyExact = false;
+    for (const auto& o : objects) anyExact |= bool(o.exact);
+    // Image buffers, the writer's copy, and per-hit errors for the p95 of analytic objects.
+    const double bytes = pixels * channels * 4.0 * 2.0 + (anyExact ? pixels * s.samples * 4.0 : 0.0);
+    checkMemoryBudget(bytes, "a " + std::to_string(W) + "x" + std::to_string(H) + " render with " +
+                                 std::to_string(s.samples) + " samples per pixel");
+
+    RenderResult res;
+    RenderImage& img = res.image;
+    img.width = W;
+    img.height = H;
+    img.rgba.assign(size_t(pixels) * 4, 0.0f);
+    if (s.aov.depth) img.depth.assign(size_t(pixels), 0.0f);
+    if (s.aov.normal) img.normal.assign(size_t(pixels) * 3, 0.0f);
+    if (s.aov.error) img.error.assign(size_t(pixels), 0.0f);
+    if (s.aov.irregular) img.irregular.assign(size_t(pixels), 0.0f);
+
+    Context ctx{objects, camera, s, s.lights.empty() ? defaultLights(camera) : s.lights};
+    const int tilesX = (W + kTileSize - 1) / kTileSize, tilesY = (H + kTileSize - 1) / kTileSize;
+    const int nTiles = tilesX * tilesY;
+    std::vector<std::vector<ObjAcc>> tileAcc(size_t(nTiles), std::vector<ObjAcc>(objects.size()));
+    const int nx = int(std::ceil(std::sqrt(double(s.samples))));
+    const int ny = (s.samples + nx - 1) / nx;
+    std::atomic<int> done{0};
+    std::mutex progressMutex;
+    const int progressEvery = std::max(1, nTiles / 200);
+
+    auto renderTiles = [&](int first, int last) {
+        const auto tracers = makeTracers(objects); // one accessor per object per task
+        std::vector<ObjRay> st(objects.size());
+        for (int tile = first; tile < last; ++tile) {
+            std::vector<ObjAcc>& acc = tileAcc[size_t(tile)];
+            const int x0 = (tile % tilesX) * kTileSize, y0 = (tile / tilesX) * kTileSize;
+            const int x1 = std::min(W, x0 + kTileSize), y1 = std::min(H, y0 + kTileSize);
+            for (int y = y0; y < y1; ++y)
+                for (int x = x0; x < x1; ++x) {
+                    double sum[4] = {0, 0, 0, 0};
+                    SampleInfo first;
+                    for (int k = 0; k < s.samples; ++k) {
+                        double px = x + 0.5, py = y + 0.5;
+                        if (s.samples > 1) {
+                            px = x + ((k % nx) + jitter(x, y, k, 0)) / nx;
+                            py = y + ((k / nx) + jitter(x, y, k, 1)) / ny;
+                        }
+                        SampleInfo info;
+                        const auto c = traceSample(ctx, tracers, st, &acc, camera.ray(px, py), info, nullptr);
+                        for (int i = 0; i < 4; ++i) sum[i] += c[i];
+                        if (k == 0) first = info;
+                    }
+                    const size_t p = size_t(y) * W + x;
+                    for (int i = 0; i < 4; ++i) img.rgba[4 * p + i] = float(sum[i] / s.samples);
+                    if (s.aov.depth) img.depth[p] = first.hit ? float(first.depth) : 0.0f;
+                    if (s.aov.normal)
+                        for (int i = 0; i < 3; ++i) img.normal[3 * p + i] = float(first.normal[i]);
+                    if (s.aov.error) img.error[p] = float(first.errorDeg);
+                    if (s.aov.irregular) img.irregular[p] = first.irregular ? 1.0f : 0.0f;
+                }
+            const int d = ++done;
+            if (s.progress && (d % progressEvery == 0 || d == nTiles)) {
+                std::lock_guard<std::mutex> lock(progressMutex);
+                s.progress(double(d) / nTiles);
+            }
+        }
+    };
+    if (s.threaded)
+        tbb::parallel_for(tbb::blocked_range<int>(0, nTiles, 1),
+                          [&](const tbb::blocked_range<int>& r) { renderTiles(r.begin(), r.end()); });
+    else
+        renderTiles(0, nTiles);
+
+    // Merge statistics in tile order: identical for any thread count.
+    res.stats.rays = (long long)W * H * s.samples;
+    for (size_t k = 0; k < objects.size(); ++k) {
+        ObjectStats os;
+        os.name = objects[k].name;
+        os.analytic = bool(objects[k].exact);
+        double sumErr = 0.0, sumHit = 0.0;
+        std::vector<float> errors;
+        for (const auto& ta : tileAcc) {
+            const ObjAcc& a = ta[k];
+            os.hits += a.hits;
+            os.irregular += a.irregular;
+            sumErr += a.sumErr;
+            sumHit += a.sumHit;
+            os.normalErrorDeg.max = std::max(os.normalErrorDeg.max, a.maxErr);
+            os.hitErrorMaxVoxels = std::max(os.hitErrorMaxVoxels, a.maxHit);
+            errors.insert(errors.end(), a.errors.begin(), a.errors.end());
+        }
+        if (os.hits > 0) {
+            os.normalErrorDeg.mean = sumErr / os.hits;
+            os.hitErrorMeanVoxels = sumHit / os.hits;
+        }
+        if (!errors.empty()) {
+            const size_t i = size_t(std::floor(0.95 * double(errors.size() - 1)));
+            std::nth_element(errors.begin(), errors.begin() + i, errors.end());
+            os.normalErrorDeg.p95 = errors[i];
+        }
+        res.stats.objects.push_back(os);
+    }
+    res.stats.seconds = std::chrono::duration<double>(Clock::now() - t0).count();
+    return res;
+}
+
+std::array<float, 4> debugPixel(const std::vector<RenderObject>& objects, const Camera& camera,
+                                const RenderSettings& s, int x, int y, std::ostream& log) {
+    if (x < 0 || y < 0 || x >= camera.width || y >= camera.height)
+        throw UserError("--debug-pixel " + std::to_string(x) + "," + std::to_string(y) + " is outside the " +
+                        std::to_string(camera.width) + "x" + std::to_string(camera.height) + " image");
+    Context ctx{objects, camera, s, s.lights.empty() ? defaultLights(camera) : s.lights};
+    const auto tracers = makeTracers(objects);
+    std::vector<ObjRay> st(objects.size());
+    const Ray ray = camera.ray(x + 0.5, y + 0.5);
+    log << "pixel " << x << "," << y << " ray origin " << ray.origin << " direction " << ray.dir << "\n";
+    SampleInfo info;
+    const auto c = traceSample(ctx, tracers, st, nullptr, ray, info, &log);
+    log << "rgba " << c[0] << " " << c[1] << " " << c[2] << " " << c[3] << "\n";
+    return {float(c[0]), float(c[1]), float(c[2]), float(c[3])};
+}
+
+} // namespace dmap

@@ -1,0 +1,133 @@
+// renderer.h: ray-cast distance maps (NanoVDB float, Fp16 or Fp8 level sets).
+//
+// For every pixel the marcher (march.h) walks each object's grid in index space:
+// it leaps over inactive tiles and nodes, steps by the stored distance inside the
+// band (a true distance: the step never passes a zero of the trilinear field),
+// tests the 8 corner signs of each cell before any trilinear sample, and solves
+// the first zero of the trilinear field along the ray inside a cell to better
+// than kRootToleranceVoxels. Shading is Phong (ambient + diffuse + specular) with
+// directional lights; the normal is the paper's Equation 1 (6-point central
+// difference of trilinear distances one voxel apart) or the object's chosen
+// estimator (normal_field.h). Hits whose gradient magnitude departs from 1 by more
+// than kIrregularGradientTolerance are flagged irregular and, for distance
+// normals, re-estimated by one-sided differences (see docs/rendering.md).
+// Transparent objects composite front to back until the accumulated opacity
+// reaches RenderSettings::opacityCutoff. Every pixel is computed independently
+// and statistics are merged in tile order, so 1 and N threads give bit-identical
+// images and reports.
+#pragma once
+
+#include "camera.h"
+#include "normal_field.h"
+
+#include "core/nano.h"
+#include "core/shapes.h"
+#include "vdbio/build.h"
+#include "vdbio/scene.h"
+
+#include <functional>
+#include <memory>
+#include <optional>
+#include <ostream>
+#include <string>
+#include <vector>
+
+namespace dmap {
+
+/// Gradient magnitudes (voxel per voxel) further than this from 1 flag a hit as
+/// irregular. A smooth surface sampled exactly stays within about 0.03 (a sphere
+/// of radius 3 voxels, the smallest in the paper's figures); edges and corners
+/// drop to about 0.7.
+constexpr double kIrregularGradientTolerance = 0.1;
+/// The trilinear zero crossing is refined until the bracket is this small (voxels).
+constexpr double kRootToleranceVoxels = 1e-6;
+
+/// One object ready to render: its NanoVDB grid plus how to shade it.
+struct RenderObject {
+    std::string name;
+    NanoHandle handle;               ///< owns the grid (float, Fp16 or Fp8)
+    Encoding encoding = Encoding::Float;
+    double voxelSize = 1.0;          ///< world units
+    Material material;
+    NormalsSpec normals;
+    std::optional<AnalyticSdf> exact; ///< analytic sources: errors are measured against it
+    std::shared_ptr<const NormalField> normalField; ///< binary / gaussian estimators only
+};
+
+/// Converts a built object (FloatGrid) to a render object: NanoVDB in the object's
+/// encoding (half storage renders as float), the normal field if the object asks.
+RenderObject prepareObject(const BuiltObject& built, const SceneObject& spec);
+/// Wraps a NanoVDB grid read from a .nvdb file (no copy of the grid).
+RenderObject prepareObject(NanoHandle handle, const SceneObject& spec);
+
+struct Light {
+    Vec3d direction{-1.0, -1.0, -1.0}; ///< the way the light travels, unit length
+    Vec3d color{1.0};
+};
+
+/// The two default lights, fixed to the camera: a key light from above-left of the
+/// camera and a weaker fill from the right, so whatever the camera frames is lit.
+std::vector<Light> defaultLights(const Camera& camera);
+
+struct AovFlags {
+    bool depth = false, normal = false, error = false, irregular = false;
+};
+
+struct RenderSettings {
+    int samples = 1;                       ///< per pixel, stratified
+    std::array<double, 4> background{0.0, 0.0, 0.0, 0.0}; ///< premultiplied RGBA
+    std::vector<Light> lights;             ///< empty: defaultLights(camera)
+    AovFlags aov;
+    bool irregularFallback = true;         ///< re-estimate irregular distance normals
+    double opacityCutoff = 0.99;           ///< early ray termination
+    bool threaded = true;
+    std::function<void(double)> progress;  ///< fraction done, called from worker threads (serialised)
+};
+
+/// Float images, row-major, row 0 at the top. rgba is premultiplied linear RGBA.
+struct RenderImage {
+    int width = 0, height = 0;
+    std::vector<float> rgba;                      ///< 4 per pixel
+    std::vector<float> depth;                     ///< world distance of the first hit (aov), 0 on a miss
+    std::vector<float> normal;                    ///< 3 per pixel, world unit normal of the first hit (aov)
+    std::vector<float> error;                     ///< degrees against the exact normal (aov), 0 if unknown
+    std::vector<float> irregular;                 ///< 1 where the first hit was flagged (aov)
+};
+
+struct ErrorSummary {
+    double mean = 0.0, p95 = 0.0, max = 0.0;
+};
+
+struct ObjectStats {
+    std::string name;
+    long long hits = 0;                    ///< shaded surface crossings (all layers)
+    long long irregular = 0;
+    bool analytic = false;
+    ErrorSummary normalErrorDeg;           ///< analytic only
+    double hitErrorMeanVoxels = 0.0, hitErrorMaxVoxels = 0.0; ///< analytic only
+};
+
+struct RenderStats {
+    double seconds = 0.0;                  ///< tracing and shading only
+    long long rays = 0;                    ///< primary rays
+    std::vector<ObjectStats> objects;
+};
+
+struct RenderResult {
+    RenderImage image;
+    RenderStats stats;
+};
+
+/// Renders the objects. Throws ResourceError when the image buffers would not fit.
+RenderResult render(const std::vector<RenderObject>& objects, const Camera& camera,
+                    const RenderSettings& settings);
+
+/// Traces the centre of pixel (x, y) serially, printing every march step, hit and
+/// shading term to `log`. Returns the pixel's premultiplied RGBA.
+std::array<float, 4> debugPixel(const std::vector<RenderObject>& objects, const Camera& camera,
+                                const RenderSettings& settings, int x, int y, std::ostream& log);
+
+/// World bounding box of the objects' active voxels (empty box if none).
+BBoxd sceneBounds(const std::vector<RenderObject>& objects);
+
+} // namespace dmap

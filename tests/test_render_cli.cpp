@@ -1,0 +1,115 @@
+// dmap render through the program: EXR channels and attributes, PNG preview,
+// report fields, bad input refused with nothing written.
+#include "cli_util.h"
+
+#include "vdbio/exr_io.h"
+#include "vdbio/png_io.h"
+
+#include <doctest/doctest.h>
+
+#include <cmath>
+
+using dmap::test::runDmap;
+using dmap::test::TempDir;
+
+namespace {
+
+void writeText(const std::string& path, const std::string& text) { std::ofstream(path) << text; }
+
+const char* kSphereScene = R"({
+  "objects": [ { "name": "ball", "source": { "sphere": { "center": [0, 0, 0], "radius": 6 } }, "voxel_size": 0.5 } ],
+  "camera": { "eye": [0, 0, 30], "look_at": [0, 0, 0], "fov": 30 },
+  "image": { "width": 48, "height": 32 }
+})";
+
+} // namespace
+
+TEST_CASE("dmap render writes EXR with AOVs and attributes, a PNG and a report") {
+    TempDir tmp;
+    writeText(tmp / "s.json", kSphereScene);
+    const auto r = runDmap("render " + tmp / "s.json" + " -o " + tmp / "s.exr" + " --png " + tmp / "s.png" +
+                           " --aov depth,normal,error,irregular --report " + tmp / "r.json" + " --quiet");
+    REQUIRE_MESSAGE(r.status == 0, r.output);
+    const auto ex = dmap::readExr(tmp / "s.exr");
+    CHECK(ex.width == 48);
+    CHECK(ex.height == 32);
+    for (const char* c : {"R", "G", "B", "A", "Z", "N.X", "N.Y", "N.Z", "error", "irregular"})
+        CHECK_MESSAGE(ex.channels.count(c) == 1, c);
+    CHECK(ex.channelIsHalf.at("R"));
+    CHECK_FALSE(ex.channelIsHalf.at("Z"));
+    CHECK(ex.strings.at("dmapVersion") == DMAP_VERSION);
+    CHECK(ex.strings.at("dmapCamera").find("eye=0,0,30") != std::string::npos);
+    CHECK(ex.ints.at("samples") == 1);
+    CHECK(ex.floats.count("renderTime") == 1);
+    // Centre pixel: the sphere's front at z = 6 seen from z = 30.
+    const size_t c = size_t(16) * 48 + 24;
+    CHECK(std::abs(ex.channels.at("Z")[c] - 24.0f) < 0.05f); // pixel centre 0.7 px off the axis
+    CHECK(ex.channels.at("N.Z")[c] > 0.99f);
+    for (const auto& [name, v] : ex.channels)
+        for (float x : v) REQUIRE_MESSAGE(std::isfinite(x), name);
+    int w = 0, h = 0;
+    const auto png = dmap::readPng(tmp / "s.png", w, h);
+    CHECK(w == 48);
+    CHECK(h == 32);
+    CHECK(png[4 * c + 3] == 255);
+    CHECK(png[3] == 0); // corner: background, transparent
+    std::ifstream rf(tmp / "r.json");
+    const auto rep = nlohmann::json::parse(rf);
+    for (const char* k : {"seconds", "width", "height", "samples", "rays", "rays_per_second", "objects"}) CHECK(rep.contains(k));
+    CHECK(rep["rays"] == 48 * 32);
+    const auto& o = rep["objects"][0];
+    CHECK(o["name"] == "ball");
+    CHECK(o["hits"].get<long>() > 100);
+    CHECK(o["normal_error_deg"]["mean"].get<double>() < 0.5);
+    CHECK(o["hit_error_voxels"]["max"].get<double>() < 0.05);
+    CHECK(o["irregular_fraction"].get<double>() == 0.0);
+}
+
+TEST_CASE("dmap render --float, --samples, orthographic flags and a .vdb input") {
+    TempDir tmp;
+    writeText(tmp / "s.json", kSphereScene);
+    REQUIRE(runDmap("convert " + tmp / "s.json" + " -o " + tmp / "s.vdb --quiet").status == 0);
+    const auto r = runDmap("render " + tmp / "s.vdb" + " -o " + tmp / "v.exr --float --samples 4 --res 20x10 "
+                           "--projection orthographic --ortho-width 16 --eye 0,0,40 --look-at 0,0,0 --quiet --report " + tmp / "r.json");
+    REQUIRE_MESSAGE(r.status == 0, r.output);
+    const auto ex = dmap::readExr(tmp / "v.exr");
+    CHECK_FALSE(ex.channelIsHalf.at("R"));
+    CHECK(ex.width == 20);
+    CHECK(ex.ints.at("samples") == 4);
+    std::ifstream rf(tmp / "r.json");
+    const auto rep = nlohmann::json::parse(rf);
+    CHECK(rep["rays"] == 800);
+    CHECK(rep["objects"][0]["normal_error_deg"].is_null()); // a grid file: no exact surface
+    const auto d = runDmap("render " + tmp / "s.vdb" + " -o " + tmp / "d.exr --res 20x10 --debug-pixel 10,5");
+    CHECK(d.status == 0);
+    CHECK(d.output.find("hit ") != std::string::npos);
+    CHECK_FALSE(std::filesystem::exists(tmp / "d.exr"));
+}
+
+TEST_CASE("dmap render refuses bad input and leaves nothing behind") {
+    TempDir tmp;
+    writeText(tmp / "s.json", kSphereScene);
+    writeText(tmp / "old.exr", "previous");
+    struct Case { std::string args, needle; };
+    const std::vector<Case> cases = {
+        {tmp / "s.json" + " -o " + tmp / "old.exr --res 0x10", "--res"},
+        {tmp / "s.json" + " -o " + tmp / "old.exr --aov colour", "--aov"},
+        {tmp / "s.json" + " -o " + tmp / "old.exr --fov 200", "fov"},
+        {tmp / "s.json" + " -o " + tmp / "old.exr --eye 0,0,0 --look-at 0,0,0", "same point"},
+        {tmp / "s.json" + " -o " + tmp / "out.png", ".exr"},
+        {tmp / "missing.vdb" + " -o " + tmp / "old.exr", "no such file"},
+        {tmp / "s.json" + " -o " + tmp / "nofolder/x.exr", "does not exist"},
+    };
+    for (const auto& c : cases) {
+        const auto r = runDmap("render " + c.args);
+        CHECK_MESSAGE(r.status == 1, c.args, r.output);
+        CHECK_MESSAGE(r.output.find(c.needle) != std::string::npos, r.output);
+    }
+    std::ifstream in(tmp / "old.exr");
+    std::string s;
+    std::getline(in, s);
+    CHECK(s == "previous");
+    int n = 0;
+    for (const auto& e : std::filesystem::directory_iterator(tmp.path)) (void)e, ++n;
+    CHECK(n == 2); // s.json and old.exr only: no temporaries left
+}

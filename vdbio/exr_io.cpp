@@ -1,0 +1,102 @@
+#include "exr_io.h"
+
+#include "atomic_file.h"
+
+#include "core/errors.h"
+
+#include <ImfChannelList.h>
+#include <ImfFloatAttribute.h>
+#include <ImfFrameBuffer.h>
+#include <ImfHeader.h>
+#include <ImfInputFile.h>
+#include <ImfIntAttribute.h>
+#include <ImfOutputFile.h>
+#include <ImfStringAttribute.h>
+#include <ImfThreading.h>
+#include <Imath/half.h>
+
+#include <thread>
+
+namespace dmap {
+
+void writeExr(const std::filesystem::path& path, const ExrImage& im, int threads) {
+    if (im.width < 1 || im.height < 1) throw UserError(path.string() + ": cannot write an empty image");
+    AtomicFile file(path);
+    const size_t n = size_t(im.width) * im.height;
+    try {
+        if (threads <= 0) threads = int(std::max(1u, std::thread::hardware_concurrency()));
+        if (Imf::globalThreadCount() != threads) Imf::setGlobalThreadCount(threads);
+        Imf::Compression comp = Imf::ZIP_COMPRESSION;
+        switch (im.compression) {
+        case ExrCompression::None: comp = Imf::NO_COMPRESSION; break;
+        case ExrCompression::Rle: comp = Imf::RLE_COMPRESSION; break;
+        case ExrCompression::Zips: comp = Imf::ZIPS_COMPRESSION; break;
+        case ExrCompression::Zip: comp = Imf::ZIP_COMPRESSION; break;
+        }
+        Imf::Header header(im.width, im.height, 1.0f, Imath::V2f(0, 0), 1.0f, Imf::INCREASING_Y, comp);
+        for (const auto& [k, v] : im.strings) header.insert(k, Imf::StringAttribute(v));
+        for (const auto& [k, v] : im.floats) header.insert(k, Imf::FloatAttribute(v));
+        for (const auto& [k, v] : im.ints) header.insert(k, Imf::IntAttribute(v));
+        // Half channels are converted once into their own buffers; float channels are
+        // written in place through their stride.
+        std::vector<std::vector<Imath::half>> halves;
+        halves.reserve(im.channels.size());
+        Imf::FrameBuffer fb;
+        for (const auto& c : im.channels) {
+            if (c.half) {
+                header.channels().insert(c.name, Imf::Channel(Imf::HALF));
+                halves.emplace_back(n);
+                auto& h = halves.back();
+                for (size_t i = 0; i < n; ++i) h[i] = Imath::half(c.data[i * c.stride]);
+                fb.insert(c.name, Imf::Slice(Imf::HALF, reinterpret_cast<char*>(h.data()), sizeof(Imath::half),
+                                             sizeof(Imath::half) * im.width));
+            } else {
+                header.channels().insert(c.name, Imf::Channel(Imf::FLOAT));
+                fb.insert(c.name, Imf::Slice(Imf::FLOAT, reinterpret_cast<char*>(const_cast<float*>(c.data)),
+                                             sizeof(float) * c.stride, sizeof(float) * c.stride * im.width));
+            }
+        }
+        {
+            Imf::OutputFile out(file.tempPath().c_str(), header);
+            out.setFrameBuffer(fb);
+            out.writePixels(im.height);
+        }
+    } catch (const UserError&) {
+        throw;
+    } catch (const std::exception& e) {
+        throw UserError(path.string() + ": cannot write EXR: " + e.what());
+    }
+    file.commit();
+}
+
+ExrContents readExr(const std::filesystem::path& path) {
+    ExrContents r;
+    try {
+        Imf::InputFile in(path.c_str());
+        const Imf::Header& h = in.header();
+        const Imath::Box2i dw = h.dataWindow();
+        r.width = dw.max.x - dw.min.x + 1;
+        r.height = dw.max.y - dw.min.y + 1;
+        const size_t n = size_t(r.width) * r.height;
+        Imf::FrameBuffer fb;
+        for (auto it = h.channels().begin(); it != h.channels().end(); ++it) {
+            auto& v = r.channels[it.name()];
+            v.assign(n, 0.0f);
+            r.channelIsHalf[it.name()] = it.channel().type == Imf::HALF;
+            char* base = reinterpret_cast<char*>(v.data()) - (size_t(dw.min.x) + size_t(dw.min.y) * r.width) * sizeof(float);
+            fb.insert(it.name(), Imf::Slice(Imf::FLOAT, base, sizeof(float), sizeof(float) * r.width));
+        }
+        in.setFrameBuffer(fb);
+        in.readPixels(dw.min.y, dw.max.y);
+        for (auto it = h.begin(); it != h.end(); ++it) {
+            if (auto* s = dynamic_cast<const Imf::StringAttribute*>(&it.attribute())) r.strings[it.name()] = s->value();
+            else if (auto* f = dynamic_cast<const Imf::FloatAttribute*>(&it.attribute())) r.floats[it.name()] = f->value();
+            else if (auto* i = dynamic_cast<const Imf::IntAttribute*>(&it.attribute())) r.ints[it.name()] = i->value();
+        }
+    } catch (const std::exception& e) {
+        throw UserError(path.string() + ": cannot read EXR: " + e.what());
+    }
+    return r;
+}
+
+} // namespace dmap

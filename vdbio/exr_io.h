@@ -1,0 +1,49 @@
+// exr_io.h: OpenEXR images (scanline, one part) written atomically, and read back.
+//
+// Channels are float arrays, row-major, row 0 at the top; each is stored as half
+// or 32-bit float. Header attributes carry string, float and int metadata (render
+// time, samples, camera, dmap version). Compression: ZIP over 16 scanlines by
+// default (what vdb_render writes); OpenEXR compresses with `threads` workers.
+#pragma once
+
+#include <filesystem>
+#include <map>
+#include <string>
+#include <vector>
+
+namespace dmap {
+
+struct ExrChannel {
+    std::string name;       ///< e.g. "R", "Z", "N.X"
+    const float* data = nullptr; ///< width * height values, `stride` floats apart
+    int stride = 1;
+    bool half = true;
+};
+
+enum class ExrCompression { None, Rle, Zips, Zip };
+
+struct ExrImage {
+    int width = 0, height = 0;
+    std::vector<ExrChannel> channels;
+    std::map<std::string, std::string> strings;
+    std::map<std::string, float> floats;
+    std::map<std::string, int> ints;
+    ExrCompression compression = ExrCompression::Zip;
+};
+
+/// Writes atomically (UserError naming the path on failure; no partial file).
+void writeExr(const std::filesystem::path& path, const ExrImage& image, int threads = 0);
+
+struct ExrContents {
+    int width = 0, height = 0;
+    std::map<std::string, std::vector<float>> channels; ///< every channel as float
+    std::map<std::string, bool> channelIsHalf;
+    std::map<std::string, std::string> strings;
+    std::map<std::string, float> floats;
+    std::map<std::string, int> ints;
+};
+
+/// Reads every channel and the string/float/int attributes (UserError on failure).
+ExrContents readExr(const std::filesystem::path& path);
+
+} // namespace dmap
