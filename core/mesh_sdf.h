@@ -23,8 +23,15 @@ struct TriangleMesh {
 
 enum class SignMethod { Auto, Flood, Winding, Unsigned };
 
+/// Counts over the mesh with vertices welded by exact position (so an STL-style soup
+/// counts like the indexed mesh it describes). Edges are counted once; a boundary
+/// edge has one triangle, a non-manifold edge more than two.
 struct MeshTopology {
     uint64_t vertices = 0, triangles = 0, boundaryEdges = 0, nonmanifoldEdges = 0, components = 0;
+    uint64_t degenerateTriangles = 0; ///< triangles with a repeated (welded) vertex
+    uint64_t inconsistentEdges = 0;   ///< two-triangle edges both traversed the same way
+    uint64_t duplicateTriangles = 0;  ///< winding sign only: repeated triangles ignored
+    uint64_t flippedTriangles = 0;    ///< winding sign only: triangles re-oriented
 };
 
 struct MeshBandOptions {
@@ -46,5 +53,8 @@ struct MeshBandResult {
 MeshBandResult meshToNarrowBand(const TriangleMesh& mesh, const MeshBandOptions& options);
 
 const char* toString(SignMethod s);
+
+/// World-space bounding box of the vertices that triangles use.
+openvdb::math::BBox<openvdb::Vec3d> meshBounds(const TriangleMesh& mesh);
 
 } // namespace dmap

@@ -6,3 +6,4 @@ add_library(dmap::vdbio ALIAS dmap_vdbio)
 target_link_libraries(dmap_vdbio PUBLIC dmap_core nlohmann_json::nlohmann_json)
 # Format libraries (one line each, so parallel work does not collide):
 target_link_libraries(dmap_vdbio PRIVATE OpenEXR::OpenEXR PNG::PNG)
+target_link_libraries(dmap_vdbio PRIVATE OpenMeshCore)

@@ -1,0 +1,135 @@
+// dmap convert on mesh files through the real program (DMAP_EXE): reports and bad input.
+#include <doctest/doctest.h>
+#include <nlohmann/json.hpp>
+
+#include <sys/wait.h>
+
+#include <cmath>
+#include <cstdint>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+namespace fs = std::filesystem;
+
+namespace {
+
+struct Run {
+    int status = -1;
+    std::string err;
+};
+
+Run runDmap(const std::string& args, const fs::path& dir) {
+    const fs::path errFile = dir / "stderr.txt";
+    const std::string cmd = std::string(DMAP_EXE) + " convert " + args + " 2> " + errFile.string();
+    const int rc = std::system(cmd.c_str());
+    Run r;
+    r.status = WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
+    std::ifstream is(errFile);
+    std::stringstream ss;
+    ss << is.rdbuf();
+    r.err = ss.str();
+    return r;
+}
+
+void writeText(const fs::path& p, const std::string& s) {
+    std::ofstream os(p, std::ios::binary);
+    os << s;
+}
+
+fs::path scratch(const char* name) {
+    const fs::path d = fs::temp_directory_path() / name;
+    fs::remove_all(d);
+    fs::create_directories(d);
+    return d;
+}
+
+} // namespace
+
+TEST_CASE("dmap convert MESH: report with mesh and error blocks, stages, the written grid") {
+    const fs::path dir = scratch("dmap_test_mesh_cli");
+    const std::string cube = std::string(DMAP_SCENES_DIR) + "/fig4_polygon_cube.obj";
+    const fs::path out = dir / "cube.vdb", rep = dir / "r.json";
+    const Run r = runDmap(cube + " -o " + out.string() + " --voxel-size 1 --half-width 3 --report " + rep.string() + " --quiet", dir);
+    REQUIRE(r.status == 0);
+    CHECK(fs::exists(out));
+    std::ifstream is(rep);
+    const nlohmann::json j = nlohmann::json::parse(is);
+    CHECK(j["mesh"]["triangles"] == 12);
+    CHECK(j["mesh"]["vertices"] == 8);
+    CHECK(j["mesh"]["boundary_edges"] == 0);
+    CHECK(j["mesh"]["nonmanifold_edges"] == 0);
+    CHECK(j["mesh"]["components"] == 1);
+    CHECK(j["mesh"]["sign_method"] == "flood");
+    const auto& g = j["grids"][0];
+    CHECK(g["error"]["samples"].get<int>() >= 10000);
+    CHECK(g["error"]["max_abs_voxels"].get<double>() < 1e-3);
+    CHECK(g["error"]["sign_agreement"].get<double>() == doctest::Approx(1.0));
+    for (const char* s : {"load", "distance", "sign"}) CHECK(g["stages"].contains(s));
+    CHECK(j["stages"].contains("write"));
+
+    // --sign winding is honoured and reported.
+    const Run w = runDmap(cube + " -o " + out.string() + " --voxel-size 1 --sign winding --report " + rep.string() + " --quiet", dir);
+    REQUIRE(w.status == 0);
+    std::ifstream is2(rep);
+    CHECK(nlohmann::json::parse(is2)["mesh"]["sign_method"] == "winding");
+    fs::remove_all(dir);
+}
+
+TEST_CASE("dmap convert MESH: bad input exits 1, names the file and the problem, writes nothing") {
+    const fs::path dir = scratch("dmap_test_mesh_bad");
+    struct Case {
+        std::string file, content, expect;
+    };
+    std::string stl(80, '\0');
+    const uint32_t n = 5;
+    stl.append(reinterpret_cast<const char*>(&n), 4);
+    stl.append(size_t(50 * 3), '\0'); // 3 triangles' worth of bytes for a count of 5
+    std::string nanPly = "ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+                         "property float z\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n";
+    const float nanv = std::nanf(""), coords[9] = {nanv, 0, 0, 1, 0, 0, 0, 1, 0};
+    nanPly.append(reinterpret_cast<const char*>(coords), sizeof coords);
+    const unsigned char three = 3;
+    const int32_t idx[3] = {0, 1, 2};
+    nanPly.append(reinterpret_cast<const char*>(&three), 1);
+    nanPly.append(reinterpret_cast<const char*>(idx), sizeof idx);
+    const std::vector<Case> cases = {
+        {"empty.obj", "", "empty"},
+        {"nofaces.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\n", "no faces"},
+        {"nan.obj", "v nan 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n", "non-finite"},
+        {"inf.off", "OFF\n3 1 0\n0 0 0\ninf 0 0\n0 1 0\n3 0 1 2\n", "non-finite"},
+        {"nan.ply", nanPly, "non-finite"},
+        {"range.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n", "out of range"},
+        {"range.ply", "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+                      "element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 5\n",
+         "out of range"},
+        {"count.stl", stl, "binary STL header gives 5 triangles"},
+        {"garbage.ply.gz", "this is not gzip data", ""},
+    };
+    for (const auto& c : cases) {
+        CAPTURE(c.file);
+        const fs::path in = dir / c.file, out = dir / (c.file + ".vdb");
+        writeText(in, c.content);
+        const Run r = runDmap(in.string() + " -o " + out.string() + " --voxel-size 0.1", dir);
+        CHECK(r.status == 1);
+        CHECK(r.err.find(c.file) != std::string::npos);
+        CHECK(r.err.find(c.expect) != std::string::npos);
+        CHECK_FALSE(fs::exists(out));
+    }
+    // A band that needs more memory than the machine has: refused before allocating,
+    // and an earlier output file is left untouched.
+    const std::string cube = std::string(DMAP_SCENES_DIR) + "/fig4_polygon_cube.obj";
+    const fs::path out = dir / "keep.vdb";
+    writeText(out, "earlier");
+    const Run r = runDmap(cube + " -o " + out.string() + " --voxel-size 0.0001", dir);
+    CHECK(r.status == 1);
+    CHECK(r.err.find("fig4_polygon_cube.obj") != std::string::npos);
+    CHECK(r.err.find("memory") != std::string::npos);
+    std::ifstream is(out);
+    std::string kept;
+    is >> kept;
+    CHECK(kept == "earlier");
+    fs::remove_all(dir);
+}
