@@ -118,7 +118,12 @@ struct ObjRay {
     detail::MarchHit hit;
 };
 
-double angleDeg(const Vec3d& a, const Vec3d& b) {
+/// Angle between a unit vector and a direction of any non-zero length. (The exact
+/// normal of a box just outside a face can come back unnormalised, because
+/// openvdb's Vec3::normalize leaves vectors shorter than 1e-7 as they are.)
+double angleDeg(const Vec3d& a, const Vec3d& dir) {
+    const double len = dir.length();
+    const Vec3d b = len > 0.0 ? dir / len : dir;
     const double c = std::max(-1.0, std::min(1.0, a.dot(b)));
     return std::acos(c) * 180.0 / M_PI;
 }
@@ -246,6 +251,7 @@ std::array<double, 4> traceSample(const Context& ctx, const std::vector<std::uni
         if (log) *log << "hit " << obj.name << " t=" << s.hit.t << " world " << xw << " normal " << nw
                       << " colour " << c << " alpha " << alpha << " accumulated " << A
                       << (obj.exact ? " normal error " + std::to_string(err) + " deg" : std::string()) << "\n";
+        if (log && obj.exact) *log << "exact normal " << obj.exact->normal(xw) << " exact distance " << obj.exact->distance(xw) << "\n";
         if (A >= ctx.settings.opacityCutoff || alpha >= 1.0) break;
         s.from = s.hit.t + kRestartVoxels / s.d.length();
         s.sign = -s.hit.fromSign;
