@@ -41,6 +41,11 @@ if(DMAP_SANITIZE)
   target_link_options(dmap_options INTERFACE -fsanitize=address,undefined)
 endif()
 
+# FindOpenVDB turns BUILD_SHARED_LIBS on; dmap's own libraries are static (each
+# folder says STATIC) and the program links only the system libraries it uses, so
+# start-up does not bind symbols it never calls.
+target_link_options(dmap_options INTERFACE -Wl,--as-needed)
+
 add_subdirectory(core)
 add_subdirectory(vdbio)
 add_subdirectory(render)

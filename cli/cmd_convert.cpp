@@ -89,8 +89,10 @@ int runConvert(const ConvertArgs& a) {
                 if (exact) err = measureNanoError(*b.grid, h, exact);
                 g["memory_bytes"] = h.size();
                 nanoGrids.push_back(std::move(h));
+                b.extra.erase("error"); // measured on the float grid, not what is stored
             } else {
-                if (exact) err = measureGridError(*b.grid, b.encoding, exact);
+                // Analytic float/half grids arrive measured by the sampler itself.
+                if (exact && !b.extra.contains("error")) err = measureGridError(*b.grid, b.encoding, exact);
                 g["memory_bytes"] = b.grid->memUsage();
                 b.grid->setSaveFloatAsHalf(b.encoding == Encoding::Half);
             }
@@ -99,6 +101,7 @@ int runConvert(const ConvertArgs& a) {
                 maxErr = err->maxAbsVoxels;
             } else if (b.extra.contains("error")) {
                 g["error"] = b.extra["error"];
+                if (exact) g["error"]["bound_voxels"] = bound;
                 maxErr = b.extra["error"].value("max_abs_voxels", -1.0);
             } else {
                 g["error"] = nullptr;

@@ -4,6 +4,7 @@
 
 #include <nanovdb/NanoVDB.h>
 #include <openvdb/math/Half.h>
+#include <openvdb/math/Maps.h>
 #include <openvdb/tree/LeafManager.h>
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -25,20 +26,27 @@ struct Partial {
 template <typename MakeDecode>
 ErrorStats measure(const openvdb::FloatGrid& grid, const ExactDistance& exact,
                    MakeDecode makeDecode) {
+    using LeafT = openvdb::FloatTree::LeafNodeType;
     openvdb::tree::LeafManager<const openvdb::FloatTree> leaves(grid.tree());
     std::vector<Partial> parts(leaves.leafCount());
-    const auto& xform = grid.transform();
+    // Our grids have linear transforms: index -> world is one affine matrix,
+    // applied directly instead of through the virtual map per voxel.
+    const openvdb::Mat4d m = grid.transform().baseMap()->getAffineMap()->getMat4();
     const double vs = grid.voxelSize()[0];
     tbb::parallel_for(tbb::blocked_range<size_t>(0, leaves.leafCount(), 16),
                       [&](const tbb::blocked_range<size_t>& r) {
                           auto decode = makeDecode();
                           for (size_t i = r.begin(); i != r.end(); ++i) {
+                              const LeafT& leaf = leaves.leaf(i);
+                              const float* values = leaf.buffer().data();
+                              const openvdb::Coord origin = leaf.origin();
                               Partial p;
-                              for (auto it = leaves.leaf(i).cbeginValueOn(); it; ++it) {
-                                  const openvdb::Coord ijk = it.getCoord();
-                                  const double stored = decode(ijk, *it);
-                                  const double e =
-                                      std::abs(stored - exact(xform.indexToWorld(ijk))) / vs;
+                              for (auto it = leaf.getValueMask().beginOn(); it; ++it) {
+                                  const openvdb::Index n = it.pos();
+                                  const openvdb::Coord ijk = origin + LeafT::offsetToLocalCoord(n);
+                                  const double stored = decode(ijk, values[n]);
+                                  const Vec3d w = m.transform(Vec3d(ijk.x(), ijk.y(), ijk.z()));
+                                  const double e = std::abs(stored - exact(w)) / vs;
                                   p.sum += e;
                                   p.max = std::max(p.max, e);
                                   ++p.n;

@@ -2,10 +2,12 @@
 
 #include "errors.h"
 
+#include <openvdb/math/Half.h>
 #include <openvdb/tree/LeafNode.h>
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
+#include <algorithm>
 #include <cmath>
 #include <memory>
 #include <sstream>
@@ -45,11 +47,12 @@ struct Node1Result {
     std::vector<std::unique_ptr<LeafT>> leaves;
     std::vector<Coord> leafTiles; // interior 8^3 tiles
     uint64_t active = 0, inside = 0, evaluations = 0;
+    double errSum = 0.0, errMax = 0.0; // world units
 };
 
 template <typename Sdf>
 void fillNode1(const Sdf& sdf, const Coord& origin, double vs, double band, float background,
-               Node1Result& out) {
+               bool half, Node1Result& out) {
     const float inside = -background;
     for (int i = 0; i < kNode1Dim; i += kLeafDim)
         for (int j = 0; j < kNode1Dim; j += kLeafDim)
@@ -64,19 +67,44 @@ void fillNode1(const Sdf& sdf, const Coord& origin, double vs, double band, floa
                     continue;
                 }
                 auto leaf = std::make_unique<LeafT>(lo, background, false);
-                out.evaluations += LeafT::NUM_VOXELS;
                 uint64_t active = 0, negative = 0;
-                for (openvdb::Index n = 0; n < LeafT::NUM_VOXELS; ++n) {
-                    const Coord ijk = LeafT::offsetToLocalCoord(n) + lo;
-                    const double d = sdf.distance(Vec3d(ijk.x() * vs, ijk.y() * vs, ijk.z() * vs));
-                    if (d < 0) ++negative;
-                    if (std::abs(d) < band) {
-                        leaf->setValueOn(n, float(d));
-                        ++active;
-                    } else if (d < 0) {
-                        leaf->setValueOff(n, inside);
+                float* values = leaf->buffer().data(); // filled with +background
+                auto& mask = leaf->getValueMask();
+                // Rows of 8 voxels along z: a row whose centre is farther than its
+                // half-length (3.5 voxels) beyond the band is filled without
+                // evaluating its voxels.
+                constexpr double kRowHalf = 0.5 * (kLeafDim - 1);
+                for (int x = 0; x < kLeafDim; ++x)
+                    for (int y = 0; y < kLeafDim; ++y) {
+                        const double wx = (lo.x() + x) * vs, wy = (lo.y() + y) * vs;
+                        const double dc = sdf.distance(Vec3d(wx, wy, (lo.z() + kRowHalf) * vs));
+                        ++out.evaluations;
+                        const openvdb::Index base = LeafT::coordToOffset(lo.offsetBy(x, y, 0));
+                        if (dc - kRowHalf * vs >= band) continue; // outside: stays +background
+                        if (dc + kRowHalf * vs <= -band) {
+                            for (int z = 0; z < kLeafDim; ++z) values[base + z] = inside;
+                            negative += kLeafDim;
+                            continue;
+                        }
+                        double d[kLeafDim];
+                        sdf.distanceRowZ(wx, wy, lo.z(), vs, kLeafDim, d);
+                        out.evaluations += kLeafDim;
+                        for (int z = 0; z < kLeafDim; ++z) {
+                            if (d[z] < 0) ++negative;
+                            if (std::abs(d[z]) < band) {
+                                const float v = float(d[z]);
+                                values[base + z] = v;
+                                mask.setOn(base + z);
+                                ++active;
+                                const double stored = half ? double(float(openvdb::math::half(v))) : double(v);
+                                const double e = std::abs(stored - d[z]);
+                                out.errSum += e;
+                                out.errMax = std::max(out.errMax, e);
+                            } else if (d[z] < 0) {
+                                values[base + z] = inside;
+                            }
+                        }
                     }
-                }
                 out.inside += negative;
                 if (active == 0) {
                     // Corners of the block were in the band's reach but no centre is:
@@ -124,7 +152,7 @@ void validateBandRequest(const BBoxd& b, double vs, double halfWidth) {
 }
 
 openvdb::FloatGrid::Ptr sampleNarrowBand(const AnalyticSdf& sdf, double vs, double halfWidth,
-                                         bool threaded, BandStats* stats) {
+                                         bool threaded, BandStats* stats, bool half) {
     const BBoxd wb = sdf.bounds();
     validateBandRequest(wb, vs, halfWidth);
     checkMemoryBudget(estimateBandBytes(sdf.surfaceArea(), vs, halfWidth),
@@ -183,7 +211,7 @@ openvdb::FloatGrid::Ptr sampleNarrowBand(const AnalyticSdf& sdf, double vs, doub
     std::vector<Node1Result> results(node1Band.size());
     auto work = [&](const tbb::blocked_range<size_t>& r) {
         for (size_t n = r.begin(); n != r.end(); ++n)
-            fillNode1(sdf, node1Band[n], vs, band, background, results[n]);
+            fillNode1(sdf, node1Band[n], vs, band, background, half, results[n]);
     };
     if (threaded) tbb::parallel_for(tbb::blocked_range<size_t>(0, node1Band.size(), 1), work);
     else work(tbb::blocked_range<size_t>(0, node1Band.size()));
@@ -194,7 +222,10 @@ openvdb::FloatGrid::Ptr sampleNarrowBand(const AnalyticSdf& sdf, double vs, doub
     auto& tree = grid->tree();
     for (const auto& t : tiles) tree.addTile(t.first, t.second, -background, false);
     st.tiles = tiles.size();
+    double errSum = 0.0;
     for (auto& res : results) {
+        errSum += res.errSum;
+        st.maxErrorVoxels = std::max(st.maxErrorVoxels, res.errMax / vs);
         for (const Coord& c : res.leafTiles) tree.addTile(1, c, -background, false);
         st.tiles += res.leafTiles.size();
         for (auto& leaf : res.leaves) {
@@ -205,6 +236,7 @@ openvdb::FloatGrid::Ptr sampleNarrowBand(const AnalyticSdf& sdf, double vs, doub
         st.insideVoxels += res.inside;
         st.evaluations += res.evaluations;
     }
+    st.meanErrorVoxels = st.activeVoxels ? errSum / vs / double(st.activeVoxels) : 0.0;
     if (st.insideVoxels == 0) {
         tree.clear();
         st = BandStats{0, 0, 0, 0, st.evaluations};

@@ -29,6 +29,10 @@ struct BandStats {
     uint64_t insideVoxels = 0; ///< voxel centres with d < 0, counting interior tiles
     uint64_t tiles = 0;        ///< interior tiles of any level
     uint64_t evaluations = 0;  ///< SDF evaluations made (the cost measure)
+    /// |stored - exact| over all active voxels, in voxels, measured while sampling:
+    /// stored is float(d), or half(float(d)) when the grid will be saved as half.
+    double maxErrorVoxels = 0.0;
+    double meanErrorVoxels = 0.0;
 };
 
 /// Upper-bound style estimate of the memory a band needs, from the surface area,
@@ -43,8 +47,9 @@ void validateBandRequest(const BBoxd& worldBounds, double voxelSize, double half
 /// centre lies inside the shape the grid is returned empty (stats.insideVoxels == 0);
 /// the caller decides how to warn. Throws ResourceError if the estimate exceeds the
 /// memory budget.
+/// `halfStorage` measures the error as the grid will be stored with half floats.
 openvdb::FloatGrid::Ptr sampleNarrowBand(const AnalyticSdf& sdf, double voxelSize,
                                          double halfWidthVoxels, bool threaded = true,
-                                         BandStats* stats = nullptr);
+                                         BandStats* stats = nullptr, bool halfStorage = false);
 
 } // namespace dmap

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <sstream>
+#include <type_traits>
 
 namespace dmap {
 namespace {
@@ -156,28 +157,25 @@ AnalyticSdf::AnalyticSdf(const ShapeParams& params) : mParams(params), mKind(int
     }
 }
 
-double AnalyticSdf::distance(const Vec3d& p) const {
-    switch (mKind) {
-    case kSphere: {
-        const auto& s = std::get<Sphere>(mParams);
+template <int Kind>
+double AnalyticSdf::distanceK(const Vec3d& p) const {
+    if constexpr (Kind == kSphere) {
+        const auto& s = *std::get_if<Sphere>(&mParams);
         return (p - s.center).length() - s.radius;
-    }
-    case kTorus: {
-        const auto& t = std::get<Torus>(mParams);
+    } else if constexpr (Kind == kTorus) {
+        const auto& t = *std::get_if<Torus>(&mParams);
         const Vec3d q = p - t.center;
         const double h = q.dot(mAxis);
         const double rho = (q - mAxis * h).length();
         return std::hypot(rho - t.majorRadius, h) - t.minorRadius;
-    }
-    case kBox: {
-        const auto& b = std::get<Box>(mParams);
+    } else if constexpr (Kind == kBox) {
+        const auto& b = *std::get_if<Box>(&mParams);
         const Vec3d l = mWorldToLocal * (p - b.center);
         const Vec3d q(std::abs(l[0]) - mHalf[0], std::abs(l[1]) - mHalf[1], std::abs(l[2]) - mHalf[2]);
         const Vec3d o(std::max(q[0], 0.0), std::max(q[1], 0.0), std::max(q[2], 0.0));
         return o.length() + std::min(std::max(q[0], std::max(q[1], q[2])), 0.0);
-    }
-    default: {
-        const auto& h = std::get<Tetrahedron>(mParams);
+    } else {
+        const auto& h = *std::get_if<Tetrahedron>(&mParams);
         const Vec3d l = mWorldToLocal * (p - h.center);
         double planeMax = -1e300;
         for (int i = 0; i < 4; ++i) planeMax = std::max(planeMax, l.dot(mFaceN[i]) - mInradius);
@@ -188,6 +186,37 @@ double AnalyticSdf::distance(const Vec3d& p) const {
                                                   mVerts[(i + 3) % 4]));
         return d;
     }
+}
+
+double AnalyticSdf::distance(const Vec3d& p) const {
+    switch (mKind) {
+    case kSphere: return distanceK<kSphere>(p);
+    case kTorus: return distanceK<kTorus>(p);
+    case kBox: return distanceK<kBox>(p);
+    default: return distanceK<kTetra>(p);
+    }
+}
+
+void AnalyticSdf::distanceRowZ(double x, double y, int k0, double vs, int n, double* out) const {
+    auto row = [&](auto kind) {
+        constexpr int K = decltype(kind)::value;
+        for (int i = 0; i < n; ++i) out[i] = distanceK<K>(Vec3d(x, y, (k0 + i) * vs));
+    };
+    switch (mKind) {
+    case kSphere: {
+        // Sphere rows share x^2 + y^2; only z changes.
+        const auto& s = *std::get_if<Sphere>(&mParams);
+        const double dx = x - s.center[0], dy = y - s.center[1];
+        const double xy = dx * dx + dy * dy;
+        for (int i = 0; i < n; ++i) {
+            const double dz = (k0 + i) * vs - s.center[2];
+            out[i] = std::sqrt(xy + dz * dz) - s.radius;
+        }
+        break;
+    }
+    case kTorus: row(std::integral_constant<int, kTorus>()); break;
+    case kBox: row(std::integral_constant<int, kBox>()); break;
+    default: row(std::integral_constant<int, kTetra>()); break;
     }
 }
 

@@ -65,6 +65,9 @@ public:
     /// Exact signed distance in world units.
     double distance(const Vec3d& p) const;
     double operator()(const Vec3d& p) const { return distance(p); }
+    /// distance() at the n points (x, y, (k0 + i) * vs), i = 0..n-1 (a row of voxel
+    /// centres along z, bit-identical to calling distance() on each); one dispatch.
+    void distanceRowZ(double x, double y, int k0, double vs, int n, double* out) const;
     /// Unit outward gradient of distance() at p (exact surface normal on the surface).
     Vec3d normal(const Vec3d& p) const;
     /// Tight world-space bounding box of the solid.
@@ -76,6 +79,8 @@ public:
     const ShapeParams& params() const { return mParams; }
 
 private:
+    template <int Kind> double distanceK(const Vec3d& p) const;
+
     ShapeParams mParams;
     int mKind = 0;
     Mat3d mLocalToWorld = Mat3d::identity(); // rotation

@@ -10,7 +10,7 @@ trap 'rm -rf "$work"' EXIT
 cd "$work"
 # vdb_tool's dim=512 spans the sphere plus its band: voxel = 2 r / (dim - 2 width) = 1/253.
 cat > sphere.json <<'JSON'
-{ "objects": [ { "name": "sphere", "voxel_size": 0.003952569169960474, "half_width": 3,
+{ "objects": [ { "name": "sphere", "voxel_size": 0.003952569328248501, "half_width": 3,
                  "source": { "sphere": { "center": [0, 0, 0], "radius": 1 } } } ] }
 JSON
 vdb_tool -sphere dim=512 radius=1 width=3 -write peer.vdb >/dev/null

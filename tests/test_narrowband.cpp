@@ -1,6 +1,7 @@
 // Narrow-band sampling: exact values, complete band, inside/outside anywhere,
 // determinism, cost that grows with area, stiff and extreme cases.
 #include "core/errors.h"
+#include "core/error_metrics.h"
 #include "core/narrowband.h"
 
 #include <doctest/doctest.h>
@@ -183,4 +184,19 @@ TEST_CASE("invalid requests are refused before any allocation") {
                          doctest::Contains("memory"), ResourceError);
     CHECK_THROWS_WITH_AS(sampleNarrowBand(AnalyticSdf(Sphere{Vec3d(1e12), 1.0}), 1.0, 3.0),
                          doctest::Contains("index coordinates"), UserError);
+}
+
+TEST_CASE("the error measured while sampling equals an independent measurement") {
+    AnalyticSdf s(Box{Vec3d(0.1), Vec3d(30.0), Vec3d(45, 45, 0)});
+    for (bool half : {false, true}) {
+        BandStats st;
+        auto g = sampleNarrowBand(s, 0.9, 3.0, true, &st, half);
+        const ErrorStats e = measureGridError(*g, half ? Encoding::Half : Encoding::Float,
+                                              [&](const Vec3d& p) { return s.distance(p); });
+        CHECK(e.samples == st.activeVoxels);
+        CHECK(st.maxErrorVoxels == doctest::Approx(e.maxAbsVoxels).epsilon(1e-12));
+        CHECK(st.meanErrorVoxels == doctest::Approx(e.meanAbsVoxels).epsilon(1e-9));
+        CHECK(st.maxErrorVoxels > 0.0);
+        CHECK(st.maxErrorVoxels <= errorBoundVoxels(half ? Encoding::Half : Encoding::Float, 3.0, 0.9));
+    }
 }

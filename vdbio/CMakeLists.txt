@@ -1,7 +1,7 @@
 # dmap::vdbio: every file format (grids, scenes, meshes, masks, images) and the
 # scene-object builder that reads them. Every .cpp in this folder belongs to it.
 file(GLOB DMAP_VDBIO_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
-add_library(dmap_vdbio ${DMAP_VDBIO_SOURCES})
+add_library(dmap_vdbio STATIC ${DMAP_VDBIO_SOURCES})
 add_library(dmap::vdbio ALIAS dmap_vdbio)
 target_link_libraries(dmap_vdbio PUBLIC dmap_core nlohmann_json::nlohmann_json)
 # Format libraries (one line each, so parallel work does not collide):

@@ -30,7 +30,14 @@ BuiltObject buildAnalytic(const SceneObject& o, const ShapeParams& shape, const 
     b.voxelSize = resolveVoxelSize(o, opt, b.exact->bounds());
     b.sourceDescription = b.exact->describe();
     BandStats st;
-    b.grid = sampleNarrowBand(*b.exact, b.voxelSize, b.halfWidth, opt.threaded, &st);
+    b.grid = sampleNarrowBand(*b.exact, b.voxelSize, b.halfWidth, opt.threaded, &st,
+                              b.encoding == Encoding::Half);
+    if (b.encoding == Encoding::Float || b.encoding == Encoding::Half) {
+        // The sampler compared every stored active value with the exact distance.
+        b.extra["error"] = {{"max_abs_voxels", st.maxErrorVoxels},
+                            {"mean_abs_voxels", st.meanErrorVoxels},
+                            {"samples", st.activeVoxels}};
+    }
     b.grid->setName(b.name);
     if (st.insideVoxels == 0) {
         std::ostringstream s;

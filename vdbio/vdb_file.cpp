@@ -5,6 +5,7 @@
 
 #include <nanovdb/util/IO.h>
 #include <openvdb/io/File.h>
+#include <openvdb/io/Stream.h>
 
 #include <fstream>
 #include <mutex>
@@ -35,7 +36,11 @@ void writeVdb(const std::filesystem::path& path, const openvdb::GridPtrVec& grid
     AtomicFile out(path);
     try {
         openvdb::io::File file(out.tempPath().string());
-        file.setCompression(openvdb::io::COMPRESS_ACTIVE_MASK | openvdb::io::COMPRESS_BLOSC);
+        // Active-mask compression only: inactive values are dropped (they are
+        // +-background), active floats barely compress (22 vs 23 MB for the 4.8M
+        // voxel sphere) and Blosc/zip would more than double the write time
+        // (docs/performance.md). Every VDB reader takes this mode.
+        file.setCompression(openvdb::io::COMPRESS_ACTIVE_MASK);
         file.write(grids);
         file.close();
     } catch (const openvdb::Exception& e) {
@@ -61,15 +66,21 @@ openvdb::GridPtrVec readVdb(const std::filesystem::path& path) {
     std::error_code ec;
     if (!std::filesystem::is_regular_file(path, ec))
         throw UserError(path.string() + ": no such file");
+    std::ifstream in(path, std::ios::binary);
+    if (!in) throw UserError(path.string() + ": cannot open the file");
+    openvdb::GridPtrVecPtr grids;
     try {
-        openvdb::io::File file(path.string());
-        file.open(/*delayLoad=*/false);
-        openvdb::GridPtrVecPtr grids = file.getGrids();
-        file.close();
-        return grids ? *grids : openvdb::GridPtrVec{};
+        // io::Stream over our own stream, so a short read (a truncated file, which
+        // io::File can return as a silently incomplete grid) is detected below.
+        openvdb::io::Stream stream(in, /*delayLoad=*/false);
+        grids = stream.getGrids();
     } catch (const std::exception& e) {
         throw UserError(path.string() + ": not a readable OpenVDB file (" + e.what() + ")");
     }
+    if (in.fail())
+        throw UserError(path.string() + ": the file ends early (truncated or damaged); it holds " +
+                        std::to_string(std::filesystem::file_size(path, ec)) + " bytes");
+    return grids ? *grids : openvdb::GridPtrVec{};
 }
 
 std::vector<NanoHandle> readNvdb(const std::filesystem::path& path) {

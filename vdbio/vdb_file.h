@@ -1,7 +1,7 @@
 // vdb_file.h: .vdb (OpenVDB) and .nvdb (NanoVDB) files, written atomically.
 //
-// .vdb: float grids, optionally half-float storage; Blosc + active-mask
-// compression (Blender, Houdini and vdb_tool read it). .nvdb: NanoVDB float,
+// .vdb: float grids, optionally half-float storage; active-mask compression
+// (inactive values dropped; Blender, Houdini and vdb_tool read it). .nvdb: NanoVDB float,
 // Fp16 or Fp8 grids, uncompressed. Metadata on written grids follows DESIGN.md
 // (dmap:version, dmap:source, dmap:half_width, dmap:max_error); .nvdb files keep
 // name, class and transform only (NanoVDB 10 has no free-form metadata).
