@@ -221,7 +221,8 @@ public:
                 }
             } else {
                 const nanovdb::Coord v(int(std::floor(p[0] + 0.5)), int(std::floor(p[1] + 0.5)), int(std::floor(p[2] + 0.5)));
-                const double dv = value(v);
+                // The nearest voxel is usually in the same leaf: read it there, no tree walk.
+                const double dv = (v & ~int(LeafT::MASK)) == leaf->origin() ? double(leaf->getValue(v)) * mInvVs : value(v);
                 const double a = signOf(dv) == s0 ? std::abs(dv) - 2.0 * mQuant : -1.0;
                 if (a * a > 0.75 + 1e-12 && a > 0.0) {
                     const Vec3d pv = p - Vec3d(v[0], v[1], v[2]);

@@ -12,5 +12,6 @@ for scene in "$here"/*.json; do
   echo "== $name"
   "$dmap" convert "$scene" -o "$out/$name.vdb" --report "$out/$name.convert.json"
   "$dmap" info "$out/$name.vdb"
+  "$dmap" render "$scene" -o "$out/$name.exr" --png "$out/$name.png" --report "$out/$name.render.json"
 done
 echo "main job: outputs in $out"
