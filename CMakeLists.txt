@@ -33,8 +33,7 @@ find_package(ZLIB REQUIRED)
 # Warnings and sanitizer flags live on an INTERFACE target every dmap target links.
 add_library(dmap_options INTERFACE)
 target_compile_options(dmap_options INTERFACE -Wall -Wextra -Wno-deprecated-declarations)
-target_compile_definitions(dmap_options INTERFACE DMAP_VERSION="${PROJECT_VERSION}"
-  DMAP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+target_compile_definitions(dmap_options INTERFACE DMAP_VERSION="${PROJECT_VERSION}")
 if(DMAP_SANITIZE)
   target_compile_options(dmap_options INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer
     -fno-sanitize-recover=undefined)
