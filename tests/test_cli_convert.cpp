@@ -142,3 +142,21 @@ TEST_CASE("a truncated .vdb is refused, not crashed on") {
     CHECK(r.status == 1);
     CHECK(r.output.find("cut.vdb") != std::string::npos);
 }
+
+TEST_CASE("command-line overrides and re-encoding an existing grid") {
+    TempDir t;
+    writeText(t / "s.json", kSphere);
+    REQUIRE(runDmap("convert " + (t / "s.json") + " -o " + (t / "r.vdb") + " --resolution 64 --half-width 2.5 --report " +
+                    (t / "r.json")).status == 0);
+    const auto g = readJson(t / "r.json")["grids"][0];
+    CHECK(g["voxel_size"].get<double>() == doctest::Approx(24.0 / 64.0)); // diameter 24 over 64 voxels
+    CHECK(g["half_width"].get<double>() == 2.5);
+    // A .vdb input is re-encoded: its grid, as fp8 in a .nvdb; no exact source, so error is null.
+    const auto r = runDmap("convert " + (t / "r.vdb") + " -o " + (t / "r.nvdb") + " --encoding fp8 --report " + (t / "n.json"));
+    REQUIRE(r.status == 0);
+    const auto n = readJson(t / "n.json")["grids"][0];
+    CHECK(n["encoding"] == "fp8");
+    CHECK(n["active_voxels"] == g["active_voxels"]);
+    CHECK(n["error"].is_null());
+    CHECK(runDmap("convert " + (t / "r.vdb") + " -o " + (t / "r.vdb")).status == 1); // would overwrite its input
+}
