@@ -158,6 +158,10 @@ Vec3d estimateGradient(const Tracer& tr, const RenderObject& obj, const Vec3d& p
                 best = c;
             }
         }
+        if (bestDev > kFallbackAcceptTolerance) {
+            if (log) *log << "  fallback rejected (best one-sided |g|-1 = " << bestDev << ")\n";
+            return g;
+        }
         if (log) *log << "  fallback one-sided " << best << "\n";
         return best;
     }

@@ -39,6 +39,12 @@ namespace dmap {
 /// of radius 3 voxels, the smallest in the paper's figures); edges and corners
 /// drop to about 0.7.
 constexpr double kIrregularGradientTolerance = 0.1;
+/// The one-sided fallback is accepted only if its gradient magnitude is this close
+/// to 1: on the flat side of an edge exact distances give |grad| = 1 to rounding,
+/// while on strongly curved smooth surfaces (spheres of radius 1.5-2 voxels, whose
+/// central differences also drop below 0.9) no one-sided choice comes that close
+/// and the central difference is the better estimate.
+constexpr double kFallbackAcceptTolerance = 0.02;
 /// The trilinear zero crossing is refined until the bracket is this small (voxels).
 constexpr double kRootToleranceVoxels = 1e-6;
 

@@ -101,7 +101,7 @@ TEST_CASE("irregular hits on the off-axis cube: flagged near edges, fallback low
     const double mWith = sumWith / nEdge, mWithout = sumWithout / nEdge;
     MESSAGE("edge pixels " << nEdge << ": mean normal error " << mWithout << " deg central, " << mWith << " deg with fallback; "
             "irregular fraction " << double(with.stats.objects[0].irregular) / with.stats.objects[0].hits);
-    CHECK(mWith < 0.7 * mWithout); // measured: 17.2 deg central, 9.6 deg with the fallback
+    CHECK(mWith < 0.7 * mWithout); // measured: 17.2 deg central, 10.8 deg with the fallback
     CHECK(with.stats.objects[0].irregular > 0);
     CHECK(with.stats.objects[0].irregular == without.stats.objects[0].irregular);
     CHECK(flaggedFar == 0);           // flat faces away from edges are regular
