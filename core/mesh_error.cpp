@@ -51,7 +51,7 @@ MeshErrorStats measureMeshBandError(const openvdb::FloatGrid& grid, const Triang
     st.meanAbsVoxels = sum / double(samples.size());
     if (measureSign) {
         st.signAgreement = double(agreeCount) / double(samples.size());
-        st.signReference = exact ? "exact" : "hierarchical beta 6";
+        st.signReference = exact ? "exact" : "hierarchical beta 4";
     }
     return st;
 }

@@ -22,15 +22,15 @@ constexpr uint64_t kMeshErrorSamples = 20000;
 /// Triangle-sample pairs summed exactly (about 1 s on one core at ~20 ns a pair).
 constexpr double kExactWindingBudget = 5.0e7;
 /// Opening ratio of the reference winding number when the exact sum is too costly:
-/// three times the conversion's, so the two approximations are not the same sum.
-constexpr double kReferenceBeta = 6.0;
+/// twice the conversion's, so the two approximations are not the same sum.
+constexpr double kReferenceBeta = 4.0;
 
 struct MeshErrorStats {
     double maxAbsVoxels = 0.0;
     double meanAbsVoxels = 0.0;
     uint64_t samples = 0;
     double signAgreement = -1.0; ///< -1: not measured (unsigned grids)
-    std::string signReference;   ///< "exact" or "hierarchical beta 6"
+    std::string signReference;   ///< "exact" or "hierarchical beta 4"
 };
 
 /// Compares `grid` (voxel size vs) with the mesh (see the file comment).

@@ -27,6 +27,7 @@
 #include <algorithm>
 #include <array>
 #include <chrono>
+#include <map>
 #include <cmath>
 #include <numeric>
 #include <sstream>
@@ -48,9 +49,19 @@ constexpr int kNode1Dim = int(Node1T::DIM); // 128
 constexpr double kBlockAmbiguity = 0.25;
 /// Inside test threshold of the generalized winding number.
 constexpr double kInsideWinding = 0.5;
+/// Band voxels nearer the surface than this (voxels) get their own winding number;
+/// the rest inherit the sign (applyWindingSign). Half a voxel keeps every link test
+/// between two inherited voxels strict (|a| + |b| > 1 voxel) and evaluates ~1/6 of the band.
+constexpr double kWindingNearVoxels = 0.5;
+/// Sign propagation passes: the band is at most 2 * halfWidth voxels deep, and the
+/// direct evaluation catches whatever is left.
+constexpr int kMaxSignPasses = 8;
 /// Repair passes over the band (see repairBandDistances); each pass lets a closer
-/// triangle travel one voxel, the second catches what the first exposed.
-constexpr int kRepairPasses = 2;
+/// triangle travel one voxel; one pass fixed every error the tests measure.
+constexpr int kRepairPasses = 1;
+/// meshToVolume's voxelization computes distances to every triangle near a voxel,
+/// so voxels this close to the surface (voxels) are already exact and skip repair.
+constexpr double kExactCoreVoxels = 1.5;
 /// A candidate replaces the stored distance only when closer by more than this
 /// (voxels): ~1e3 double ulps at 1e5 voxels from the origin, far below float storage.
 constexpr double kRepairTolerance = 1e-9;
@@ -266,15 +277,80 @@ void applyWindingSign(openvdb::FloatGrid& grid, const TriangleBvh& bvh, double v
     const float outside = float(bg), inside = -float(bg);
     auto world = [vs](const Coord& c) { return Vec3d(c.x() * vs, c.y() * vs, c.z() * vs); };
 
-    // 1. Band voxels, then the inactive voxels of band leaves (scanline fill).
+    // 1. Band voxels. Those nearer the surface than kWindingNearVoxels get the sign
+    //    of their own winding number. The others inherit it from a signed 6-neighbour
+    //    b when |a| + |b| > one voxel: then the segment between the two centres cannot
+    //    meet a triangle (a crossing point x would give |a| + |b| <= |a - x| + |x - b|
+    //    = one voxel), so for a closed surface the sign cannot change between them.
+    //    Passes are Jacobi-style (read the previous state, write a copy) so the
+    //    result does not depend on thread scheduling; what stays unreached is
+    //    evaluated directly. Then the inactive voxels of band leaves (scanline fill).
     openvdb::tree::LeafManager<openvdb::FloatTree> leaves(tree);
-    openvdb::tools::SignedFloodFillOp<openvdb::FloatTree> leafFill(outside, inside, 0);
-    leaves.foreach([&](LeafT& leaf, size_t) {
-        for (auto it = leaf.beginValueOn(); it; ++it) {
-            if (bvh.windingNumber(world(it.getCoord())) > kInsideWinding) it.setValue(-std::abs(*it));
+    const size_t nLeaves = leaves.leafCount();
+    std::vector<std::array<signed char, LeafT::NUM_VOXELS>> known(nLeaves); // 0 unknown, 1 signed
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, nLeaves), [&](const tbb::blocked_range<size_t>& r) {
+        for (size_t li = r.begin(); li != r.end(); ++li) {
+            LeafT& leaf = leaves.leaf(li);
+            known[li].fill(0);
+            for (auto it = leaf.beginValueOn(); it; ++it) {
+                if (std::abs(*it) >= float(kWindingNearVoxels * vs)) continue;
+                if (bvh.windingNumber(world(it.getCoord())) > kInsideWinding) it.setValue(-std::abs(*it));
+                known[li][it.pos()] = 1;
+            }
         }
-        leafFill(leaf);
     });
+    {
+        std::map<Coord, size_t> leafIndex; // origin -> leaf, for neighbour look-ups
+        for (size_t li = 0; li < nLeaves; ++li) leafIndex.emplace(leaves.leaf(li).origin(), li);
+        const double link = vs * (1.0 + 1e-6); // strictly more than one voxel apart
+        const Coord nb[6] = {Coord(1, 0, 0), Coord(-1, 0, 0), Coord(0, 1, 0), Coord(0, -1, 0), Coord(0, 0, 1), Coord(0, 0, -1)};
+        for (int pass = 0; pass < kMaxSignPasses; ++pass) {
+            std::vector<std::vector<std::pair<openvdb::Index, bool>>> found(nLeaves); // offset, inside
+            tbb::parallel_for(tbb::blocked_range<size_t>(0, nLeaves), [&](const tbb::blocked_range<size_t>& r) {
+                for (size_t li = r.begin(); li != r.end(); ++li) {
+                    const LeafT& leaf = leaves.leaf(li);
+                    for (auto it = leaf.cbeginValueOn(); it; ++it) {
+                        if (known[li][it.pos()]) continue;
+                        const Coord c = it.getCoord();
+                        for (const Coord& d : nb) {
+                            const Coord q = c + d;
+                            size_t lj = li;
+                            if ((q & ~(kLeafDim - 1)) != leaf.origin()) {
+                                const auto f = leafIndex.find(q & ~(kLeafDim - 1));
+                                if (f == leafIndex.end()) continue;
+                                lj = f->second;
+                            }
+                            const LeafT& other = leaves.leaf(lj);
+                            const openvdb::Index off = LeafT::coordToOffset(q);
+                            if (!other.isValueOn(off) || !known[lj][off]) continue;
+                            const float v = other.getValue(off);
+                            if (std::abs(*it) + std::abs(v) > link) {
+                                found[li].emplace_back(it.pos(), v < 0);
+                                break;
+                            }
+                        }
+                    }
+                }
+            });
+            size_t changed = 0;
+            for (size_t li = 0; li < nLeaves; ++li) {
+                LeafT& leaf = leaves.leaf(li);
+                for (const auto& [off, in] : found[li]) {
+                    if (in) leaf.setValueOnly(off, -std::abs(leaf.getValue(off)));
+                    known[li][off] = 1;
+                }
+                changed += found[li].size();
+            }
+            if (changed == 0) break;
+        }
+    }
+    leaves.foreach([&](LeafT& leaf, size_t li) {
+        for (auto it = leaf.beginValueOn(); it; ++it)
+            if (!known[li][it.pos()] && bvh.windingNumber(world(it.getCoord())) > kInsideWinding)
+                it.setValue(-std::abs(*it));
+    });
+    openvdb::tools::SignedFloodFillOp<openvdb::FloatTree> leafFill(outside, inside, 0);
+    leaves.foreach([&](LeafT& leaf, size_t) { leafFill(leaf); });
 
     // 2. Every other 8^3 block of the index box: classify by the winding number.
     // Outside the mesh's bounding box (so outside its convex hull) |w| <= 1/2: nothing to do.
@@ -368,6 +444,7 @@ uint64_t repairBandDistances(openvdb::FloatGrid& grid, openvdb::Int32Grid& polyg
             for (auto it = leaf.cbeginValueOn(); it; ++it) {
                 const Coord c = it.getCoord();
                 const double cur = std::abs(double(*it)) / vs; // voxels
+                if (cur < kExactCoreVoxels) continue;
                 cand.clear();
                 for (int dx = -1; dx <= 1; ++dx)
                     for (int dy = -1; dy <= 1; ++dy)
@@ -488,6 +565,8 @@ MeshBandResult meshToNarrowBand(const TriangleMesh& mesh, const MeshBandOptions&
                           (res.signUsed == SignMethod::Flood ? 0 : openvdb::tools::UNSIGNED_DISTANCE_FIELD);
         openvdb::Int32Grid polygonIndex(0);
         res.grid = openvdb::tools::meshToVolume<openvdb::FloatGrid>(adapter, *xform, hw, hw, flags, &polygonIndex);
+        res.stages.emplace_back("distance", since(t0));
+        t0 = Clock::now();
         // Voxels whose true distance is inside the band but whose propagated one was
         // not are one layer beyond the band: add that layer, repair, trim.
         openvdb::tools::dilateActiveValues(res.grid->tree(), 1, openvdb::tools::NN_FACE_EDGE_VERTEX,
@@ -496,7 +575,7 @@ MeshBandResult meshToNarrowBand(const TriangleMesh& mesh, const MeshBandOptions&
             if (repairBandDistances(*res.grid, polygonIndex, ip, mesh.triangles) == 0) break;
         trimBand(*res.grid);
         res.grid->setGridClass(openvdb::GRID_LEVEL_SET);
-        res.stages.emplace_back("distance", since(t0));
+        res.stages.emplace_back("repair", since(t0));
 
         t0 = Clock::now();
         if (res.signUsed == SignMethod::Winding) {

@@ -7,6 +7,8 @@ build=${1:-$here/../build}
 out=${2:-$here/../out}
 dmap="$build/dmap"
 mkdir -p "$out"
+# The bunny PLY is committed (70 KB); regenerate it from npm if it is missing.
+[ -f "$here/bunny.ply" ] || /usr/bin/python3 "$here/../tests/make_bunny.py" "$here/bunny.ply"
 for scene in "$here"/*.json; do
   name=$(basename "$scene" .json)
   echo "== $name"

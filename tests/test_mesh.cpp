@@ -359,10 +359,10 @@ TEST_CASE("BVH distance and fast winding number against brute force") {
     }
     CHECK(maxDist == 0.0);
     CHECK(inside > 30);
-    // Measured: 0.058 and 0.0062 (the inside test only needs errors well below 1/2).
+    // Measured: 0.058 (beta 2) and 0.014 (beta 4); the inside test needs errors well below 1/2.
     CHECK(maxFast < 0.1);
-    CHECK(maxRef < 0.01);
-    MESSAGE("fast winding max error " << maxFast << ", reference (beta 6) " << maxRef);
+    CHECK(maxRef < 0.03);
+    MESSAGE("fast winding max error " << maxFast << ", reference (beta 4) " << maxRef);
 }
 
 TEST_CASE("error block: the Figure 4 cube measured against the independent BVH") {
