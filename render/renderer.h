@@ -35,9 +35,8 @@
 namespace dmap {
 
 /// Gradient magnitudes (voxel per voxel) further than this from 1 flag a hit as
-/// irregular. A smooth surface sampled exactly stays within about 0.03 (a sphere
-/// of radius 3 voxels, the smallest in the paper's figures); edges and corners
-/// drop to about 0.7.
+/// irregular. No hit on a sphere of radius 3 voxels exceeds it (tested); a face
+/// point a voxels from a cube edge has |g| = sqrt(2 + 2a^2) / 2, 0.71 at the edge.
 constexpr double kIrregularGradientTolerance = 0.1;
 /// The one-sided fallback is accepted only if its gradient magnitude is this close
 /// to 1: on the flat side of an edge exact distances give |grad| = 1 to rounding,
