@@ -160,6 +160,15 @@ public:
 
     const GridT& grid() const { return mGrid; }
 
+    /// True if no cell touching this leaf can hold a zero for a ray of sign s0: all
+    /// its values keep that sign at least kMinLeapValueVoxels from zero (the leaf's
+    /// stored min/max; grids written without statistics have min = max = 0 and are
+    /// never leapt this way).
+    bool leafIsClear(const LeafT& leaf, int s0) const {
+        return s0 > 0 ? double(leaf.minimum()) * mInvVs >= kMinLeapValueVoxels
+                      : double(leaf.maximum()) * mInvVs <= -kMinLeapValueVoxels;
+    }
+
     /// Stored distance at a voxel, in voxels.
     double value(const nanovdb::Coord& c) const { return double(mAcc.getValue(c)) * mInvVs; }
 
@@ -219,6 +228,14 @@ public:
                     t = std::max(te, t) + nudge;
                     continue;
                 }
+            } else if (leafIsClear(*leaf, s0)) {
+                // A leaf of the outer band (or deep inside): leap it like a tile.
+                const Vec3d blo(leaf->origin()[0], leaf->origin()[1], leaf->origin()[2]);
+                const double te = boxExit(o, d, blo, blo + Vec3d(8.0));
+                if (log) *log << "  leap  t=" << t << " clear leaf at " << leaf->origin()[0] << "," << leaf->origin()[1]
+                              << "," << leaf->origin()[2] << " -> t=" << te << "\n";
+                t = std::max(te, t) + nudge;
+                continue;
             } else {
                 const nanovdb::Coord v(int(std::floor(p[0] + 0.5)), int(std::floor(p[1] + 0.5)), int(std::floor(p[2] + 0.5)));
                 // The nearest voxel is usually in the same leaf: read it there, no tree walk.
@@ -303,7 +320,8 @@ private:
     static constexpr double kRootTolVoxels = 1e-6; // == kRootToleranceVoxels (renderer.h)
 
     /// 3D DDA over the 16^3 child slots (8^3 voxels each) of one lower node, from t
-    /// to the first slot that holds a leaf or an unsafe tile, or out of the node.
+    /// to the first slot that holds a leaf that is not clear or an unsafe tile, or
+    /// out of the node.
     /// Costs a bit test per 8 voxels instead of a tree lookup.
     double leapLower(const LowerT& node, const Vec3d& o, const Vec3d& d, double t, double t1, int s0,
                      double nudge) const {
@@ -331,9 +349,12 @@ private:
         double tEntry = t;
         for (int guard = 0; guard < 64; ++guard) {
             const uint32_t n = (uint32_t(s[0]) << 8) | (uint32_t(s[1]) << 4) | uint32_t(s[2]);
-            if (data->isChild(n)) return std::max(tEntry + nudge, t);
-            const double v = double(data->getValue(n));
-            if (!(signOf(v) == s0 && std::abs(v) * mInvVs >= kMinLeapValueVoxels)) return std::max(tEntry + nudge, t);
+            if (data->isChild(n)) {
+                if (!leafIsClear(*data->getChild(n), s0)) return std::max(tEntry + nudge, t);
+            } else {
+                const double v = double(data->getValue(n));
+                if (!(signOf(v) == s0 && std::abs(v) * mInvVs >= kMinLeapValueVoxels)) return std::max(tEntry + nudge, t);
+            }
             const int a = tMax[0] < tMax[1] ? (tMax[0] < tMax[2] ? 0 : 2) : (tMax[1] < tMax[2] ? 1 : 2);
             tEntry = tMax[a];
             if (tEntry > t1) return tEntry;
