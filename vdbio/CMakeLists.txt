@@ -7,3 +7,9 @@ target_link_libraries(dmap_vdbio PUBLIC dmap_core nlohmann_json::nlohmann_json)
 # Format libraries (one line each, so parallel work does not collide):
 target_link_libraries(dmap_vdbio PRIVATE OpenEXR::OpenEXR PNG::PNG)
 target_link_libraries(dmap_vdbio PRIVATE OpenMeshCore)
+# NIfTI-1 masks (Debian's libnifti2-dev; its CMake config references a missing
+# /usr/lib/libznz.so.3.0.0 on Debian 12, so the libraries are found directly).
+find_library(DMAP_NIFTIIO niftiio REQUIRED)
+find_library(DMAP_ZNZ znz REQUIRED)
+target_include_directories(dmap_vdbio PRIVATE /usr/include/nifti)
+target_link_libraries(dmap_vdbio PRIVATE ${DMAP_NIFTIIO} ${DMAP_ZNZ} ZLIB::ZLIB)

@@ -1,0 +1,631 @@
+#include "surface_nets.h"
+
+#include "errors.h"
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+#include <stdexcept>
+#include <unordered_map>
+
+namespace dmap {
+namespace {
+
+// Corner b of a cube sits at offset (b & 1, (b >> 1) & 1, (b >> 2) & 1) from its min corner.
+inline std::array<int, 3> cornerOffset(int b) { return {b & 1, (b >> 1) & 1, (b >> 2) & 1}; }
+
+/// For each of the 256 cube configurations: the component (0..3) of every inside corner
+/// (corners connected along cube edges), -1 for outside corners, and the component count.
+struct ComponentTable {
+    std::array<std::array<int8_t, 8>, 256> comp{};
+    std::array<uint8_t, 256> count{};
+    ComponentTable() {
+        for (int cfg = 0; cfg < 256; ++cfg) {
+            std::array<int8_t, 8>& c = comp[size_t(cfg)];
+            c.fill(-1);
+            int n = 0;
+            for (int s = 0; s < 8; ++s) {
+                if (!(cfg >> s & 1) || c[size_t(s)] >= 0) continue;
+                // flood along cube edges (corners differing in one bit)
+                int stack[8], top = 0;
+                stack[top++] = s;
+                c[size_t(s)] = int8_t(n);
+                while (top) {
+                    const int p = stack[--top];
+                    for (int bit = 1; bit < 8; bit <<= 1) {
+                        const int q = p ^ bit;
+                        if ((cfg >> q & 1) && c[size_t(q)] < 0) {
+                            c[size_t(q)] = int8_t(n);
+                            stack[top++] = q;
+                        }
+                    }
+                }
+                ++n;
+            }
+            count[size_t(cfg)] = uint8_t(n);
+        }
+    }
+};
+const ComponentTable& components() {
+    static const ComponentTable t;
+    return t;
+}
+
+/// The dense cube lattice: cube (cx, cy, cz), each in [-1, dims-1], covers voxels c .. c+1.
+struct CubeIndex {
+    std::array<int, 3> n; // cubes per axis = dims + 1
+    explicit CubeIndex(const BinaryMask& m) : n{m.dims[0] + 1, m.dims[1] + 1, m.dims[2] + 1} {}
+    size_t size() const { return size_t(n[0]) * n[1] * n[2]; }
+    size_t operator()(int cx, int cy, int cz) const {
+        return (size_t(cz + 1) * n[1] + size_t(cy + 1)) * n[0] + size_t(cx + 1);
+    }
+    size_t operator()(const std::array<int, 3>& c) const { return (*this)(c[0], c[1], c[2]); }
+};
+
+inline int cubeConfig(const BinaryMask& m, int cx, int cy, int cz) {
+    int cfg = 0;
+    for (int b = 0; b < 8; ++b)
+        if (m.at(cx + (b & 1), cy + (b >> 1 & 1), cz + (b >> 2 & 1))) cfg |= 1 << b;
+    return cfg;
+}
+inline int cubeConfig(const BinaryMask& m, const std::array<int, 3>& c) { return cubeConfig(m, c[0], c[1], c[2]); }
+
+/// Corner bit of voxel v in the cube with min corner c (v must be a corner).
+inline int cornerBit(const std::array<int, 3>& v, const std::array<int, 3>& c) {
+    return (v[0] - c[0]) | (v[1] - c[1]) << 1 | (v[2] - c[2]) << 2;
+}
+
+template <typename F>
+void forRange(size_t n, bool threaded, F&& f, size_t grain = 256) {
+    if (threaded && n > grain)
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, n, grain),
+                          [&](const tbb::blocked_range<size_t>& r) { for (size_t i = r.begin(); i != r.end(); ++i) f(i); });
+    else
+        for (size_t i = 0; i < n; ++i) f(i);
+}
+
+/// Largest number of links of a node: 6 faces, at most 2 sheets crossing a face.
+constexpr int kMaxLinks = 12;
+
+struct Bounds {
+    Vec3d lo, hi;
+};
+inline Bounds nodeBounds(const BinaryMask& m, const std::array<int, 3>& c) {
+    return {m.position(c[0] + kCubeMargin, c[1] + kCubeMargin, c[2] + kCubeMargin),
+            m.position(c[0] + 1 - kCubeMargin, c[1] + 1 - kCubeMargin, c[2] + 1 - kCubeMargin)};
+}
+inline Vec3d clampTo(const Vec3d& p, const Bounds& b) {
+    return Vec3d(std::clamp(p[0], b.lo[0], b.hi[0]), std::clamp(p[1], b.lo[1], b.hi[1]),
+                 std::clamp(p[2], b.lo[2], b.hi[2]));
+}
+
+/// Deterministic sum of per-node terms (fixed order, independent of threads).
+double orderedSum(const std::vector<double>& v) {
+    double s = 0.0;
+    for (double x : v) s += x;
+    return s;
+}
+
+} // namespace
+
+const char* toString(NetMethod m) {
+    switch (m) {
+    case NetMethod::Naive: return "naive";
+    case NetMethod::Crossings: return "crossings";
+    case NetMethod::Paper: return "cesn-paper";
+    case NetMethod::Cesn: return "cesn";
+    }
+    return "?";
+}
+
+uint64_t BinaryMask::countInside() const {
+    uint64_t n = 0;
+    for (uint8_t v : inside) n += v != 0;
+    return n;
+}
+
+SurfaceNet buildSurfaceNet(const BinaryMask& mask, bool threaded) {
+    for (int a = 0; a < 3; ++a)
+        if (mask.dims[a] < 1) throw UserError("surface net: the mask has an empty dimension");
+    if (mask.inside.size() != size_t(mask.dims[0]) * mask.dims[1] * mask.dims[2])
+        throw UserError("surface net: mask data size does not match its dimensions");
+    const ComponentTable& T = components();
+    const CubeIndex ci(mask);
+    checkMemoryBudget(double(ci.size()) * 4.0, "the surface-net cube index of a " + std::to_string(mask.dims[0]) + "x" +
+                                                   std::to_string(mask.dims[1]) + "x" + std::to_string(mask.dims[2]) + " mask");
+    std::vector<int32_t> first(ci.size(), -1);
+    std::vector<uint8_t> config(ci.size());
+    forRange(size_t(ci.n[2]), threaded, [&](size_t s) {
+        const int cz = int(s) - 1;
+        for (int cy = -1; cy < mask.dims[1]; ++cy) {
+            const bool inner = cy >= 0 && cy + 1 < mask.dims[1] && cz >= 0 && cz + 1 < mask.dims[2];
+            for (int cx = -1; cx < mask.dims[0]; ++cx) {
+                int cfg;
+                if (inner && cx >= 0 && cx + 1 < mask.dims[0]) {
+                    const uint8_t* p = &mask.inside[mask.index(cx, cy, cz)];
+                    const size_t dy = size_t(mask.dims[0]), dz = dy * size_t(mask.dims[1]);
+                    cfg = (p[0] != 0) | (p[1] != 0) << 1 | (p[dy] != 0) << 2 | (p[dy + 1] != 0) << 3 |
+                          (p[dz] != 0) << 4 | (p[dz + 1] != 0) << 5 | (p[dz + dy] != 0) << 6 | (p[dz + dy + 1] != 0) << 7;
+                } else {
+                    cfg = cubeConfig(mask, cx, cy, cz);
+                }
+                config[ci(cx, cy, cz)] = uint8_t(cfg);
+            }
+        }
+    }, 1);
+
+    // Pass 1: nodes per cube slab (cz), then prefix sums, so ids follow the lattice order.
+    const int nz = ci.n[2];
+    std::vector<uint64_t> slabCount(size_t(nz), 0);
+    forRange(size_t(nz), threaded, [&](size_t s) {
+        const int cz = int(s) - 1;
+        uint64_t cnt = 0;
+        for (int cy = -1; cy < mask.dims[1]; ++cy)
+            for (int cx = -1; cx < mask.dims[0]; ++cx) {
+                const int cfg = config[ci(cx, cy, cz)];
+                if (cfg != 255) cnt += T.count[size_t(cfg)];
+            }
+        slabCount[s] = cnt;
+    }, 1);
+    std::vector<uint64_t> slabFirst(size_t(nz) + 1, 0);
+    for (int s = 0; s < nz; ++s) slabFirst[size_t(s) + 1] = slabFirst[size_t(s)] + slabCount[size_t(s)];
+    const uint64_t nodeCount = slabFirst.back();
+    if (nodeCount == 0) {
+        throw UserError("the mask has no surface: " +
+                        std::string(mask.countInside() ? "" : "no voxel is inside (empty mask); ") +
+                        "a mask needs at least one inside voxel");
+    }
+    if (nodeCount >= (uint64_t(1) << 31)) throw ResourceError("surface net: more than 2^31 nodes");
+    checkMemoryBudget(double(nodeCount) * (24 + 12 + 1 + 4 * kMaxLinks + 8 + 6 * 48), "the surface net (" +
+                                                                                         std::to_string(nodeCount) + " nodes)");
+
+    SurfaceNet net;
+    net.nodes.resize(nodeCount);
+    net.cube.resize(nodeCount);
+    net.parity.resize(nodeCount);
+    std::vector<uint64_t> slabAmbiguous(size_t(nz), 0);
+    forRange(size_t(nz), threaded, [&](size_t s) {
+        const int cz = int(s) - 1;
+        uint64_t id = slabFirst[s];
+        for (int cy = -1; cy < mask.dims[1]; ++cy)
+            for (int cx = -1; cx < mask.dims[0]; ++cx) {
+                const int cfg = config[ci(cx, cy, cz)];
+                if (cfg == 0 || cfg == 255) continue;
+                first[ci(cx, cy, cz)] = int32_t(id);
+                const int k = T.count[size_t(cfg)];
+                if (k > 1) ++slabAmbiguous[s];
+                for (int c = 0; c < k; ++c, ++id) {
+                    net.nodes[id] = mask.position(cx + 0.5, cy + 0.5, cz + 0.5);
+                    net.cube[id] = {cx, cy, cz};
+                    net.parity[id] = uint8_t((cx + cy + cz) & 1);
+                }
+            }
+    }, 1);
+    net.ambiguousCubes = std::accumulate(slabAmbiguous.begin(), slabAmbiguous.end(), uint64_t(0));
+
+    auto nodeOf = [&](const std::array<int, 3>& c, const std::array<int, 3>& v) -> uint32_t {
+        const size_t id = ci(c);
+        const int cfg = config[id];
+        return uint32_t(first[id] + T.comp[size_t(cfg)][size_t(cornerBit(v, c))]);
+    };
+
+    // Quads: one per mixed voxel edge, found from its inside voxel, slab by slab.
+    std::vector<std::vector<SurfaceNet::Quad>> slabQuads(size_t(mask.dims[2]));
+    forRange(size_t(mask.dims[2]), threaded, [&](size_t s) {
+        const int k = int(s);
+        auto& out = slabQuads[s];
+        for (int j = 0; j < mask.dims[1]; ++j)
+            for (int i = 0; i < mask.dims[0]; ++i) {
+                if (!mask.inside[mask.index(i, j, k)]) continue;
+                const std::array<int, 3> v{i, j, k};
+                for (int dir = 0; dir < 6; ++dir) {
+                    const int a = dir / 2, sgn = (dir & 1) ? 1 : -1;
+                    std::array<int, 3> w = v;
+                    w[size_t(a)] += sgn;
+                    if (mask.at(w[0], w[1], w[2])) continue;
+                    const int b = (a + 1) % 3, c = (a + 2) % 3;
+                    const std::array<int, 3> u = sgn > 0 ? v : w; // lower end of the edge
+                    std::array<std::array<int, 3>, 4> cubes{u, u, u, u};
+                    // counter-clockwise around +e_a (e_a x e_b = e_c)
+                    cubes[1][size_t(b)] -= 1;
+                    cubes[2][size_t(b)] -= 1;
+                    cubes[2][size_t(c)] -= 1;
+                    cubes[3][size_t(c)] -= 1;
+                    if (sgn < 0) std::swap(cubes[1], cubes[3]);
+                    SurfaceNet::Quad q;
+                    for (int n = 0; n < 4; ++n) q.nodes[size_t(n)] = nodeOf(cubes[size_t(n)], v);
+                    q.voxel = v;
+                    q.dir = uint8_t(dir);
+                    out.push_back(q);
+                }
+            }
+    }, 1);
+    size_t nq = 0;
+    for (auto& v : slabQuads) nq += v.size();
+    net.quads.reserve(nq);
+    for (auto& v : slabQuads) {
+        net.quads.insert(net.quads.end(), v.begin(), v.end());
+        std::vector<SurfaceNet::Quad>().swap(v);
+    }
+
+    // Links: the sides of the quads (the mixed faces the node's sheet crosses); each side
+    // is shared by two quads, so links are deduplicated. Serial, in quad order.
+    std::vector<std::array<uint32_t, kMaxLinks>> tmp(nodeCount);
+    std::vector<uint8_t> tmpCount(nodeCount, 0);
+    auto addLink = [&](uint32_t from, uint32_t to) {
+        auto& lk = tmp[from];
+        const int cnt = tmpCount[from];
+        for (int t = 0; t < cnt; ++t)
+            if (lk[size_t(t)] == to) return;
+        if (cnt >= kMaxLinks) throw std::logic_error("surface net: more than 12 links at a node");
+        lk[size_t(cnt)] = to;
+        tmpCount[from] = uint8_t(cnt + 1);
+    };
+    for (const SurfaceNet::Quad& q : net.quads)
+        for (int s = 0; s < 4; ++s) {
+            addLink(q.nodes[size_t(s)], q.nodes[size_t((s + 1) % 4)]);
+            addLink(q.nodes[size_t((s + 1) % 4)], q.nodes[size_t(s)]);
+        }
+    net.linkStart.resize(nodeCount + 1);
+    net.linkStart[0] = 0;
+    for (size_t n = 0; n < nodeCount; ++n) net.linkStart[n + 1] = net.linkStart[n] + tmpCount[n];
+    net.links.resize(net.linkStart.back());
+    forRange(nodeCount, threaded, [&](size_t n) {
+        std::copy(tmp[n].begin(), tmp[n].begin() + tmpCount[n], net.links.begin() + net.linkStart[n]);
+    });
+    return net;
+}
+
+void placeNodesAtCrossings(SurfaceNet& net, const BinaryMask& mask, const std::vector<float>& field, float iso,
+                           float outside, bool threaded) {
+    const ComponentTable& T = components();
+    auto value = [&](int i, int j, int k) {
+        if (i < 0 || j < 0 || k < 0 || i >= mask.dims[0] || j >= mask.dims[1] || k >= mask.dims[2]) return outside;
+        return field[mask.index(i, j, k)];
+    };
+    // The component of node n is its rank among the nodes of its cube.
+    forRange(net.nodes.size(), threaded, [&](size_t n) {
+        const auto C = net.cube[n];
+        int K = 0;
+        for (size_t m = n; m > 0 && net.cube[m - 1] == C; --m) ++K;
+        const int cfg = cubeConfig(mask, C);
+        Vec3d sum(0.0);
+        int cnt = 0;
+        for (int p = 0; p < 8; ++p)
+            for (int bit = 1; bit < 8; bit <<= 1) {
+                const int q = p ^ bit;
+                if (q < p) continue;
+                const bool ip = cfg >> p & 1, iq = cfg >> q & 1;
+                if (ip == iq) continue;
+                if (T.comp[size_t(cfg)][size_t(ip ? p : q)] != K) continue;
+                const auto op = cornerOffset(p), oq = cornerOffset(q);
+                const double fp = value(C[0] + op[0], C[1] + op[1], C[2] + op[2]);
+                const double fq = value(C[0] + oq[0], C[1] + oq[1], C[2] + oq[2]);
+                double t = fq != fp ? (double(iso) - fp) / (fq - fp) : 0.5;
+                t = std::clamp(t, 0.0, 1.0);
+                sum += mask.position(C[0] + op[0] + t * (oq[0] - op[0]), C[1] + op[1] + t * (oq[1] - op[1]),
+                                     C[2] + op[2] + t * (oq[2] - op[2]));
+                ++cnt;
+            }
+        if (cnt) net.nodes[n] = clampTo(sum / double(cnt), nodeBounds(mask, C));
+    });
+}
+
+double membraneEnergy(const SurfaceNet& net) {
+    std::vector<double> e(net.nodes.size(), 0.0);
+    forRange(net.nodes.size(), true, [&](size_t n) {
+        double s = 0.0;
+        for (uint32_t l = net.linkStart[n]; l < net.linkStart[n + 1]; ++l)
+            if (net.links[l] > n) s += (net.nodes[net.links[l]] - net.nodes[n]).lengthSqr();
+        e[n] = s;
+    });
+    return orderedSum(e);
+}
+
+namespace {
+
+/// Relative energy change per iteration below which the paper's relaxation has converged.
+/// 1e-6: the energy then changes in its sixth digit, node moves are < 1e-3 voxel.
+constexpr double kPaperEnergyTolerance = 1e-6;
+
+RelaxResult relaxPaper(SurfaceNet& net, const BinaryMask& mask, int maxIt, bool threaded) {
+    RelaxResult r;
+    r.energyName = "membrane (sum of squared link lengths)";
+    r.energyInitial = r.energyFinal = membraneEnergy(net);
+    std::vector<uint32_t> colour[2];
+    for (uint32_t n = 0; n < net.nodes.size(); ++n) colour[net.parity[n]].push_back(n);
+    double prev = r.energyInitial;
+    r.converged = false;
+    for (int it = 0; it < maxIt; ++it) {
+        // red-black Gauss-Seidel: linked nodes have opposite parity, so each half-step
+        // reads only the other colour (deterministic in parallel).
+        for (int c = 0; c < 2; ++c) {
+            const auto& ids = colour[c];
+            forRange(ids.size(), threaded, [&](size_t t) {
+                const uint32_t n = ids[t];
+                const uint32_t b = net.linkStart[n], e = net.linkStart[n + 1];
+                if (b == e) return;
+                Vec3d m(0.0);
+                for (uint32_t l = b; l < e; ++l) m += net.nodes[net.links[l]];
+                net.nodes[n] = clampTo(m / double(e - b), nodeBounds(mask, net.cube[n]));
+            });
+        }
+        const double E = membraneEnergy(net);
+        r.energies.push_back(E);
+        r.iterations = it + 1;
+        r.energyFinal = E;
+        if (prev - E <= kPaperEnergyTolerance * prev) {
+            r.converged = true;
+            break;
+        }
+        prev = E;
+    }
+    if (maxIt == 0) r.converged = true;
+    return r;
+}
+
+/// Step of the curvature-variation update (a bi-Laplacian-like operator whose spectrum
+/// lies in [0, 4] on the umbrella's [-2, 0]: explicit steps are stable below 0.5; 0.45
+/// converges about twice as fast as 0.25 at the same final error, measured).
+constexpr double kCesnStep = 0.45;
+/// Relative change of the curvature-variation energy per iteration below which cesn has
+/// converged: nodes then move by well under 0.01 voxel per iteration. Measured on voxelized
+/// spheres: 1e-2 stops after 80-130 iterations at 0.046 (r = 3) and 0.030 (r = 10) voxel
+/// mean error; 1e-3 takes three times the iterations for 0.045 and 0.023.
+constexpr double kCesnEnergyTolerance = 1e-2;
+
+/// Vertex normals of the net: the sum of the vector areas of the node's quads (each
+/// quad's (p2 - p0) x (p3 - p1), outward by the quad order), normalised.
+void nodeNormals(const SurfaceNet& net, const std::vector<uint32_t>& qStart, const std::vector<uint32_t>& qIdx,
+                 std::vector<Vec3d>& normal, bool threaded) {
+    forRange(net.nodes.size(), threaded, [&](size_t n) {
+        Vec3d s(0.0);
+        for (uint32_t t = qStart[n]; t < qStart[n + 1]; ++t) {
+            const auto& q = net.quads[qIdx[t]].nodes;
+            s += (net.nodes[q[2]] - net.nodes[q[0]]).cross(net.nodes[q[3]] - net.nodes[q[1]]);
+        }
+        const double len = s.length();
+        normal[n] = len > 0 ? s / len : Vec3d(0.0);
+    });
+}
+
+/// Labels the inside voxels by 6-connected component (-1 outside); returns the count per label.
+std::vector<uint64_t> insideComponents(const BinaryMask& m, std::vector<int32_t>& label) {
+    label.assign(m.inside.size(), -1);
+    std::vector<uint64_t> counts;
+    std::vector<size_t> stack;
+    const size_t sx = 1, sy = size_t(m.dims[0]), sz = size_t(m.dims[0]) * m.dims[1];
+    for (size_t start = 0; start < m.inside.size(); ++start) {
+        if (!m.inside[start] || label[start] >= 0) continue;
+        const int32_t id = int32_t(counts.size());
+        uint64_t cnt = 0;
+        label[start] = id;
+        stack.push_back(start);
+        while (!stack.empty()) {
+            const size_t v = stack.back();
+            stack.pop_back();
+            ++cnt;
+            const int i = int(v % sy), j = int(v / sy % size_t(m.dims[1])), k = int(v / sz);
+            const int nb[6][3] = {{i - 1, j, k}, {i + 1, j, k}, {i, j - 1, k}, {i, j + 1, k}, {i, j, k - 1}, {i, j, k + 1}};
+            for (const auto& c : nb) {
+                if (!m.at(c[0], c[1], c[2])) continue;
+                const size_t w = size_t(c[0]) * sx + size_t(c[1]) * sy + size_t(c[2]) * sz;
+                if (label[w] < 0) {
+                    label[w] = id;
+                    stack.push_back(w);
+                }
+            }
+        }
+        counts.push_back(cnt);
+    }
+    return counts;
+}
+
+RelaxResult relaxCesn(SurfaceNet& net, const BinaryMask& mask, int maxIt, bool threaded) {
+    RelaxResult r;
+    r.energyName = "curvature variation (sum over nodes of squared umbrella-Laplacian change of H)";
+    const size_t N = net.nodes.size();
+    // node -> quads incidence (counting sort, in quad order)
+    std::vector<uint32_t> qStart(N + 1, 0), qIdx(net.quads.size() * 4);
+    for (const auto& q : net.quads)
+        for (uint32_t v : q.nodes) ++qStart[v + 1];
+    for (size_t n = 0; n < N; ++n) qStart[n + 1] += qStart[n];
+    {
+        std::vector<uint32_t> fill(qStart.begin(), qStart.end() - 1);
+        for (uint32_t i = 0; i < net.quads.size(); ++i)
+            for (uint32_t v : net.quads[i].nodes) qIdx[fill[v]++] = i;
+    }
+    std::vector<Vec3d> normal(N);
+    std::vector<double> H(N), e(N);
+    // Volume constraint: each 6-connected inside component keeps the volume of its voxels
+    // (voxel count x voxel volume, the unbiased estimate the mask gives).
+    std::vector<int32_t> label;
+    const std::vector<uint64_t> counts = insideComponents(mask, label);
+    const size_t G = counts.size();
+    std::vector<double> target(G);
+    const double voxelVolume = mask.spacing[0] * mask.spacing[1] * mask.spacing[2];
+    for (size_t g = 0; g < G; ++g) target[g] = double(counts[g]) * voxelVolume;
+    std::vector<int32_t> quadGroup(net.quads.size()), nodeGroup(N, 0);
+    for (size_t q = 0; q < net.quads.size(); ++q) {
+        const auto& v = net.quads[q].voxel;
+        quadGroup[q] = label[mask.index(v[0], v[1], v[2])];
+        for (uint32_t n : net.quads[q].nodes) nodeGroup[n] = quadGroup[q];
+    }
+    const Vec3d ref = mask.position(0.5 * mask.dims[0], 0.5 * mask.dims[1], 0.5 * mask.dims[2]);
+    std::vector<double> quadVolume(net.quads.size());
+    std::vector<Vec3d> grad(N);
+    auto projectVolume = [&]() {
+        // quad (a,b,c,d) as triangles (a,b,c), (a,c,d); volumes relative to ref
+        forRange(net.quads.size(), threaded, [&](size_t q) {
+            const auto& n = net.quads[q].nodes;
+            const Vec3d a = net.nodes[n[0]] - ref, b = net.nodes[n[1]] - ref, c = net.nodes[n[2]] - ref,
+                        d = net.nodes[n[3]] - ref;
+            quadVolume[q] = (a.dot(b.cross(c)) + a.dot(c.cross(d))) / 6.0;
+        });
+        forRange(N, threaded, [&](size_t i) {
+            Vec3d g(0.0);
+            for (uint32_t t = qStart[i]; t < qStart[i + 1]; ++t) {
+                const auto& n = net.quads[qIdx[t]].nodes;
+                const Vec3d a = net.nodes[n[0]] - ref, b = net.nodes[n[1]] - ref, c = net.nodes[n[2]] - ref,
+                            d = net.nodes[n[3]] - ref;
+                if (n[0] == i) g += b.cross(c) + c.cross(d);
+                else if (n[1] == i) g += c.cross(a);
+                else if (n[2] == i) g += a.cross(b) + d.cross(a);
+                else g += a.cross(c);
+            }
+            grad[i] = g / 6.0;
+        });
+        std::vector<double> V(G, 0.0), gg(G, 0.0);
+        for (size_t q = 0; q < net.quads.size(); ++q) V[size_t(quadGroup[q])] += quadVolume[q];
+        for (size_t i = 0; i < N; ++i) gg[size_t(nodeGroup[i])] += grad[i].lengthSqr();
+        std::vector<double> delta(G, 0.0);
+        for (size_t g = 0; g < G; ++g) delta[g] = gg[g] > 0 ? (target[g] - V[g]) / gg[g] : 0.0;
+        forRange(N, threaded, [&](size_t i) {
+            net.nodes[i] = clampTo(net.nodes[i] + delta[size_t(nodeGroup[i])] * grad[i], nodeBounds(mask, net.cube[i]));
+        });
+    };
+    // H_i: normal component of the umbrella Laplacian (h^2 times the mean curvature)
+    auto curvature = [&]() {
+        nodeNormals(net, qStart, qIdx, normal, threaded);
+        forRange(N, threaded, [&](size_t n) {
+            const uint32_t b = net.linkStart[n], en = net.linkStart[n + 1];
+            Vec3d m(0.0);
+            for (uint32_t l = b; l < en; ++l) m += net.nodes[net.links[l]];
+            H[n] = en > b ? (m / double(en - b) - net.nodes[n]).dot(normal[n]) : 0.0;
+        });
+        forRange(N, threaded, [&](size_t n) {
+            const uint32_t b = net.linkStart[n], en = net.linkStart[n + 1];
+            double m = 0;
+            for (uint32_t l = b; l < en; ++l) m += H[net.links[l]];
+            const double d = en > b ? m / double(en - b) - H[n] : 0.0;
+            e[n] = d * d;
+        });
+        return orderedSum(e);
+    };
+    const double step = kCesnStep;
+    const double tolerance = kCesnEnergyTolerance;
+    r.energyInitial = r.energyFinal = curvature();
+    double prev = r.energyInitial;
+    r.converged = false;
+    for (int it = 0; it < maxIt; ++it) {
+        forRange(N, threaded, [&](size_t n) {
+            const uint32_t b = net.linkStart[n], en = net.linkStart[n + 1];
+            if (b == en) return;
+            double m = 0;
+            for (uint32_t l = b; l < en; ++l) m += H[net.links[l]];
+            const double dH = m / double(en - b) - H[n];
+            net.nodes[n] = clampTo(net.nodes[n] - step * dH * normal[n], nodeBounds(mask, net.cube[n]));
+        });
+        projectVolume();
+        const double E = curvature();
+        r.energies.push_back(E);
+        r.iterations = it + 1;
+        r.energyFinal = E;
+        if (std::abs(prev - E) <= tolerance * prev) {
+            r.converged = true;
+            break;
+        }
+        prev = E;
+    }
+    if (maxIt == 0) r.converged = true;
+    return r;
+}
+
+} // namespace
+
+RelaxResult relaxNet(SurfaceNet& net, const BinaryMask& mask, const RelaxOptions& o) {
+    switch (o.method) {
+    case NetMethod::Paper:
+        return relaxPaper(net, mask, o.maxIterations < 0 ? kPaperMaxIterations : o.maxIterations, o.threaded);
+    case NetMethod::Cesn:
+        return relaxCesn(net, mask, o.maxIterations < 0 ? kCesnMaxIterations : o.maxIterations, o.threaded);
+    default: {
+        RelaxResult r;
+        r.energyName = "membrane (sum of squared link lengths)";
+        r.energyInitial = r.energyFinal = membraneEnergy(net);
+        return r;
+    }
+    }
+}
+
+TriangleMesh triangulateNet(const SurfaceNet& net, const BinaryMask& mask, NetMeshStats* stats) {
+    TriangleMesh mesh;
+    mesh.points.assign(net.nodes.begin(), net.nodes.end());
+    mesh.triangles.reserve(net.quads.size() * 2);
+    const CubeIndex ci(mask);
+    std::unordered_map<uint64_t, uint32_t> arcs;
+    NetMeshStats st;
+    std::vector<uint32_t> poly;
+    for (const SurfaceNet::Quad& q : net.quads) {
+        const std::array<int, 3>& v = q.voxel;
+        poly.clear();
+        bool anyArc = false;
+        for (int s = 0; s < 4; ++s) {
+            const uint32_t n0 = q.nodes[size_t(s)], n1 = q.nodes[size_t((s + 1) % 4)];
+            poly.push_back(n0);
+            const auto& C0 = net.cube[n0];
+            const auto& C1 = net.cube[n1];
+            int t = 0;
+            while (C0[size_t(t)] == C1[size_t(t)]) ++t; // the axis across the shared face
+            const int plane = std::max(C0[size_t(t)], C1[size_t(t)]);
+            const int x = (t + 1) % 3, y = (t + 2) % 3;
+            auto in = [&](int dx, int dy) {
+                std::array<int, 3> p{};
+                p[size_t(t)] = plane;
+                p[size_t(x)] = C0[size_t(x)] + dx;
+                p[size_t(y)] = C0[size_t(y)] + dy;
+                return mask.at(p[0], p[1], p[2]) != 0;
+            };
+            const bool a00 = in(0, 0), a11 = in(1, 1), a01 = in(0, 1), a10 = in(1, 0);
+            if (!(a00 == a11 && a01 == a10 && a00 != a01)) continue;
+            // Checkerboard face: one vertex on the face for the sheet around corner v.
+            anyArc = true;
+            const std::array<int, 3> lowCube = C0[size_t(t)] < C1[size_t(t)] ? C0 : C1;
+            const int cx = v[size_t(x)] - C0[size_t(x)], cy = v[size_t(y)] - C0[size_t(y)];
+            const uint64_t key = uint64_t(ci(lowCube)) << 5 | uint64_t(t) << 2 | uint64_t(cx | cy << 1);
+            auto it = arcs.find(key);
+            if (it == arcs.end()) {
+                Vec3d mid = 0.5 * (net.nodes[n0] + net.nodes[n1]);
+                // index coordinates of the vertex: on the face plane, in the quarter next to v
+                double idx[3];
+                for (int a = 0; a < 3; ++a) idx[a] = mid[a] / mask.spacing[a] - mask.offset[size_t(a)];
+                idx[t] = plane;
+                for (int a : {x, y}) {
+                    const double lo = v[size_t(a)] == C0[size_t(a)] ? v[size_t(a)] + kCubeMargin : v[size_t(a)] - 0.5 + kCubeMargin;
+                    const double hi = v[size_t(a)] == C0[size_t(a)] ? v[size_t(a)] + 0.5 - kCubeMargin : v[size_t(a)] - kCubeMargin;
+                    idx[a] = std::clamp(idx[a], lo, hi);
+                }
+                it = arcs.emplace(key, uint32_t(mesh.points.size())).first;
+                mesh.points.push_back(mask.position(idx[0], idx[1], idx[2]));
+                ++st.arcVertices;
+            }
+            poly.push_back(it->second);
+        }
+        if (!anyArc) {
+            const auto& P = mesh.points;
+            const uint32_t a = q.nodes[0], b = q.nodes[1], c = q.nodes[2], d = q.nodes[3];
+            if ((P[a] - P[c]).lengthSqr() <= (P[b] - P[d]).lengthSqr()) {
+                mesh.triangles.emplace_back(a, b, c);
+                mesh.triangles.emplace_back(a, c, d);
+            } else {
+                mesh.triangles.emplace_back(a, b, d);
+                mesh.triangles.emplace_back(b, c, d);
+            }
+            continue;
+        }
+        Vec3d centre(0.0);
+        for (uint32_t p : poly) centre += mesh.points[p];
+        const uint32_t cid = uint32_t(mesh.points.size());
+        mesh.points.push_back(centre / double(poly.size()));
+        ++st.centroidVertices;
+        for (size_t k = 0; k < poly.size(); ++k)
+            mesh.triangles.emplace_back(cid, poly[k], poly[(k + 1) % poly.size()]);
+    }
+    if (stats) *stats = st;
+    return mesh;
+}
+
+} // namespace dmap

@@ -1,0 +1,332 @@
+// Masks end to end: NIfTI (AAL atlas, nibabel's anisotropic test image), NRRD (attached,
+// gzip, detached), raw; labels; stiff cases; accuracy of cesn against the paper and the
+// baselines on voxelized spheres. `dmap_tests -tc="mask accuracy table" --no-skip` prints
+// the table of docs/accuracy.md.
+#include "core/errors.h"
+#include "core/mask_baselines.h"
+#include "core/mesh_sdf.h"
+#include "core/surface_nets.h"
+#include "vdbio/build.h"
+#include "vdbio/mask_io.h"
+
+#include <doctest/doctest.h>
+#include <zlib.h>
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+
+using namespace dmap;
+namespace fs = std::filesystem;
+
+namespace {
+
+const fs::path kAal = "/usr/share/mricron/templates/aal.nii.gz";
+const fs::path kNibabel = "/usr/lib/python3/dist-packages/nibabel/tests/data/standard.nii.gz";
+
+fs::path scratch(const std::string& name) {
+    const fs::path d = fs::temp_directory_path() / "dmap_test_mask";
+    fs::create_directories(d);
+    return d / name;
+}
+
+void writeBytes(const fs::path& p, const std::string& bytes) {
+    std::ofstream o(p, std::ios::binary);
+    o << bytes;
+}
+
+std::string gzipBytes(const std::string& raw) {
+    z_stream zs{};
+    deflateInit2(&zs, 6, Z_DEFLATED, 15 + 16, 8, Z_DEFAULT_STRATEGY);
+    std::string out(deflateBound(&zs, uLong(raw.size())) + 64, '\0');
+    zs.next_in = reinterpret_cast<Bytef*>(const_cast<char*>(raw.data()));
+    zs.avail_in = uInt(raw.size());
+    zs.next_out = reinterpret_cast<Bytef*>(out.data());
+    zs.avail_out = uInt(out.size());
+    deflate(&zs, Z_FINISH);
+    out.resize(zs.total_out);
+    deflateEnd(&zs);
+    return out;
+}
+
+SceneObject maskObject(const fs::path& p, const std::string& method = "cesn") {
+    SceneObject o;
+    o.name = "surface";
+    MaskSource m;
+    m.path = p;
+    m.method = method;
+    o.source = m;
+    return o;
+}
+
+/// A raw u8 volume file of dims with inside(i,j,k).
+template <typename F>
+fs::path rawMask(const std::string& name, std::array<int, 3> d, F inside) {
+    std::string bytes(size_t(d[0]) * d[1] * d[2], '\0');
+    for (int k = 0; k < d[2]; ++k)
+        for (int j = 0; j < d[1]; ++j)
+            for (int i = 0; i < d[0]; ++i) bytes[(size_t(k) * d[1] + j) * d[0] + i] = inside(i, j, k) ? 1 : 0;
+    const fs::path p = scratch(name + ".raw");
+    writeBytes(p, bytes);
+    return p;
+}
+
+std::vector<BuiltObject> buildRaw(const fs::path& p, std::array<int, 3> d, Vec3d spacing, const std::string& method = "cesn",
+                                  int iterations = -1) {
+    SceneObject o = maskObject(p, method);
+    auto& m = std::get<MaskSource>(o.source);
+    m.rawDims = d;
+    m.rawSpacing = spacing;
+    m.iterations = iterations;
+    return buildObject(o, BuildOptions{});
+}
+
+double signAgreementOf(const BuiltObject& b) { return b.extra.at("mask").at("sign_agreement").get<double>(); }
+
+} // namespace
+
+TEST_CASE("mask io: the AAL atlas (NIfTI-1 gzip, sform) reads with its dimensions, frame and 116 labels") {
+    MaskSource s;
+    s.path = kAal;
+    const MaskVolume v = readMaskVolume(s);
+    CHECK(v.dims == std::array<int, 3>{181, 217, 181});
+    CHECK(v.integerValued);
+    // 1 mm voxels, x mirrored (RAS with the index running right to left)
+    CHECK(std::abs(std::abs(v.axes(0, 0)) - 1.0) < 1e-6);
+    CHECK(std::abs(v.axes(1, 1) - 1.0) < 1e-6);
+    CHECK(std::abs(v.axes(2, 2) - 1.0) < 1e-6);
+    float maxLabel = 0;
+    for (float x : v.values) maxLabel = std::max(maxLabel, x);
+    CHECK(maxLabel == 116.0f);
+}
+
+TEST_CASE("mask io: an absent label is an error that lists the labels present") {
+    SceneObject o = maskObject(kAal);
+    std::get<MaskSource>(o.source).labels = {117};
+    CHECK_THROWS_WITH_AS(buildObject(o, BuildOptions{}), doctest::Contains("labels present: 1-116"), UserError);
+}
+
+TEST_CASE("mask io: nibabel's anisotropic standard.nii.gz converts with the right spacing and sign") {
+    if (!fs::exists(kNibabel)) return;
+    MaskSource s;
+    s.path = kNibabel;
+    const MaskVolume v = readMaskVolume(s);
+    CHECK(v.dims == std::array<int, 3>{4, 5, 7});
+    // its sform: 1 x 3 x 2 mm voxels (nibabel's test data; nibabel reads the same zooms)
+    CHECK(std::abs(Vec3d(v.axes(0, 0), v.axes(1, 0), v.axes(2, 0)).length() - 1.0) < 1e-5);
+    CHECK(std::abs(Vec3d(v.axes(0, 1), v.axes(1, 1), v.axes(2, 1)).length() - 3.0) < 1e-5);
+    CHECK(std::abs(Vec3d(v.axes(0, 2), v.axes(1, 2), v.axes(2, 2)).length() - 2.0) < 1e-5);
+    SceneObject o = maskObject(kNibabel);
+    std::get<MaskSource>(o.source).threshold = 1.0;
+    const auto built = buildObject(o, BuildOptions{});
+    REQUIRE(built.size() == 1);
+    CHECK(built[0].voxelSize == doctest::Approx(1.0));
+    CHECK(signAgreementOf(built[0]) >= 0.999);
+}
+
+TEST_CASE("mask io: NRRD attached raw, attached gzip and detached .nhdr give the same voxels and frame") {
+    const std::array<int, 3> d{6, 5, 4};
+    std::string raw(size_t(d[0] * d[1] * d[2]) * 2, '\0');
+    for (int n = 0; n < d[0] * d[1] * d[2]; ++n) {
+        const uint16_t v = uint16_t(n % 7 == 0 ? 3 : 0);
+        raw[size_t(2 * n)] = char(v >> 8); // big endian
+        raw[size_t(2 * n + 1)] = char(v & 0xff);
+    }
+    const std::string header = "NRRD0004\n# test\ntype: unsigned short\ndimension: 3\nsizes: 6 5 4\nendian: big\n"
+                               "space: left-posterior-superior\nspace directions: (0.5,0,0) (0,0.5,0) (0,0,2.5)\n"
+                               "space origin: (10,20,30)\n";
+    writeBytes(scratch("a.nrrd"), header + "encoding: raw\n\n" + raw);
+    writeBytes(scratch("b.nrrd"), header + "encoding: gzip\n\n" + gzipBytes(raw));
+    writeBytes(scratch("c.raw"), raw);
+    writeBytes(scratch("c.nhdr"), header + "encoding: raw\ndata file: c.raw\n\n");
+    for (const char* name : {"a.nrrd", "b.nrrd", "c.nhdr"}) {
+        MaskSource s;
+        s.path = scratch(name);
+        const MaskVolume v = readMaskVolume(s);
+        INFO(name);
+        CHECK(v.dims == d);
+        CHECK(v.axes(0, 0) == 0.5);
+        CHECK(v.axes(2, 2) == 2.5);
+        CHECK(v.origin == Vec3d(10, 20, 30));
+        int threes = 0;
+        for (size_t n = 0; n < v.values.size(); ++n) {
+            CHECK(v.values[n] == (n % 7 == 0 ? 3.0f : 0.0f));
+            threes += v.values[n] == 3.0f;
+        }
+        CHECK(threes == 18);
+    }
+    // truncated data and absurd sizes are refused before allocating
+    writeBytes(scratch("t.nrrd"), header + "encoding: raw\n\n" + raw.substr(0, 50));
+    MaskSource t;
+    t.path = scratch("t.nrrd");
+    CHECK_THROWS_WITH_AS(readMaskVolume(t), doctest::Contains("truncated"), UserError);
+    writeBytes(scratch("huge.nrrd"), "NRRD0004\ntype: float\ndimension: 3\nsizes: 100000 100000 100000\nencoding: raw\n\n");
+    t.path = scratch("huge.nrrd");
+    CHECK_THROWS_WITH_AS(readMaskVolume(t), doctest::Contains("memory"), ResourceError);
+}
+
+TEST_CASE("mask io: raw needs dims and the exact size") {
+    const fs::path p = rawMask("r", {4, 4, 4}, [](int, int, int) { return true; });
+    SceneObject o = maskObject(p);
+    CHECK_THROWS_WITH_AS(buildObject(o, BuildOptions{}), doctest::Contains("--dims"), UserError);
+    CHECK_THROWS_WITH_AS(buildRaw(p, {4, 4, 5}, Vec3d(1.0)), doctest::Contains("needs exactly 80"), UserError);
+}
+
+TEST_CASE("masks: stiff cases") {
+    SUBCASE("single voxel") {
+        const auto b = buildRaw(rawMask("one", {1, 1, 1}, [](int, int, int) { return true; }), {1, 1, 1}, Vec3d(1.0));
+        REQUIRE(b.size() == 1);
+        CHECK(b[0].grid->activeVoxelCount() > 0);
+        CHECK(signAgreementOf(b[0]) == 1.0);
+        CHECK(b[0].grid->tree().getValue(openvdb::Coord(0, 0, 0)) < 0);
+    }
+    SUBCASE("full mask touching every border") {
+        const auto b = buildRaw(rawMask("full", {6, 7, 8}, [](int, int, int) { return true; }), {6, 7, 8}, Vec3d(1.0));
+        CHECK(signAgreementOf(b[0]) >= 0.999);
+        CHECK(b[0].grid->tree().getValue(openvdb::Coord(3, 3, 4)) < 0);
+        CHECK(b[0].grid->tree().getValue(openvdb::Coord(-2, 3, 4)) > 0);
+    }
+    SUBCASE("empty mask") {
+        CHECK_THROWS_WITH_AS(buildRaw(rawMask("empty", {5, 5, 5}, [](int, int, int) { return false; }), {5, 5, 5}, Vec3d(1.0)),
+                             doctest::Contains("the mask is empty"), UserError);
+    }
+    SUBCASE("checkerboard") {
+        const auto b = buildRaw(rawMask("checker", {6, 6, 6}, [](int i, int j, int k) { return (i + j + k) % 2 == 0; }),
+                                {6, 6, 6}, Vec3d(1.0));
+        CHECK(b[0].extra["mask"]["ambiguous_cubes"].get<uint64_t>() > 0);
+        CHECK(signAgreementOf(b[0]) >= 0.999);
+    }
+    SUBCASE("anisotropy 1:10") {
+        const auto b = buildRaw(rawMask("aniso", {24, 24, 5},
+                                        [](int i, int j, int k) {
+                                            const double x = i - 11.5, y = j - 11.5, z = (k - 2) * 10.0;
+                                            return x * x + y * y + z * z < 100.0;
+                                        }),
+                                {24, 24, 5}, Vec3d(1.0, 1.0, 10.0));
+        CHECK(signAgreementOf(b[0]) >= 0.999);
+        CHECK(b[0].voxelSize == 1.0);
+    }
+    SUBCASE("a 2048 x 2048 x 1 slice") {
+        const auto b = buildRaw(rawMask("slice", {2048, 2048, 1},
+                                        [](int i, int j, int) {
+                                            const double x = i - 1024, y = j - 1024;
+                                            return x * x + y * y < 300.0 * 300.0;
+                                        }),
+                                {2048, 2048, 1}, Vec3d(1.0));
+        CHECK(signAgreementOf(b[0]) >= 0.999);
+        CHECK(b[0].grid->tree().getValue(openvdb::Coord(1024, 1024, 0)) < 0);
+    }
+    SUBCASE("iteration budget") {
+        const auto b = buildRaw(rawMask("budget", {20, 20, 20},
+                                        [](int i, int j, int k) {
+                                            const double x = i - 9.6, y = j - 10.1, z = k - 9.8;
+                                            return x * x + y * y + z * z < 49.0;
+                                        }),
+                                {20, 20, 20}, Vec3d(1.0), "cesn", 2);
+        REQUIRE(b[0].warnings.size() == 1);
+        CHECK(b[0].warnings[0].find("iteration budget of 2") != std::string::npos);
+        CHECK(b[0].extra["mask"]["iterations"].get<int>() == 2);
+        CHECK_FALSE(b[0].extra["mask"]["converged"].get<bool>());
+    }
+}
+
+namespace {
+
+struct Measured {
+    SurfaceError err;    ///< world units
+    double seconds = 0;  ///< net + relax + triangulate + distance (or edt + sampling)
+    bool empty = false;
+};
+
+/// The core pipeline of build_mask.cpp on a voxelized analytic shape, measured at the zero
+/// crossings of the distance grid against the exact surface.
+Measured measure(const AnalyticSdf& shape, const Vec3d& spacing, const std::string& method) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const BinaryMask mask = voxelizeShape(shape, spacing, 5);
+    const double vs = std::min(spacing[0], std::min(spacing[1], spacing[2]));
+    const ExactDistance exact = [&](const Vec3d& p) { return shape.distance(p); };
+    Measured m;
+    openvdb::FloatGrid::Ptr grid;
+    if (method == "edt") {
+        grid = sampleLatticeBand(mask, MaskFrame{}, signedEdt(mask), 1e30f, vs, 3.0);
+    } else {
+        BinaryMask netMask = mask;
+        std::vector<float> field;
+        if (method == "gaussian") {
+            field = gaussianSmooth(mask, 1.0);
+            for (size_t i = 0; i < field.size(); ++i) netMask.inside[i] = field[i] >= 0.5f;
+            if (netMask.countInside() == 0) {
+                m.empty = true;
+                return m;
+            }
+        } else if (method == "crossings") {
+            field.assign(mask.inside.begin(), mask.inside.end());
+        }
+        SurfaceNet net = buildSurfaceNet(netMask);
+        if (!field.empty()) placeNodesAtCrossings(net, netMask, field, 0.5f, 0.0f);
+        const NetMethod nm = method == "cesn" ? NetMethod::Cesn : method == "cesn-paper" ? NetMethod::Paper : NetMethod::Naive;
+        relaxNet(net, netMask, {nm, -1, true});
+        MeshBandOptions mo;
+        mo.voxelSize = vs;
+        mo.sign = SignMethod::Flood;
+        grid = meshToNarrowBand(triangulateNet(net, netMask), mo).grid;
+    }
+    m.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    m.err = surfaceError(*grid, exact);
+    return m;
+}
+
+} // namespace
+
+TEST_CASE("masks: cesn beats the paper's relaxation and the baselines on voxelized spheres") {
+    const AnalyticSdf r10(Sphere{Vec3d(0.31, 0.17, -0.23), 10.0});
+    const Measured cesn = measure(r10, Vec3d(1.0), "cesn");
+    CHECK(cesn.err.meanAbs <= 0.10);
+    for (const char* peer : {"naive", "cesn-paper", "crossings", "edt"}) {
+        INFO(peer);
+        CHECK(cesn.err.meanAbs < measure(r10, Vec3d(1.0), peer).err.meanAbs);
+    }
+    const AnalyticSdf r3(Sphere{Vec3d(0.31, 0.17, -0.23), 3.0});
+    const Measured small = measure(r3, Vec3d(1.0), "cesn");
+    const Measured gauss = measure(r3, Vec3d(1.0), "gaussian");
+    CHECK(small.err.meanAbs < gauss.err.meanAbs);
+}
+
+TEST_CASE("mask accuracy table" * doctest::skip()) {
+    struct Shape {
+        std::string name;
+        ShapeParams p;
+    };
+    const std::vector<Shape> shapes = {
+        {"sphere r30", Sphere{Vec3d(0.31, 0.17, -0.23), 30.0}},
+        {"sphere r10", Sphere{Vec3d(0.31, 0.17, -0.23), 10.0}},
+        {"sphere r3", Sphere{Vec3d(0.31, 0.17, -0.23), 3.0}},
+        {"sphere r1.5", Sphere{Vec3d(0.31, 0.17, -0.23), 1.5}},
+        {"torus 12/4", Torus{Vec3d(0.2, 0.1, 0.3), 12.0, 4.0, Vec3d(0.3, 1.0, 0.2)}},
+        {"cube 16 off-axis", Box{Vec3d(0.2, 0.1, 0.3), Vec3d(16.0), Vec3d(20.0, 30.0, 10.0)}},
+    };
+    const std::vector<std::pair<std::string, Vec3d>> spacings = {
+        {"1:1:1", Vec3d(1.0)}, {"0.25:0.25:1.4", Vec3d(0.25, 0.25, 1.4)}, {"1:1:5", Vec3d(1.0, 1.0, 5.0)}};
+    std::printf("| shape | spacing | method | mean (vox) | max (vox) | mean (mm) | max (mm) | seconds |\n");
+    std::printf("|---|---|---|---|---|---|---|---|\n");
+    for (const auto& [sp, s] : spacings)
+        for (const Shape& sh : shapes) {
+            // shapes are in voxels of the finest axis: scale to world units
+            const double unit = std::min(s[0], std::min(s[1], s[2]));
+            ShapeParams p = sh.p;
+            if (auto* q = std::get_if<Sphere>(&p)) { q->radius *= unit; q->center *= unit; }
+            if (auto* q = std::get_if<Torus>(&p)) { q->majorRadius *= unit; q->minorRadius *= unit; q->center *= unit; }
+            if (auto* q = std::get_if<Box>(&p)) { q->size *= unit; q->center *= unit; }
+            const AnalyticSdf shape(p);
+            for (const char* method : {"naive", "crossings", "cesn-paper", "gaussian", "edt", "cesn"}) {
+                const Measured m = measure(shape, s, method);
+                if (m.empty) {
+                    std::printf("| %s | %s | %s | erased | | | | |\n", sh.name.c_str(), sp.c_str(), method);
+                    continue;
+                }
+                std::printf("| %s | %s | %s | %.3f | %.3f | %.4f | %.4f | %.3f |\n", sh.name.c_str(), sp.c_str(), method,
+                            m.err.meanAbs / unit, m.err.maxAbs / unit, m.err.meanAbs, m.err.maxAbs, m.seconds);
+            }
+        }
+}
