@@ -65,6 +65,25 @@ inline double boxExit(const Vec3d& o, const Vec3d& d, const Vec3d& lo, const Vec
     return t;
 }
 
+/// Per-axis reciprocal of a direction (0 where the component is +-0, never used
+/// there), so cell and node exits cost multiplications, not divisions.
+struct InvDir {
+    double inv[3];
+    explicit InvDir(const Vec3d& d) {
+        for (int a = 0; a < 3; ++a) inv[a] = d[a] != 0.0 ? 1.0 / d[a] : 0.0;
+    }
+};
+
+/// boxExit() with a precomputed reciprocal direction.
+inline double boxExit(const Vec3d& o, const Vec3d& d, const InvDir& id, const Vec3d& lo, const Vec3d& hi) {
+    double t = std::numeric_limits<double>::infinity();
+    for (int a = 0; a < 3; ++a) {
+        if (d[a] > 0.0) t = std::min(t, (hi[a] - o[a]) * id.inv[a]);
+        else if (d[a] < 0.0) t = std::min(t, (lo[a] - o[a]) * id.inv[a]);
+    }
+    return t;
+}
+
 /// Clips the ray to the index box [lo, hi]; false if it misses. Zero direction
 /// components are handled without dividing by them.
 inline bool clipBox(const Vec3d& o, const Vec3d& d, const Vec3d& lo, const Vec3d& hi, double& t0, double& t1) {
@@ -200,6 +219,7 @@ public:
                std::ostream* log = nullptr) const {
         const double perVoxel = 1.0 / d.length(); // world t per voxel along the ray
         const double nudge = kFaceNudgeVoxels * perVoxel;
+        const InvDir id(d);
         int s0 = startSign;
         if (s0 == 0) s0 = signOf(sample(o + d * t0));
         double t = t0;
@@ -212,7 +232,7 @@ public:
                 if (std::abs(tv) >= kMinLeapValueVoxels && signOf(tv) == s0) {
                     const LowerT* lower = mAcc.template getNode<1>();
                     if (lower && (ijk & ~int(LowerT::MASK)) == lower->origin()) {
-                        const double tn = leapLower(*lower, o, d, t, t1, s0, nudge);
+                        const double tn = leapLower(*lower, o, d, id, t, t1, s0, nudge);
                         if (log) *log << "  leap  t=" << t << " through lower node " << lower->origin()[0] << ","
                                       << lower->origin()[1] << "," << lower->origin()[2] << " -> t=" << tn << "\n";
                         t = tn;
@@ -222,7 +242,7 @@ public:
                     const int dim = int(mAcc.getDim(ijk, ray));
                     const nanovdb::Coord lo(ijk[0] & ~(dim - 1), ijk[1] & ~(dim - 1), ijk[2] & ~(dim - 1));
                     const Vec3d blo(lo[0], lo[1], lo[2]);
-                    const double te = boxExit(o, d, blo, blo + Vec3d(dim));
+                    const double te = boxExit(o, d, id, blo, blo + Vec3d(dim));
                     if (log) *log << "  leap  t=" << t << " node dim " << dim << " at " << lo[0] << "," << lo[1] << ","
                                   << lo[2] << " value " << tv << " vox -> t=" << te << "\n";
                     t = std::max(te, t) + nudge;
@@ -231,7 +251,7 @@ public:
             } else if (leafIsClear(*leaf, s0)) {
                 // A leaf of the outer band (or deep inside): leap it like a tile.
                 const Vec3d blo(leaf->origin()[0], leaf->origin()[1], leaf->origin()[2]);
-                const double te = boxExit(o, d, blo, blo + Vec3d(8.0));
+                const double te = boxExit(o, d, id, blo, blo + Vec3d(8.0));
                 if (log) *log << "  leap  t=" << t << " clear leaf at " << leaf->origin()[0] << "," << leaf->origin()[1]
                               << "," << leaf->origin()[2] << " -> t=" << te << "\n";
                 t = std::max(te, t) + nudge;
@@ -256,7 +276,7 @@ public:
             double c[8];
             fetchCell(ijk, c);
             const Vec3d lo(ijk[0], ijk[1], ijk[2]);
-            const double te = std::max(boxExit(o, d, lo, lo + Vec3d(1.0)), t);
+            const double te = std::max(boxExit(o, d, id, lo, lo + Vec3d(1.0)), t);
             bool mixed = false;
             for (int i = 0; i < 8; ++i) mixed |= signOf(c[i]) != s0;
             if (log) *log << "  cell  t=" << t << " " << ijk[0] << "," << ijk[1] << "," << ijk[2]
@@ -323,8 +343,8 @@ private:
     /// to the first slot that holds a leaf that is not clear or an unsafe tile, or
     /// out of the node.
     /// Costs a bit test per 8 voxels instead of a tree lookup.
-    double leapLower(const LowerT& node, const Vec3d& o, const Vec3d& d, double t, double t1, int s0,
-                     double nudge) const {
+    double leapLower(const LowerT& node, const Vec3d& o, const Vec3d& d, const InvDir& id, double t, double t1,
+                     int s0, double nudge) const {
         const nanovdb::Coord org = node.origin();
         const Vec3d p = o + d * t;
         int s[3], step[3];
@@ -333,12 +353,12 @@ private:
             s[a] = std::max(0, std::min(15, int(std::floor((p[a] - org[a]) / 8.0))));
             if (d[a] > 0.0) {
                 step[a] = 1;
-                tMax[a] = (org[a] + 8.0 * (s[a] + 1) - o[a]) / d[a];
-                tDelta[a] = 8.0 / d[a];
+                tMax[a] = (org[a] + 8.0 * (s[a] + 1) - o[a]) * id.inv[a];
+                tDelta[a] = 8.0 * id.inv[a];
             } else if (d[a] < 0.0) {
                 step[a] = -1;
-                tMax[a] = (org[a] + 8.0 * s[a] - o[a]) / d[a];
-                tDelta[a] = -8.0 / d[a];
+                tMax[a] = (org[a] + 8.0 * s[a] - o[a]) * id.inv[a];
+                tDelta[a] = -8.0 * id.inv[a];
             } else {
                 step[a] = 0;
                 tMax[a] = std::numeric_limits<double>::infinity();
