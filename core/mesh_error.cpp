@@ -32,8 +32,11 @@ MeshErrorStats measureMeshBandError(const openvdb::FloatGrid& grid, const Triang
         tbb::parallel_for(tbb::blocked_range<size_t>(0, samples.size(), 64), [&](const tbb::blocked_range<size_t>& r) {
             for (size_t i = r.begin(); i != r.end(); ++i) {
                 const Vec3d p = grid.transform().indexToWorld(samples[i].first);
-                err[i] = std::abs(std::abs(double(samples[i].second)) - bvh.distance(p)) / vs;
-                if (measureSign) {
+                const double d = bvh.distance(p);
+                err[i] = std::abs(std::abs(double(samples[i].second)) - d) / vs;
+                if (measureSign && d < kOnSurfaceVoxels * vs) {
+                    agree[i] = 2; // on a triangle: no sign to agree with
+                } else if (measureSign) {
                     const double w = exact ? bvh.windingNumberExact(p) : bvh.windingNumber(p, kReferenceBeta);
                     agree[i] = (samples[i].second < 0) == (w > 0.5);
                 }
@@ -41,16 +44,18 @@ MeshErrorStats measureMeshBandError(const openvdb::FloatGrid& grid, const Triang
         });
     });
     double sum = 0.0;
-    uint64_t agreeCount = 0;
+    uint64_t agreeCount = 0, signSamples = 0;
     for (size_t i = 0; i < samples.size(); ++i) {
         st.maxAbsVoxels = std::max(st.maxAbsVoxels, err[i]);
         sum += err[i];
+        if (agree[i] == 2) continue;
+        ++signSamples;
         agreeCount += agree[i] ? 1 : 0;
     }
     st.samples = samples.size();
     st.meanAbsVoxels = sum / double(samples.size());
     if (measureSign) {
-        st.signAgreement = double(agreeCount) / double(samples.size());
+        st.signAgreement = signSamples ? double(agreeCount) / double(signSamples) : 1.0;
         st.signReference = exact ? "exact" : "hierarchical beta 4";
     }
     return st;

@@ -6,6 +6,7 @@
 // Distance error: | |stored value| - exact unsigned distance | at the voxel centre,
 // in voxels. Sign agreement: the fraction of samples whose sign (value < 0) matches
 // the input mesh's generalized winding number (> 1/2), the mesh taken as given
+// (samples on a triangle, closer than kOnSurfaceVoxels, are left out)
 // (no repair). The winding reference is the exact sum over all triangles when
 // triangles x samples <= kExactWindingBudget, else the hierarchical sum with the
 // tight opening ratio kReferenceBeta (tests check it against the exact sum).
@@ -19,6 +20,9 @@
 namespace dmap {
 
 constexpr uint64_t kMeshErrorSamples = 20000;
+/// Samples closer to a triangle than this (voxels) lie on the surface, where the
+/// winding number is 1/2 and a sign means nothing: left out of the sign agreement.
+constexpr double kOnSurfaceVoxels = 1e-4;
 /// Triangle-sample pairs summed exactly (about 1 s on one core at ~20 ns a pair).
 constexpr double kExactWindingBudget = 5.0e7;
 /// Opening ratio of the reference winding number when the exact sum is too costly:

@@ -29,6 +29,7 @@
 #include <chrono>
 #include <map>
 #include <cmath>
+#include <limits>
 #include <numeric>
 #include <sstream>
 
@@ -426,7 +427,8 @@ void applyWindingSign(openvdb::FloatGrid& grid, const TriangleBvh& bvh, double v
 /// double, openvdb::math::closestPointOnTriangleToPoint), computed into a copy so the
 /// result does not depend on the visiting order. Returns the voxels changed.
 uint64_t repairBandDistances(openvdb::FloatGrid& grid, openvdb::Int32Grid& polygonIndex,
-                             const std::vector<openvdb::Vec3d>& ip, const std::vector<Vec3I>& tris) {
+                             const std::vector<openvdb::Vec3d>& ip, const std::vector<Vec3I>& tris,
+                             bool renormalized) {
     const double vs = grid.voxelSize()[0];
     openvdb::tree::LeafManager<openvdb::FloatTree> leaves(grid.tree());
     const openvdb::Int32Tree& idxTree = polygonIndex.tree();
@@ -444,7 +446,7 @@ uint64_t repairBandDistances(openvdb::FloatGrid& grid, openvdb::Int32Grid& polyg
             for (auto it = leaf.cbeginValueOn(); it; ++it) {
                 const Coord c = it.getCoord();
                 const double cur = std::abs(double(*it)) / vs; // voxels
-                if (cur < kExactCoreVoxels) continue;
+                if (!renormalized && cur < kExactCoreVoxels) continue;
                 cand.clear();
                 for (int dx = -1; dx <= 1; ++dx)
                     for (int dy = -1; dy <= 1; ++dy)
@@ -456,7 +458,9 @@ uint64_t repairBandDistances(openvdb::FloatGrid& grid, openvdb::Int32Grid& polyg
                 std::sort(cand.begin(), cand.end());
                 cand.erase(std::unique(cand.begin(), cand.end()), cand.end());
                 const openvdb::Vec3d q(c.x(), c.y(), c.z());
-                double best = cur;
+                // Renormalized values are not distances to any triangle: replace them
+                // by the nearest candidate's distance, larger or smaller.
+                double best = renormalized ? std::numeric_limits<double>::max() : cur;
                 int32_t bestP = -1;
                 for (int32_t p : cand) {
                     const Vec3I& t = tris[size_t(p)];
@@ -468,7 +472,7 @@ uint64_t repairBandDistances(openvdb::FloatGrid& grid, openvdb::Int32Grid& polyg
                         bestP = p;
                     }
                 }
-                if (bestP >= 0) {
+                if (bestP >= 0 && std::abs(best - cur) > kRepairTolerance) {
                     const float v = float(best * vs);
                     updates[li].push_back(Update{it.pos(), *it < 0 ? -v : v, bestP});
                 }
@@ -559,10 +563,12 @@ MeshBandResult meshToNarrowBand(const TriangleMesh& mesh, const MeshBandOptions&
         const IndexSpaceMesh adapter{&ip, &mesh.triangles};
         auto xform = openvdb::math::Transform::createLinearTransform(vs);
         const float hw = float(opt.halfWidth);
-        // Renormalization smooths the distances near self-intersections, so the values
-        // are no longer exact distances (measured: 0.03 voxel on the Figure 4 cube): off.
-        const int flags = openvdb::tools::DISABLE_RENORMALIZATION |
-                          (res.signUsed == SignMethod::Flood ? 0 : openvdb::tools::UNSIGNED_DISTANCE_FIELD);
+        // Flood keeps meshToVolume's renormalization: it fixes the sign of voxels right
+        // at the surface (bunny: 0.25 % of band voxels wrong without it), but leaves values
+        // that are no distance to any triangle (0.25 voxel off), so the repair below
+        // recomputes every one of them from the nearest candidate triangle.
+        const bool flood = res.signUsed == SignMethod::Flood;
+        const int flags = flood ? 0 : openvdb::tools::UNSIGNED_DISTANCE_FIELD;
         openvdb::Int32Grid polygonIndex(0);
         res.grid = openvdb::tools::meshToVolume<openvdb::FloatGrid>(adapter, *xform, hw, hw, flags, &polygonIndex);
         res.stages.emplace_back("distance", since(t0));
@@ -572,7 +578,7 @@ MeshBandResult meshToNarrowBand(const TriangleMesh& mesh, const MeshBandOptions&
         openvdb::tools::dilateActiveValues(res.grid->tree(), 1, openvdb::tools::NN_FACE_EDGE_VERTEX,
                                            openvdb::tools::IGNORE_TILES);
         for (int pass = 0; pass < kRepairPasses; ++pass)
-            if (repairBandDistances(*res.grid, polygonIndex, ip, mesh.triangles) == 0) break;
+            if (repairBandDistances(*res.grid, polygonIndex, ip, mesh.triangles, flood) == 0) break;
         trimBand(*res.grid);
         res.grid->setGridClass(openvdb::GRID_LEVEL_SET);
         res.stages.emplace_back("repair", since(t0));
