@@ -99,6 +99,7 @@ TEST_CASE("dmap render refuses bad input and leaves nothing behind") {
         {tmp / "s.json" + " -o " + tmp / "out.png", ".exr"},
         {tmp / "missing.vdb" + " -o " + tmp / "old.exr", "no such file"},
         {tmp / "s.json" + " -o " + tmp / "nofolder/x.exr", "does not exist"},
+        {tmp / "s.json" + " -o " + tmp / "old.exr --res 65536x65536", "memory"}, // refused before allocating
     };
     for (const auto& c : cases) {
         const auto r = runDmap("render " + c.args);
