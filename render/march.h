@@ -6,7 +6,9 @@
 // world distance along the unit world ray, shared by every object). The march:
 //  1. outside leaves: the value is an inactive tile (or the background); if it is at
 //     least kMinLeapValueVoxels from zero no cell touching it can hold a zero, so
-//     the ray leaps to the exit of that tile's node (getDim), HDDA style;
+//     the ray leaps to the exit of that tile's node (getDim), HDDA style; inside
+//     a lower node a DDA over its 16^3 child slots does this per 8^3 block, and
+//     also passes leaves whose stored min/max keep them that far from zero;
 //  2. inside a leaf: the stored distance dv at the nearest voxel centre v is a true
 //     distance, so the trilinear field (a convex combination of corner values that
 //     are each >= |dv| - |corner - v|) cannot reach zero within a ball of radius
