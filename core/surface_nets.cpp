@@ -392,38 +392,6 @@ void nodeNormals(const SurfaceNet& net, const std::vector<uint32_t>& qStart, con
     });
 }
 
-/// Labels the inside voxels by 6-connected component (-1 outside); returns the count per label.
-std::vector<uint64_t> insideComponents(const BinaryMask& m, std::vector<int32_t>& label) {
-    label.assign(m.inside.size(), -1);
-    std::vector<uint64_t> counts;
-    std::vector<size_t> stack;
-    const size_t sx = 1, sy = size_t(m.dims[0]), sz = size_t(m.dims[0]) * m.dims[1];
-    for (size_t start = 0; start < m.inside.size(); ++start) {
-        if (!m.inside[start] || label[start] >= 0) continue;
-        const int32_t id = int32_t(counts.size());
-        uint64_t cnt = 0;
-        label[start] = id;
-        stack.push_back(start);
-        while (!stack.empty()) {
-            const size_t v = stack.back();
-            stack.pop_back();
-            ++cnt;
-            const int i = int(v % sy), j = int(v / sy % size_t(m.dims[1])), k = int(v / sz);
-            const int nb[6][3] = {{i - 1, j, k}, {i + 1, j, k}, {i, j - 1, k}, {i, j + 1, k}, {i, j, k - 1}, {i, j, k + 1}};
-            for (const auto& c : nb) {
-                if (!m.at(c[0], c[1], c[2])) continue;
-                const size_t w = size_t(c[0]) * sx + size_t(c[1]) * sy + size_t(c[2]) * sz;
-                if (label[w] < 0) {
-                    label[w] = id;
-                    stack.push_back(w);
-                }
-            }
-        }
-        counts.push_back(cnt);
-    }
-    return counts;
-}
-
 RelaxResult relaxCesn(SurfaceNet& net, const BinaryMask& mask, int maxIt, bool threaded) {
     RelaxResult r;
     r.energyName = "curvature variation (sum over nodes of squared umbrella-Laplacian change of H)";
@@ -440,23 +408,42 @@ RelaxResult relaxCesn(SurfaceNet& net, const BinaryMask& mask, int maxIt, bool t
     }
     std::vector<Vec3d> normal(N);
     std::vector<double> H(N), e(N);
-    // Volume constraint: each 6-connected inside component keeps the volume of its voxels
-    // (voxel count x voxel volume, the unbiased estimate the mask gives).
-    std::vector<int32_t> label;
-    const std::vector<uint64_t> counts = insideComponents(mask, label);
-    const size_t G = counts.size();
-    std::vector<double> target(G);
-    const double voxelVolume = mask.spacing[0] * mask.spacing[1] * mask.spacing[2];
-    for (size_t g = 0; g < G; ++g) target[g] = double(counts[g]) * voxelVolume;
-    std::vector<int32_t> quadGroup(net.quads.size()), nodeGroup(N, 0);
-    for (size_t q = 0; q < net.quads.size(); ++q) {
-        const auto& v = net.quads[q].voxel;
-        quadGroup[q] = label[mask.index(v[0], v[1], v[2])];
-        for (uint32_t n : net.quads[q].nodes) nodeGroup[n] = quadGroup[q];
+    // Volume constraint: each connected component of the net keeps the volume it encloses
+    // with its nodes at the cube centres. That surface is the boundary of the union of the
+    // inside voxels' cells, so the volume is exactly voxel count x voxel volume (a cavity's
+    // surface counts negative), the unbiased estimate a binary mask gives.
+    std::vector<uint32_t> parent(N);
+    std::iota(parent.begin(), parent.end(), 0u);
+    auto find = [&](uint32_t x) {
+        while (parent[x] != x) x = parent[x] = parent[parent[x]];
+        return x;
+    };
+    for (uint32_t n = 0; n < N; ++n)
+        for (uint32_t l = net.linkStart[n]; l < net.linkStart[n + 1]; ++l) {
+            const uint32_t a = find(n), b = find(net.links[l]);
+            if (a != b) parent[std::max(a, b)] = std::min(a, b);
+        }
+    std::vector<int32_t> nodeGroup(N), rootGroup(N, -1);
+    size_t G = 0;
+    for (uint32_t n = 0; n < N; ++n) {
+        const uint32_t r = find(n);
+        if (rootGroup[r] < 0) rootGroup[r] = int32_t(G++);
+        nodeGroup[n] = rootGroup[r];
     }
+    std::vector<int32_t> quadGroup(net.quads.size());
+    for (size_t q = 0; q < net.quads.size(); ++q) quadGroup[q] = nodeGroup[net.quads[q].nodes[0]];
     const Vec3d ref = mask.position(0.5 * mask.dims[0], 0.5 * mask.dims[1], 0.5 * mask.dims[2]);
     std::vector<double> quadVolume(net.quads.size());
     std::vector<Vec3d> grad(N);
+    std::vector<double> target(G, 0.0);
+    for (const auto& q : net.quads) {
+        Vec3d c[4];
+        for (int k = 0; k < 4; ++k) {
+            const auto& cb = net.cube[q.nodes[size_t(k)]];
+            c[k] = mask.position(cb[0] + 0.5, cb[1] + 0.5, cb[2] + 0.5) - ref;
+        }
+        target[size_t(quadGroup[size_t(&q - net.quads.data())])] += (c[0].dot(c[1].cross(c[2])) + c[0].dot(c[2].cross(c[3]))) / 6.0;
+    }
     auto projectVolume = [&]() {
         // quad (a,b,c,d) as triangles (a,b,c), (a,c,d); volumes relative to ref
         forRange(net.quads.size(), threaded, [&](size_t q) {
