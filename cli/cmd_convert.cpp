@@ -112,8 +112,13 @@ int runConvert(const ConvertArgs& a) {
             g["stages"] = stages;
             g["seconds"] = b.seconds + since(tEnc);
             g["source"] = b.sourceDescription;
-            for (auto it = b.extra.begin(); it != b.extra.end(); ++it)
-                if (it.key() != "error") report[it.key()] = it.value();
+            // Source blocks ("mesh", "mask") go with their grid; the top level keeps
+            // the first grid's block, as DESIGN.md has it for single-grid inputs.
+            for (auto it = b.extra.begin(); it != b.extra.end(); ++it) {
+                if (it.key() == "error") continue;
+                g[it.key()] = it.value();
+                if (!report.contains(it.key())) report[it.key()] = it.value();
+            }
             if (outKind == GridFileKind::Vdb) {
                 stampMetadata(*b.grid, b.sourceDescription, b.halfWidth, maxErr);
                 vdbGrids.push_back(b.grid);

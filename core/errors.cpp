@@ -25,14 +25,14 @@ std::string formatBytes(double bytes) {
     return buf;
 }
 
-void checkMemoryBudget(double bytes, const std::string& what) {
+void checkMemoryBudget(double bytes, const std::string& what, const std::string& remedy) {
     double budget = 0.8 * static_cast<double>(physicalMemoryBytes());
     if (const char* env = std::getenv("DMAP_MEMORY_LIMIT_MB")) budget = std::atof(env) * 1048576.0;
     if (budget <= 0) return;
     if (!(bytes <= budget)) {
         throw ResourceError(what + " would need about " + formatBytes(bytes) +
                             " of memory, more than the " + formatBytes(budget) +
-                            " this machine allows; use a larger voxel size or a smaller half-width");
+                            " this machine allows; " + remedy);
     }
 }
 

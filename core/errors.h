@@ -23,8 +23,10 @@ struct ResourceError : UserError {
 unsigned long long physicalMemoryBytes();
 
 /// Throws ResourceError if `bytes` exceeds the memory budget (80 % of physical
-/// memory, or DMAP_MEMORY_LIMIT_MB when set). `what` describes the request.
-void checkMemoryBudget(double bytes, const std::string& what);
+/// memory, or DMAP_MEMORY_LIMIT_MB when set). `what` describes the request and
+/// `remedy` what would fit.
+void checkMemoryBudget(double bytes, const std::string& what,
+                       const std::string& remedy = "use a larger voxel size or a smaller half-width");
 
 /// "1.5 GiB" style formatting for messages.
 std::string formatBytes(double bytes);

@@ -20,6 +20,13 @@ std::string vecStr(const Vec3d& v) {
     return s.str();
 }
 
+/// Unit vector; OpenVDB's normalize() leaves vectors shorter than 1e-7 as they
+/// are, which just outside a box face would return a tiny, non-unit normal.
+Vec3d unit(const Vec3d& v) {
+    const double l = v.length();
+    return l > 0.0 ? v / l : v;
+}
+
 bool finite(const Vec3d& v) {
     return std::isfinite(v[0]) && std::isfinite(v[1]) && std::isfinite(v[2]);
 }
@@ -245,7 +252,7 @@ Vec3d AnalyticSdf::normal(const Vec3d& p) const {
         for (int i = 0; i < 3; ++i) q[i] = std::abs(l[i]) - mHalf[i];
         if (q[0] > 0 || q[1] > 0 || q[2] > 0) {
             for (int i = 0; i < 3; ++i) n[i] = std::max(q[i], 0.0) * (l[i] < 0 ? -1.0 : 1.0);
-            n.normalize();
+            n = unit(n);
         } else {
             const int a = q[0] >= q[1] ? (q[0] >= q[2] ? 0 : 2) : (q[1] >= q[2] ? 1 : 2);
             n[a] = l[a] < 0 ? -1.0 : 1.0;

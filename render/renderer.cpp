@@ -344,7 +344,8 @@ RenderResult render(const std::vector<RenderObject>& objects, const Camera& came
     // Image buffers, the writer's copy, and per-hit errors for the p95 of analytic objects.
     const double bytes = pixels * channels * 4.0 * 2.0 + (anyExact ? pixels * s.samples * 4.0 : 0.0);
     checkMemoryBudget(bytes, "a " + std::to_string(W) + "x" + std::to_string(H) + " render with " +
-                                 std::to_string(s.samples) + " samples per pixel");
+                                 std::to_string(s.samples) + " samples per pixel",
+                      "use a smaller --res or fewer --samples");
 
     RenderResult res;
     RenderImage& img = res.image;

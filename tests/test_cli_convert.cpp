@@ -160,3 +160,27 @@ TEST_CASE("command-line overrides and re-encoding an existing grid") {
     CHECK(n["error"].is_null());
     CHECK(runDmap("convert " + (t / "r.vdb") + " -o " + (t / "r.vdb")).status == 1); // would overwrite its input
 }
+
+TEST_CASE("a raw mask with two labels gives one grid per label, each with its own mask block") {
+    TempDir t;
+    const int n = 16;
+    std::string vox(n * n * n, '\0');
+    for (int z = 0; z < n; ++z)
+        for (int y = 0; y < n; ++y)
+            for (int x = 0; x < n; ++x) {
+                const int i = x + n * (y + n * z);
+                if (x >= 3 && x < 7 && y >= 4 && y < 11 && z >= 4 && z < 11) vox[i] = 1;
+                if (x >= 9 && x < 13 && y >= 4 && y < 11 && z >= 4 && z < 11) vox[i] = 2;
+            }
+    writeText(t / "m.raw", vox);
+    const auto r = runDmap("convert " + (t / "m.raw") + " --dims 16,16,16 --spacing 1,1,1 --type u8 --labels all -o " +
+                           (t / "m.vdb") + " --report " + (t / "r.json"));
+    REQUIRE(r.status == 0);
+    const auto rep = readJson(t / "r.json");
+    REQUIRE(rep["grids"].size() == 2);
+    CHECK(rep["grids"][0]["name"] == "label_1");
+    CHECK(rep["grids"][1]["name"] == "label_2");
+    CHECK(rep["grids"][0]["mask"]["foreground_voxels"] == 4 * 7 * 7);
+    CHECK(rep["grids"][1]["mask"]["foreground_voxels"] == 4 * 7 * 7);
+    CHECK(rep["mask"]["dims"][0] == 16);
+}

@@ -46,7 +46,8 @@ void checkDims(const std::filesystem::path& p, const std::array<double, 3>& d, s
     // raw data + float values + the net's cube index and masks (~ 4 + 4 + 6 bytes a voxel)
     checkMemoryBudget(voxels * (double(bytesPerVoxel) + 14.0),
                       p.string() + " (" + std::to_string(int64_t(d[0])) + "x" + std::to_string(int64_t(d[1])) + "x" +
-                          std::to_string(int64_t(d[2])) + " voxels)");
+                          std::to_string(int64_t(d[2])) + " voxels)",
+                      "check the header's dimensions, or crop the volume");
 }
 
 /// Converts raw samples to float values, swapping bytes if needed.
