@@ -16,11 +16,6 @@
 namespace dmap {
 namespace {
 
-struct Partial {
-    double sum = 0.0, max = 0.0;
-    uint64_t n = 0;
-};
-
 /// Visits the active voxels of `grid` leaf by leaf in parallel. makeDecode() is
 /// called once per task and returns a callable (Coord, float stored) -> double.
 template <typename MakeDecode>
@@ -28,7 +23,7 @@ ErrorStats measure(const openvdb::FloatGrid& grid, const ExactDistance& exact,
                    MakeDecode makeDecode) {
     using LeafT = openvdb::FloatTree::LeafNodeType;
     openvdb::tree::LeafManager<const openvdb::FloatTree> leaves(grid.tree());
-    std::vector<Partial> parts(leaves.leafCount());
+    std::vector<ErrorPartial> parts(leaves.leafCount());
     // Our grids have linear transforms: index -> world is one affine matrix,
     // applied directly instead of through the virtual map per voxel.
     const openvdb::Mat4d m = grid.transform().baseMap()->getAffineMap()->getMat4();
@@ -40,29 +35,18 @@ ErrorStats measure(const openvdb::FloatGrid& grid, const ExactDistance& exact,
                               const LeafT& leaf = leaves.leaf(i);
                               const float* values = leaf.buffer().data();
                               const openvdb::Coord origin = leaf.origin();
-                              Partial p;
+                              ErrorPartial p;
                               for (auto it = leaf.getValueMask().beginOn(); it; ++it) {
                                   const openvdb::Index n = it.pos();
                                   const openvdb::Coord ijk = origin + LeafT::offsetToLocalCoord(n);
                                   const double stored = decode(ijk, values[n]);
                                   const Vec3d w = m.transform(Vec3d(ijk.x(), ijk.y(), ijk.z()));
-                                  const double e = std::abs(stored - exact(w)) / vs;
-                                  p.sum += e;
-                                  p.max = std::max(p.max, e);
-                                  ++p.n;
+                                  p.add(std::abs(stored - exact(w)) / vs);
                               }
                               parts[i] = p;
                           }
                       });
-    ErrorStats s;
-    double sum = 0.0;
-    for (const Partial& p : parts) {
-        sum += p.sum;
-        s.maxAbsVoxels = std::max(s.maxAbsVoxels, p.max);
-        s.samples += p.n;
-    }
-    s.meanAbsVoxels = s.samples ? sum / double(s.samples) : 0.0;
-    return s;
+    return combinePartials(parts);
 }
 
 template <typename BuildT>
@@ -77,6 +61,18 @@ ErrorStats measureNanoT(const openvdb::FloatGrid& ref, const NanoHandle& h, cons
 }
 
 } // namespace
+
+ErrorStats combinePartials(const std::vector<ErrorPartial>& parts) {
+    ErrorStats s;
+    double sum = 0.0;
+    for (const ErrorPartial& p : parts) {
+        sum += p.sum;
+        s.maxAbsVoxels = std::max(s.maxAbsVoxels, p.max);
+        s.samples += p.n;
+    }
+    s.meanAbsVoxels = s.samples ? sum / double(s.samples) : 0.0;
+    return s;
+}
 
 ErrorStats measureGridError(const openvdb::FloatGrid& grid, Encoding storage, const ExactDistance& exact) {
     if (storage == Encoding::Half) {

@@ -14,6 +14,7 @@
 
 #include <cstdint>
 #include <functional>
+#include <vector>
 
 namespace dmap {
 
@@ -24,6 +25,21 @@ struct ErrorStats {
 };
 
 using ExactDistance = std::function<double(const Vec3d& world)>;
+
+/// One task's running |error| sum, max and count. Parallel measurements keep one
+/// per task slot and combine them in slot order, so results are deterministic.
+struct ErrorPartial {
+    double sum = 0.0, max = 0.0;
+    uint64_t n = 0;
+    void add(double e) {
+        sum += e;
+        if (e > max) max = e;
+        ++n;
+    }
+};
+
+/// Max, mean and count over all partials, summed in order (units as added).
+ErrorStats combinePartials(const std::vector<ErrorPartial>& parts);
 
 /// Error of `grid`'s active voxels stored with `storage` (Float or Half).
 ErrorStats measureGridError(const openvdb::FloatGrid& grid, Encoding storage,

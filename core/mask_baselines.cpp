@@ -264,15 +264,11 @@ SurfaceError surfaceError(const openvdb::FloatGrid& grid, const ExactDistance& e
     using LeafT = openvdb::FloatTree::LeafNodeType;
     std::vector<const LeafT*> leaves;
     for (auto it = grid.tree().cbeginLeaf(); it; ++it) leaves.push_back(&*it);
-    struct Part {
-        double sum = 0, max = 0;
-        uint64_t n = 0;
-    };
-    std::vector<Part> parts(leaves.size());
+    std::vector<ErrorPartial> parts(leaves.size());
     const auto& xf = grid.transform();
     forRange(leaves.size(), true, [&](size_t l) {
         auto acc = grid.getConstAccessor();
-        Part p;
+        ErrorPartial p;
         for (auto it = leaves[l]->cbeginValueOn(); it; ++it) {
             const openvdb::Coord c = it.getCoord();
             const double v = *it;
@@ -285,39 +281,22 @@ SurfaceError surfaceError(const openvdb::FloatGrid& grid, const ExactDistance& e
                 const double t = v / (v - w);
                 openvdb::Vec3d idx(c.x(), c.y(), c.z());
                 idx[a] += t;
-                const double d = std::abs(exact(xf.indexToWorld(idx)));
-                p.sum += d;
-                p.max = std::max(p.max, d);
-                ++p.n;
+                p.add(std::abs(exact(xf.indexToWorld(idx))));
             }
         }
         parts[l] = p;
     });
-    SurfaceError e;
-    double sum = 0;
-    for (const Part& p : parts) {
-        sum += p.sum;
-        e.maxAbs = std::max(e.maxAbs, p.max);
-        e.samples += p.n;
-    }
-    e.meanAbs = e.samples ? sum / double(e.samples) : 0.0;
-    return e;
+    const ErrorStats s = combinePartials(parts); // world units here
+    return {s.meanAbsVoxels, s.maxAbsVoxels, s.samples};
 }
 
 SurfaceError meshError(const TriangleMesh& mesh, const ExactDistance& exact) {
-    SurfaceError e;
-    double sum = 0;
-    auto add = [&](const Vec3d& p) {
-        const double d = std::abs(exact(p));
-        sum += d;
-        e.maxAbs = std::max(e.maxAbs, d);
-        ++e.samples;
-    };
-    for (const auto& p : mesh.points) add(p);
+    ErrorPartial e;
+    for (const auto& p : mesh.points) e.add(std::abs(exact(p)));
     for (const auto& t : mesh.triangles)
-        add((mesh.points[t[0]] + mesh.points[t[1]] + mesh.points[t[2]]) / 3.0);
-    e.meanAbs = e.samples ? sum / double(e.samples) : 0.0;
-    return e;
+        e.add(std::abs(exact((mesh.points[t[0]] + mesh.points[t[1]] + mesh.points[t[2]]) / 3.0)));
+    const ErrorStats s = combinePartials({e}); // world units here
+    return {s.meanAbsVoxels, s.maxAbsVoxels, s.samples};
 }
 
 double signAgreement(const openvdb::FloatGrid& grid, const BinaryMask& m, const MaskFrame& frame, bool threaded) {
