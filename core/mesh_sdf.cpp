@@ -1,16 +1,23 @@
-// mesh_sdf.cpp: the only translation unit that instantiates OpenVDB's mesh-to-volume.
+// mesh_sdf.cpp: triangle meshes -> narrow bands; the only translation unit that
+// instantiates OpenVDB's mesh-to-volume.
 //
 // Pipeline: validate -> topology (welded by exact position) -> memory check ->
-// distance (tools::meshToVolume, exact point-triangle distances near the triangles)
-// -> sign: Flood = meshToVolume's own exterior flood fill; Winding = unsigned band,
-// then every band voxel negative where the fast winding number exceeds 1/2, the
-// inactive voxels of band leaves by a scanline fill from their leaf's band voxels,
-// and every other 8^3 block inside the mesh's bounding box classified by the winding
-// number at its centre (per voxel where the centre value is ambiguous), so an
-// inside/outside query is right anywhere, holes included.
+// distance -> sign.
+// - Distance, engine Dmap (default): core/mesh_band.h, exact point-triangle distances
+//   for every band voxel by culled brute force per leaf. Engine OpenVdb (comparison):
+//   tools::meshToVolume, then one repair pass that makes its propagated distances exact.
+// - Sign: Flood = (Dmap) signed ray-crossing counts along z lattice lines, inside where
+//   the count is non-zero, beyond the band a signed flood fill; (OpenVdb) meshToVolume's
+//   own exterior flood fill. Winding = unsigned band, then every band voxel negative
+//   where the fast winding number exceeds 1/2, the inactive voxels of band leaves by a
+//   scanline fill from their leaf's band voxels, and every other 8^3 block inside the
+//   mesh's bounding box classified by the winding number at its centre (per voxel where
+//   the centre value is ambiguous), so an inside/outside query is right anywhere, holes
+//   included.
 #include "mesh_sdf.h"
 
 #include "errors.h"
+#include "mesh_band.h"
 #include "mesh_bvh.h"
 #include "narrowband.h"
 
@@ -511,6 +518,8 @@ double meshArea(const TriangleMesh& m) {
 
 } // namespace
 
+const char* toString(MeshEngine e) { return e == MeshEngine::Dmap ? "dmap" : "openvdb"; }
+
 const char* toString(SignMethod s) {
     switch (s) {
     case SignMethod::Auto: return "auto";
@@ -542,11 +551,29 @@ MeshBandResult meshToNarrowBand(const TriangleMesh& mesh, const MeshBandOptions&
         const bool closed = an.topology.boundaryEdges == 0 && an.topology.nonmanifoldEdges == 0;
         res.signUsed = opt.sign == SignMethod::Auto ? (closed ? SignMethod::Flood : SignMethod::Winding) : opt.sign;
 
-        // Memory: the band, meshToVolume's closest-polygon index grid and masks of the
-        // same topology (about 1.5 bands more), index-space points, and the BVH.
+        const double vs = opt.voxelSize;
+        std::vector<openvdb::Vec3d> ip(mesh.points.size());
+        tbb::parallel_for(size_t(0), ip.size(), [&](size_t i) { ip[i] = mesh.points[i] / vs; });
+        const bool flood = res.signUsed == SignMethod::Flood;
+        // Flood signs by ray crossings, which need each shell oriented one way: a
+        // closed mesh with inconsistent edges gets its patches re-oriented first.
+        std::vector<Vec3I> oriented;
+        if (opt.engine == MeshEngine::Dmap && flood && an.topology.inconsistentEdges > 0) {
+            uint64_t flipped = 0, duplicates = 0;
+            oriented = windingTriangles(an, &flipped, &duplicates);
+            res.topology.flippedTriangles = flipped;
+            res.topology.duplicateTriangles = duplicates;
+        }
+        const std::vector<Vec3I>& bandTris = oriented.empty() ? mesh.triangles : oriented;
+
+        // Memory: the band (and, for meshToVolume, its closest-polygon index grid and
+        // masks of the same topology, about 1.5 bands more), index-space points, the
+        // engine's scratch, and the BVH.
         const double area = meshArea(mesh);
-        double bytes = 2.5 * estimateBandBytes(area, opt.voxelSize, opt.halfWidth) +
-                       double(mesh.points.size()) * sizeof(openvdb::Vec3d);
+        const double band = estimateBandBytes(area, opt.voxelSize, opt.halfWidth);
+        double bytes = double(mesh.points.size()) * sizeof(openvdb::Vec3d);
+        if (opt.engine == MeshEngine::Dmap) bytes += band + exactBandScratchBytes(ip, bandTris, opt.halfWidth);
+        else bytes += 2.5 * band;
         if (res.signUsed == SignMethod::Winding) bytes += TriangleBvh::estimateBytes(mesh.triangles.size());
         {
             std::ostringstream s;
@@ -556,32 +583,41 @@ MeshBandResult meshToNarrowBand(const TriangleMesh& mesh, const MeshBandOptions&
         }
         res.stages.emplace_back("topology", since(t0));
 
-        t0 = Clock::now();
-        const double vs = opt.voxelSize;
-        std::vector<openvdb::Vec3d> ip(mesh.points.size());
-        tbb::parallel_for(size_t(0), ip.size(), [&](size_t i) { ip[i] = mesh.points[i] / vs; });
-        const IndexSpaceMesh adapter{&ip, &mesh.triangles};
-        auto xform = openvdb::math::Transform::createLinearTransform(vs);
-        const float hw = float(opt.halfWidth);
-        // Flood keeps meshToVolume's renormalization: it fixes the sign of voxels right
-        // at the surface (bunny: 0.25 % of band voxels wrong without it), but leaves values
-        // that are no distance to any triangle (0.25 voxel off), so the repair below
-        // recomputes every one of them from the nearest candidate triangle.
-        const bool flood = res.signUsed == SignMethod::Flood;
-        const int flags = flood ? 0 : openvdb::tools::UNSIGNED_DISTANCE_FIELD;
-        openvdb::Int32Grid polygonIndex(0);
-        res.grid = openvdb::tools::meshToVolume<openvdb::FloatGrid>(adapter, *xform, hw, hw, flags, &polygonIndex);
-        res.stages.emplace_back("distance", since(t0));
-        t0 = Clock::now();
-        // Voxels whose true distance is inside the band but whose propagated one was
-        // not are one layer beyond the band: add that layer, repair, trim.
-        openvdb::tools::dilateActiveValues(res.grid->tree(), 1, openvdb::tools::NN_FACE_EDGE_VERTEX,
-                                           openvdb::tools::IGNORE_TILES);
-        for (int pass = 0; pass < kRepairPasses; ++pass)
-            if (repairBandDistances(*res.grid, polygonIndex, ip, mesh.triangles, flood) == 0) break;
-        trimBand(*res.grid);
-        res.grid->setGridClass(openvdb::GRID_LEVEL_SET);
-        res.stages.emplace_back("repair", since(t0));
+        if (opt.engine == MeshEngine::Dmap) {
+            ExactBandOptions eo;
+            eo.voxelSize = vs;
+            eo.halfWidth = opt.halfWidth;
+            eo.raySign = flood;
+            eo.threaded = opt.threaded;
+            ExactBandStats es;
+            res.grid = exactMeshBand(ip, bandTris, eo, &es);
+            res.stages.emplace_back("bin", es.binSeconds);
+            res.stages.emplace_back("distance", es.distanceSeconds);
+            if (flood) res.stages.emplace_back("ray_sign", es.signSeconds);
+        } else {
+            t0 = Clock::now();
+            const IndexSpaceMesh adapter{&ip, &mesh.triangles};
+            auto xform = openvdb::math::Transform::createLinearTransform(vs);
+            const float hw = float(opt.halfWidth);
+            // Flood keeps meshToVolume's renormalization: it fixes the sign of voxels right
+            // at the surface (bunny: 0.25 % of band voxels wrong without it), but leaves values
+            // that are no distance to any triangle (0.25 voxel off), so the repair below
+            // recomputes every one of them from the nearest candidate triangle.
+            const int flags = flood ? 0 : openvdb::tools::UNSIGNED_DISTANCE_FIELD;
+            openvdb::Int32Grid polygonIndex(0);
+            res.grid = openvdb::tools::meshToVolume<openvdb::FloatGrid>(adapter, *xform, hw, hw, flags, &polygonIndex);
+            res.stages.emplace_back("distance", since(t0));
+            t0 = Clock::now();
+            // Voxels whose true distance is inside the band but whose propagated one was
+            // not are one layer beyond the band: add that layer, repair, trim.
+            openvdb::tools::dilateActiveValues(res.grid->tree(), 1, openvdb::tools::NN_FACE_EDGE_VERTEX,
+                                               openvdb::tools::IGNORE_TILES);
+            for (int pass = 0; pass < kRepairPasses; ++pass)
+                if (repairBandDistances(*res.grid, polygonIndex, ip, mesh.triangles, flood) == 0) break;
+            trimBand(*res.grid);
+            res.grid->setGridClass(openvdb::GRID_LEVEL_SET);
+            res.stages.emplace_back("repair", since(t0));
+        }
 
         t0 = Clock::now();
         if (res.signUsed == SignMethod::Winding) {

@@ -23,6 +23,10 @@ struct TriangleMesh {
 
 enum class SignMethod { Auto, Flood, Winding, Unsigned };
 
+/// Distance engine: dmap's exact band (core/mesh_band.h, the default) or OpenVDB's
+/// meshToVolume followed by a repair pass (kept for comparison, `--mesh-engine openvdb`).
+enum class MeshEngine { Dmap, OpenVdb };
+
 /// Counts over the mesh with vertices welded by exact position (so an STL-style soup
 /// counts like the indexed mesh it describes). Edges are counted once; a boundary
 /// edge has one triangle, a non-manifold edge more than two.
@@ -38,6 +42,7 @@ struct MeshBandOptions {
     double voxelSize = 1.0;  ///< world units
     double halfWidth = 3.0;  ///< voxels
     SignMethod sign = SignMethod::Auto;
+    MeshEngine engine = MeshEngine::Dmap;
     bool threaded = true;
 };
 
@@ -53,6 +58,7 @@ struct MeshBandResult {
 MeshBandResult meshToNarrowBand(const TriangleMesh& mesh, const MeshBandOptions& options);
 
 const char* toString(SignMethod s);
+const char* toString(MeshEngine e);
 
 /// World-space bounding box of the vertices that triangles use.
 openvdb::math::BBox<openvdb::Vec3d> meshBounds(const TriangleMesh& mesh);

@@ -4,6 +4,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
+#include <utility>
 #include <sstream>
 #include <type_traits>
 
@@ -97,9 +99,18 @@ double pointTriangleDistance(const Vec3d& p, const Vec3d& a, const Vec3d& b, con
                         const double va = d3 * d6 - d5 * d4;
                         if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) {
                             q = b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6)));
+                        } else if (const double sum = va + vb + vc; sum > 0.0) {
+                            q = a + ab * (vb / sum) + ac * (vc / sum);
                         } else {
-                            const double denom = 1.0 / (va + vb + vc);
-                            q = a + ab * (vb * denom) + ac * (vc * denom);
+                            // Zero-area triangle reaching the face branch: nearest edge point.
+                            double best = std::numeric_limits<double>::infinity();
+                            for (const auto& [u, w] : {std::pair(a, b), std::pair(b, c), std::pair(c, a)}) {
+                                const Vec3d e = w - u;
+                                const double l2 = e.lengthSqr();
+                                const double t = l2 > 0.0 ? std::clamp((p - u).dot(e) / l2, 0.0, 1.0) : 0.0;
+                                const Vec3d x = u + e * t;
+                                if ((p - x).lengthSqr() < best) { best = (p - x).lengthSqr(); q = x; }
+                            }
                         }
                     }
                 }
@@ -108,6 +119,12 @@ double pointTriangleDistance(const Vec3d& p, const Vec3d& a, const Vec3d& b, con
     }
     if (closest) *closest = q;
     return (p - q).length();
+}
+
+double pointTriangleDistanceSquared(const Vec3d& p, const Vec3d& a, const Vec3d& b, const Vec3d& c) {
+    Vec3d q;
+    pointTriangleDistance(p, a, b, c, &q);
+    return (p - q).lengthSqr();
 }
 
 AnalyticSdf::AnalyticSdf(const ShapeParams& params) : mParams(params), mKind(int(params.index())) {

@@ -93,8 +93,12 @@ private:
     BBoxd mBounds;
 };
 
-/// Exact Euclidean distance from p to triangle (a, b, c); also returns the closest point.
+/// Exact Euclidean distance from p to triangle (a, b, c) (Ericson's Voronoi regions, in
+/// double; a zero-area triangle gives the distance to its nearest edge); also returns
+/// the closest point.
 double pointTriangleDistance(const Vec3d& p, const Vec3d& a, const Vec3d& b, const Vec3d& c,
                              Vec3d* closest = nullptr);
+/// The same, squared (no square root).
+double pointTriangleDistanceSquared(const Vec3d& p, const Vec3d& a, const Vec3d& b, const Vec3d& c);
 
 } // namespace dmap

@@ -274,10 +274,9 @@ TEST_CASE("flipped and duplicated faces, self-intersecting shells: winding gives
         }
         CHECK(n > 10000);
         MESSAGE(std::string(toString(s)) << ": " << wrong << " of " << n << " band voxels with the wrong sign");
-        // meshToVolume's flood sign near self-intersections (after its renormalization)
-        // errs on a few voxels at the surface, measured 22 of 20326; winding on none.
-        if (s == SignMethod::Winding) CHECK(wrong == 0);
-        else CHECK(double(wrong) < 2e-3 * double(n));
+        // Both give the union exactly (meshToVolume's exterior flood, the former flood
+        // engine, erred on 22 of 20326 voxels at the surface here).
+        CHECK(wrong == 0);
     }
 }
 
