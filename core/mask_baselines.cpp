@@ -300,33 +300,60 @@ SurfaceError meshError(const TriangleMesh& mesh, const ExactDistance& exact) {
 }
 
 double signAgreement(const openvdb::FloatGrid& grid, const BinaryMask& m, const MaskFrame& frame, bool threaded) {
-    const int nz = m.dims[2] + 2;
+    const int nz = m.dims[2] + 2, W = m.dims[0] + 4; // rows padded to i = -2 .. dims0 + 1
+    // Grid index position of voxel (i, j, k): affine in (i, j, k) when the grid's map is
+    // linear (always, for dmap's uniform voxels), else per voxel through the transform.
+    const openvdb::math::Transform& xf = grid.transform();
+    auto toIndex = [&](double i, double j, double k) { return xf.worldToIndex(openvdb::Vec3d(frame.toWorld(m.position(i, j, k)))); };
+    const bool affine = xf.isLinear();
+    const openvdb::Vec3d p0 = toIndex(0, 0, 0), di = toIndex(1, 0, 0) - p0, dj = toIndex(0, 1, 0) - p0, dk = toIndex(0, 0, 1) - p0;
     std::vector<uint64_t> bad(size_t(nz), 0), total(size_t(nz), 0);
     forRange(size_t(nz), threaded, [&](size_t s) {
         const int k = int(s) - 1;
         auto acc = grid.getConstAccessor();
-        openvdb::tools::GridSampler<openvdb::FloatGrid::ConstAccessor, openvdb::tools::BoxSampler> sampler(acc, grid.transform());
+        std::vector<uint8_t> rowAny(static_cast<size_t>(W)), rowAll(static_cast<size_t>(W));
         uint64_t b = 0, t = 0;
-        for (int j = -1; j <= m.dims[1]; ++j)
+        for (int j = -1; j <= m.dims[1]; ++j) {
+            // A centre whose 3x3x3 neighbourhood mixes inside and outside is a corner of a
+            // surface cube and may lie close to the surface: sample it trilinearly. Any other
+            // centre is at least one spacing from the surface, so the nearest grid value has
+            // its sign. any / all: OR / AND of the 3x3 rows (j +- 1, k +- 1) at each i.
+            std::fill(rowAny.begin(), rowAny.end(), uint8_t(0));
+            std::fill(rowAll.begin(), rowAll.end(), uint8_t(0));
+            bool first = true;
+            for (int dk2 = -1; dk2 <= 1; ++dk2)
+                for (int dj2 = -1; dj2 <= 1; ++dj2) {
+                    const int y = j + dj2, z = k + dk2;
+                    if (y < 0 || z < 0 || y >= m.dims[1] || z >= m.dims[2]) {
+                        std::fill(rowAll.begin(), rowAll.end(), uint8_t(0));
+                        first = false;
+                        continue;
+                    }
+                    const uint8_t* row = &m.inside[m.index(0, y, z)];
+                    for (int i = 0; i < m.dims[0]; ++i) {
+                        const uint8_t v = row[i] != 0;
+                        rowAny[size_t(i + 2)] |= v;
+                        rowAll[size_t(i + 2)] = first ? v : uint8_t(rowAll[size_t(i + 2)] & v);
+                    }
+                    first = false;
+                }
+            const uint8_t* row = (j >= 0 && j < m.dims[1] && k >= 0 && k < m.dims[2]) ? &m.inside[m.index(0, j, k)] : nullptr;
             for (int i = -1; i <= m.dims[0]; ++i) {
-                const bool in = m.at(i, j, k);
-                // A corner of a surface cube (a differing 26-neighbour) may lie close to the
-                // surface: sample trilinearly. Any other centre is at least one spacing from
-                // the surface, so the nearest grid value has its sign.
-                bool near = false;
-                for (int d = 0; d < 27 && !near; ++d)
-                    near = (m.at(i + d % 3 - 1, j + d / 3 % 3 - 1, k + d / 9 - 1) != 0) != in;
-                const Vec3d w = frame.toWorld(m.position(i, j, k));
+                const bool in = row && i >= 0 && i < m.dims[0] && row[i];
+                const size_t c = size_t(i + 2);
+                const bool near = (rowAny[c - 1] | rowAny[c] | rowAny[c + 1]) && !(rowAll[c - 1] & rowAll[c] & rowAll[c + 1]);
+                const openvdb::Vec3d x = affine ? p0 + di * double(i) + dj * double(j) + dk * double(k) : toIndex(i, j, k);
                 double v;
                 if (near) {
-                    v = sampler.wsSample(openvdb::Vec3d(w));
+                    v = openvdb::tools::BoxSampler::sample(acc, x);
                 } else {
-                    const openvdb::Vec3d x = grid.transform().worldToIndex(openvdb::Vec3d(w));
-                    v = acc.getValue(openvdb::Coord(int(std::lround(x[0])), int(std::lround(x[1])), int(std::lround(x[2]))));
+                    v = acc.getValue(openvdb::Coord(int(std::floor(x[0] + 0.5)), int(std::floor(x[1] + 0.5)),
+                                                    int(std::floor(x[2] + 0.5))));
                 }
                 ++t;
                 if (in ? !(v < 0) : !(v > 0)) ++b;
             }
+        }
         bad[s] = b;
         total[s] = t;
     });

@@ -377,37 +377,57 @@ constexpr double kCesnStep = 0.45;
 /// mean error; 1e-3 takes three times the iterations for 0.045 and 0.023.
 constexpr double kCesnEnergyTolerance = 1e-2;
 
-/// Vertex normals of the net: the sum of the vector areas of the node's quads (each
-/// quad's (p2 - p0) x (p3 - p1), outward by the quad order), normalised.
-void nodeNormals(const SurfaceNet& net, const std::vector<uint32_t>& qStart, const std::vector<uint32_t>& qIdx,
-                 std::vector<Vec3d>& normal, bool threaded) {
-    forRange(net.nodes.size(), threaded, [&](size_t n) {
-        Vec3d s(0.0);
-        for (uint32_t t = qStart[n]; t < qStart[n + 1]; ++t) {
-            const auto& q = net.quads[qIdx[t]].nodes;
-            s += (net.nodes[q[2]] - net.nodes[q[0]]).cross(net.nodes[q[3]] - net.nodes[q[1]]);
-        }
-        const double len = s.length();
-        normal[n] = len > 0 ? s / len : Vec3d(0.0);
-    });
+/// Nodes per chunk of the deterministic reductions: partial sums over fixed node ranges,
+/// added in chunk order, so the totals do not depend on how TBB splits the work.
+constexpr size_t kReduceChunk = 2048;
+
+/// Runs f(begin, end, chunk) over fixed chunks of [0, n) and returns the chunk count.
+template <typename F>
+size_t forChunks(size_t n, bool threaded, F&& f) {
+    const size_t chunks = (n + kReduceChunk - 1) / kReduceChunk;
+    forRange(chunks, threaded, [&](size_t c) { f(c * kReduceChunk, std::min(n, (c + 1) * kReduceChunk), c); }, 1);
+    return chunks;
 }
 
+/// 1 / n for the link counts a node can have (0 unused).
+constexpr std::array<double, kMaxLinks + 1> kInverse = {0.0,       1.0,       1.0 / 2,  1.0 / 3,  1.0 / 4,
+                                                         1.0 / 5,   1.0 / 6,   1.0 / 7,  1.0 / 8,  1.0 / 9,
+                                                         1.0 / 10,  1.0 / 11,  1.0 / 12};
+
+inline Vec3d clampBox(const Vec3d& p, const Vec3d& lo, const Vec3d& hi) {
+    return Vec3d(std::clamp(p[0], lo[0], hi[0]), std::clamp(p[1], lo[1], hi[1]), std::clamp(p[2], lo[2], hi[2]));
+}
+
+/// cesn, one pass per dependency: every iteration is four parallel passes over the nodes
+/// (volume gradient; volume correction; normals + curvature; curvature variation + the next
+/// flow step) and two reductions in fixed chunks. Positions are relative to `ref` (the
+/// volume is homogeneous in them), arrays are per quantity (SoA).
+///
+/// Quad volume. A quad (a, b, c, d) with S = a + b + c + d and vector area N = (c - a) x (d - b)
+/// (twice its projected area, the same for every rotation of the quad) bounds, with the
+/// origin, the volume S.N / 24: the mean of its two triangulations, exact for planar quads.
+/// Its gradient at a is (N + S x (d - b)) / 24 = (b x d + c x (d - b)) / 12, with b the next
+/// and d the previous vertex,
+/// and since the total volume V is a homogeneous cubic of the positions, V = sum_i x_i . grad_i / 3
+/// (Euler), so volume, gradient and normal (sum of N) all come from one pass over each
+/// node's quads.
 RelaxResult relaxCesn(SurfaceNet& net, const BinaryMask& mask, int maxIt, bool threaded) {
     RelaxResult r;
     r.energyName = "curvature variation (sum over nodes of squared umbrella-Laplacian change of H)";
     const size_t N = net.nodes.size();
-    // node -> quads incidence (counting sort, in quad order)
-    std::vector<uint32_t> qStart(N + 1, 0), qIdx(net.quads.size() * 4);
+    // node -> its quads, each as (next, opposite, previous) seen from the node, in quad order
+    std::vector<uint32_t> qStart(N + 1, 0);
     for (const auto& q : net.quads)
         for (uint32_t v : q.nodes) ++qStart[v + 1];
     for (size_t n = 0; n < N; ++n) qStart[n + 1] += qStart[n];
+    std::vector<std::array<uint32_t, 3>> ring(net.quads.size() * 4);
     {
         std::vector<uint32_t> fill(qStart.begin(), qStart.end() - 1);
-        for (uint32_t i = 0; i < net.quads.size(); ++i)
-            for (uint32_t v : net.quads[i].nodes) qIdx[fill[v]++] = i;
+        for (const auto& q : net.quads)
+            for (int k = 0; k < 4; ++k)
+                ring[fill[q.nodes[size_t(k)]]++] = {q.nodes[size_t((k + 1) & 3)], q.nodes[size_t((k + 2) & 3)],
+                                                    q.nodes[size_t((k + 3) & 3)]};
     }
-    std::vector<Vec3d> normal(N);
-    std::vector<double> H(N), e(N);
     // Volume constraint: each connected component of the net keeps the volume it encloses
     // with its nodes at the cube centres. That surface is the boundary of the union of the
     // inside voxels' cells, so the volume is exactly voxel count x voxel volume (a cavity's
@@ -426,98 +446,169 @@ RelaxResult relaxCesn(SurfaceNet& net, const BinaryMask& mask, int maxIt, bool t
     std::vector<int32_t> nodeGroup(N), rootGroup(N, -1);
     size_t G = 0;
     for (uint32_t n = 0; n < N; ++n) {
-        const uint32_t r = find(n);
-        if (rootGroup[r] < 0) rootGroup[r] = int32_t(G++);
-        nodeGroup[n] = rootGroup[r];
+        const uint32_t root = find(n);
+        if (rootGroup[root] < 0) rootGroup[root] = int32_t(G++);
+        nodeGroup[n] = rootGroup[root];
     }
-    std::vector<int32_t> quadGroup(net.quads.size());
-    for (size_t q = 0; q < net.quads.size(); ++q) quadGroup[q] = nodeGroup[net.quads[q].nodes[0]];
+    std::vector<uint32_t>().swap(parent);
+    std::vector<int32_t>().swap(rootGroup);
+
     const Vec3d ref = mask.position(0.5 * mask.dims[0], 0.5 * mask.dims[1], 0.5 * mask.dims[2]);
-    std::vector<double> quadVolume(net.quads.size());
-    std::vector<Vec3d> grad(N);
+    std::vector<Vec3d> x(N), xNext(N), lo(N), hi(N), normal(N), grad(N);
+    std::vector<double> H(N), vol(N), gg(N);
+    forRange(N, threaded, [&](size_t n) {
+        const Bounds b = nodeBounds(mask, net.cube[n]);
+        lo[n] = b.lo - ref;
+        hi[n] = b.hi - ref;
+        x[n] = net.nodes[n] - ref;
+    });
     std::vector<double> target(G, 0.0);
-    for (const auto& q : net.quads) {
-        Vec3d c[4];
-        for (int k = 0; k < 4; ++k) {
-            const auto& cb = net.cube[q.nodes[size_t(k)]];
-            c[k] = mask.position(cb[0] + 0.5, cb[1] + 0.5, cb[2] + 0.5) - ref;
+    {
+        std::vector<Vec3d> centre(N);
+        for (size_t n = 0; n < N; ++n) {
+            const auto& cb = net.cube[n];
+            centre[n] = mask.position(cb[0] + 0.5, cb[1] + 0.5, cb[2] + 0.5) - ref;
         }
-        target[size_t(quadGroup[size_t(&q - net.quads.data())])] += (c[0].dot(c[1].cross(c[2])) + c[0].dot(c[2].cross(c[3]))) / 6.0;
+        for (const auto& q : net.quads) {
+            const Vec3d &a = centre[q.nodes[0]], &b = centre[q.nodes[1]], &c = centre[q.nodes[2]], &d = centre[q.nodes[3]];
+            target[size_t(nodeGroup[q.nodes[0]])] += (a + b + c + d).dot((c - a).cross(d - b)) / 24.0;
+        }
     }
-    auto projectVolume = [&]() {
-        // quad (a,b,c,d) as triangles (a,b,c), (a,c,d); volumes relative to ref
-        forRange(net.quads.size(), threaded, [&](size_t q) {
-            const auto& n = net.quads[q].nodes;
-            const Vec3d a = net.nodes[n[0]] - ref, b = net.nodes[n[1]] - ref, c = net.nodes[n[2]] - ref,
-                        d = net.nodes[n[3]] - ref;
-            quadVolume[q] = (a.dot(b.cross(c)) + a.dot(c.cross(d))) / 6.0;
-        });
-        forRange(N, threaded, [&](size_t i) {
-            Vec3d g(0.0);
-            for (uint32_t t = qStart[i]; t < qStart[i + 1]; ++t) {
-                const auto& n = net.quads[qIdx[t]].nodes;
-                const Vec3d a = net.nodes[n[0]] - ref, b = net.nodes[n[1]] - ref, c = net.nodes[n[2]] - ref,
-                            d = net.nodes[n[3]] - ref;
-                if (n[0] == i) g += b.cross(c) + c.cross(d);
-                else if (n[1] == i) g += c.cross(a);
-                else if (n[2] == i) g += a.cross(b) + d.cross(a);
-                else g += a.cross(c);
+    const size_t chunks = (N + kReduceChunk - 1) / kReduceChunk;
+    std::vector<double> partV(chunks), partG(chunks), partE(chunks);
+    std::vector<double> delta(G);
+    auto bounds = [&](size_t i, Vec3d& blo, Vec3d& bhi) {
+        blo = lo[i];
+        bhi = hi[i];
+    };
+    // Volume deficit of every component from the per-node shares -> Newton factors delta.
+    auto volumeFactors = [&]() {
+        if (G == 1) {
+            double V = 0.0, GG = 0.0;
+            for (size_t c = 0; c < chunks; ++c) {
+                V += partV[c];
+                GG += partG[c];
             }
-            grad[i] = g / 6.0;
-        });
-        std::vector<double> V(G, 0.0), gg(G, 0.0);
-        for (size_t q = 0; q < net.quads.size(); ++q) V[size_t(quadGroup[q])] += quadVolume[q];
-        for (size_t i = 0; i < N; ++i) gg[size_t(nodeGroup[i])] += grad[i].lengthSqr();
-        std::vector<double> delta(G, 0.0);
-        for (size_t g = 0; g < G; ++g) delta[g] = gg[g] > 0 ? (target[g] - V[g]) / gg[g] : 0.0;
-        forRange(N, threaded, [&](size_t i) {
-            net.nodes[i] = clampTo(net.nodes[i] + delta[size_t(nodeGroup[i])] * grad[i], nodeBounds(mask, net.cube[i]));
-        });
+            delta[0] = GG > 0 ? (target[0] - V) / GG : 0.0;
+        } else {
+            std::vector<double> V(G, 0.0), GG(G, 0.0);
+            for (size_t i = 0; i < N; ++i) {
+                V[size_t(nodeGroup[i])] += vol[i];
+                GG[size_t(nodeGroup[i])] += gg[i];
+            }
+            for (size_t g = 0; g < G; ++g) delta[g] = GG[g] > 0 ? (target[g] - V[g]) / GG[g] : 0.0;
+        }
     };
-    // H_i: normal component of the umbrella Laplacian (h^2 times the mean curvature)
-    auto curvature = [&]() {
-        nodeNormals(net, qStart, qIdx, normal, threaded);
-        forRange(N, threaded, [&](size_t n) {
-            const uint32_t b = net.linkStart[n], en = net.linkStart[n + 1];
-            Vec3d m(0.0);
-            for (uint32_t l = b; l < en; ++l) m += net.nodes[net.links[l]];
-            H[n] = en > b ? (m / double(en - b) - net.nodes[n]).dot(normal[n]) : 0.0;
+    // Pass A, one sweep over each node's quads and links at the current positions: the
+    // normal (sum of the quads' vector areas), H_i (the normal part of the umbrella
+    // Laplacian, h^2 times the mean curvature), the volume gradient and the node's share of
+    // the volume.
+    static_assert(sizeof(Vec3d) == 3 * sizeof(double), "Vec3d is three packed doubles");
+    auto surfacePass = [&]() {
+        const double* X = &x[0][0];
+        forChunks(N, threaded, [&](size_t b, size_t e, size_t c) {
+            double sv = 0.0, sg = 0.0;
+            for (size_t i = b; i < e; ++i) {
+                const Vec3d a = x[i];
+                // sum over the quads (a, B, C, D): N = (C - a) x (D - B) = C x (D - B) - a x (D - B),
+                // grad = (N + S x (D - B)) / 24 = (B x D + C x (D - B)) / 12
+                // (scalar code on plain doubles: gcc's vectorisation of the Vec3d form went
+                // through the stack with a store-forwarding stall, 30 % of the pass)
+                double u0 = 0, u1 = 0, u2 = 0; // sum of D - B
+                double c0 = 0, c1 = 0, c2 = 0; // sum of C x (D - B)
+                double b0 = 0, b1 = 0, b2 = 0; // sum of B x D
+                for (uint32_t t = qStart[i]; t < qStart[i + 1]; ++t) {
+                    const auto& rq = ring[t];
+                    const double* B = X + 3 * size_t(rq[0]);
+                    const double* C = X + 3 * size_t(rq[1]);
+                    const double* D = X + 3 * size_t(rq[2]);
+                    const double e0 = D[0] - B[0], e1 = D[1] - B[1], e2 = D[2] - B[2];
+                    u0 += e0;
+                    u1 += e1;
+                    u2 += e2;
+                    c0 += C[1] * e2 - C[2] * e1;
+                    c1 += C[2] * e0 - C[0] * e2;
+                    c2 += C[0] * e1 - C[1] * e0;
+                    b0 += B[1] * D[2] - B[2] * D[1];
+                    b1 += B[2] * D[0] - B[0] * D[2];
+                    b2 += B[0] * D[1] - B[1] * D[0];
+                }
+                const Vec3d sDB(u0, u1, u2), sCDB(c0, c1, c2), sBD(b0, b1, b2);
+                const Vec3d s = sCDB - a.cross(sDB);
+                // products by reciprocals, not divisions: this pass is the hot loop
+                Vec3d g = (sBD + sCDB) * (1.0 / 12.0);
+                grad[i] = g;
+                vol[i] = a.dot(g) * (1.0 / 3.0);
+                gg[i] = g.lengthSqr();
+                sv += vol[i];
+                sg += gg[i];
+                const double len2 = s.lengthSqr();
+                const Vec3d nrm = len2 > 0 ? s * (1.0 / std::sqrt(len2)) : Vec3d(0.0);
+                normal[i] = nrm;
+                const uint32_t lb = net.linkStart[i], le = net.linkStart[i + 1];
+                Vec3d m(0.0);
+                for (uint32_t l = lb; l < le; ++l) m += x[net.links[l]];
+                H[i] = le > lb ? (m * kInverse[le - lb] - a).dot(nrm) : 0.0;
+            }
+            partV[c] = sv;
+            partG[c] = sg;
         });
-        forRange(N, threaded, [&](size_t n) {
-            const uint32_t b = net.linkStart[n], en = net.linkStart[n + 1];
-            double m = 0;
-            for (uint32_t l = b; l < en; ++l) m += H[net.links[l]];
-            const double d = en > b ? m / double(en - b) - H[n] : 0.0;
-            e[n] = d * d;
-        });
-        return orderedSum(e);
+        volumeFactors();
     };
-    const double step = kCesnStep;
-    const double tolerance = kCesnEnergyTolerance;
-    r.energyInitial = r.energyFinal = curvature();
+    // Pass B: the curvature variation dH_i = mean_j H_j - H_i and its energy; the next
+    // positions (into xNext, used only if the iteration goes on) take the flow step
+    // -step dH_i n_i and the volume correction delta grad V of the current positions together.
+    auto variationPass = [&]() {
+        forChunks(N, threaded, [&](size_t b, size_t e, size_t c) {
+            double se = 0.0;
+            for (size_t i = b; i < e; ++i) {
+                const uint32_t lb = net.linkStart[i], le = net.linkStart[i + 1];
+                Vec3d blo, bhi;
+                bounds(i, blo, bhi);
+                if (lb == le) {
+                    xNext[i] = x[i];
+                    continue;
+                }
+                double m = 0;
+                for (uint32_t l = lb; l < le; ++l) m += H[net.links[l]];
+                const double d = m * kInverse[le - lb] - H[i];
+                se += d * d;
+                xNext[i] = clampBox(x[i] + delta[size_t(nodeGroup[i])] * grad[i] - kCesnStep * d * normal[i], blo, bhi);
+            }
+            partE[c] = se;
+        });
+        double E = 0.0;
+        for (size_t c = 0; c < chunks; ++c) E += partE[c];
+        return E;
+    };
+
+    surfacePass();
+    r.energyInitial = r.energyFinal = variationPass();
     double prev = r.energyInitial;
     r.converged = false;
     for (int it = 0; it < maxIt; ++it) {
-        forRange(N, threaded, [&](size_t n) {
-            const uint32_t b = net.linkStart[n], en = net.linkStart[n + 1];
-            if (b == en) return;
-            double m = 0;
-            for (uint32_t l = b; l < en; ++l) m += H[net.links[l]];
-            const double dH = m / double(en - b) - H[n];
-            net.nodes[n] = clampTo(net.nodes[n] - step * dH * normal[n], nodeBounds(mask, net.cube[n]));
-        });
-        projectVolume();
-        const double E = curvature();
+        x.swap(xNext);
+        surfacePass();
+        const double E = variationPass();
         r.energies.push_back(E);
         r.iterations = it + 1;
         r.energyFinal = E;
-        if (std::abs(prev - E) <= tolerance * prev) {
+        if (std::abs(prev - E) <= kCesnEnergyTolerance * prev) {
             r.converged = true;
             break;
         }
         prev = E;
     }
     if (maxIt == 0) r.converged = true;
+    // The loop ends on positions whose volume correction is still pending (it rides with the
+    // next flow step): apply it alone, so every component ends at its target volume.
+    surfacePass();
+    forRange(N, threaded, [&](size_t i) {
+        Vec3d blo, bhi;
+        bounds(i, blo, bhi);
+        x[i] = clampBox(x[i] + delta[size_t(nodeGroup[i])] * grad[i], blo, bhi);
+    });
+    forRange(N, threaded, [&](size_t n) { net.nodes[n] = x[n] + ref; });
     return r;
 }
 

@@ -7,6 +7,7 @@
 
 #include <doctest/doctest.h>
 
+#include <chrono>
 #include <cmath>
 #include <map>
 
@@ -165,7 +166,17 @@ TEST_CASE("surface nets: one-voxel plate, crack and tube keep every voxel centre
 
 TEST_CASE("surface nets: 1 and N threads give identical nets") {
     const AnalyticSdf sphere(Sphere{Vec3d(0.3, -0.2, 0.1), 7.5});
-    const BinaryMask m = voxelizeShape(sphere, Vec3d(1.0, 1.0, 1.4));
+    // two spheres (two components, ~12,000 nodes: several reduction chunks and TBB tasks)
+    BinaryMask two = boxMask({80, 44, 44});
+    two.spacing = Vec3d(1.0, 1.0, 1.3);
+    for (int k = 0; k < 44; ++k)
+        for (int j = 0; j < 44; ++j)
+            for (int i = 0; i < 80; ++i) {
+                const Vec3d p = two.position(i, j, k);
+                two.inside[two.index(i, j, k)] = (p - Vec3d(22.3, 21.8, 28.1)).length() < 20.0 ||
+                                                  (p - Vec3d(60.2, 22.1, 27.7)).length() < 12.5;
+            }
+    for (const BinaryMask& m : {voxelizeShape(sphere, Vec3d(1.0, 1.0, 1.4)), two})
     for (NetMethod method : {NetMethod::Paper, NetMethod::Cesn}) {
         SurfaceNet a = buildSurfaceNet(m, false), b = buildSurfaceNet(m, true);
         const RelaxResult ra = relaxNet(a, m, {method, -1, false});
@@ -177,5 +188,45 @@ TEST_CASE("surface nets: 1 and N threads give identical nets") {
         for (size_t n = 0; n < a.nodes.size(); ++n) same &= a.nodes[n] == b.nodes[n];
         CHECK(same);
         CHECK(a.links == b.links);
+    }
+}
+
+namespace {
+/// The knee-sized benchmark mask of docs/masks.md (304 x 300 x 91, a shaft and two condyles).
+BinaryMask kneeMask() {
+    BinaryMask m = boxMask({304, 300, 91});
+    for (int z = 0; z < 91; ++z)
+        for (int y = 0; y < 300; ++y)
+            for (int xi = 0; xi < 304; ++xi) {
+                const float x = float(xi) - 152, yy = float(y) - 150, zz = (float(z) - 45) * 3.0f;
+                const float shaft = std::sqrt(x * x * 0.5f + zz * zz * 0.05f) - 40;
+                const float c1 = std::sqrt((x - 30) * (x - 30) + (yy - 90) * (yy - 90) * 1.5f + zz * zz * 0.3f) - 55;
+                const float c2 = std::sqrt((x + 30) * (x + 30) + (yy - 90) * (yy - 90) * 1.5f + zz * zz * 0.3f) - 55;
+                float d = std::min(shaft, std::min(c1, c2));
+                if (std::abs(yy) > 140) d = 1;
+                m.inside[m.index(xi, y, z)] = d < 0;
+            }
+    return m;
+}
+double seconds(std::chrono::steady_clock::time_point t) {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
+}
+} // namespace
+
+TEST_CASE("surface nets: knee-sized timing (benchmark, not a test)" * doctest::skip()) {
+    const BinaryMask m = kneeMask();
+    for (bool threaded : {false, true}) {
+        for (int rep = 0; rep < 3; ++rep) {
+            auto t = std::chrono::steady_clock::now();
+            SurfaceNet net = buildSurfaceNet(m, threaded);
+            const double tNet = seconds(t);
+            t = std::chrono::steady_clock::now();
+            const RelaxResult r = relaxNet(net, m, {NetMethod::Cesn, -1, threaded});
+            const double tRelax = seconds(t);
+            t = std::chrono::steady_clock::now();
+            const TriangleMesh mesh = triangulateNet(net, m);
+            MESSAGE("threaded " << threaded << ": net " << tNet << " s, relax " << tRelax << " s (" << r.iterations
+                                << " iterations, " << net.nodes.size() << " nodes), triangulate " << seconds(t) << " s");
+        }
     }
 }
