@@ -3,34 +3,53 @@
 // decodes each encoding inline.
 //
 // The ray is p(t) = o + t * d in index space (voxel centres at integers; t is the
-// world distance along the unit world ray, shared by every object). The march:
-//  1. outside leaves: the value is an inactive tile (or the background); if it is at
-//     least kMinLeapValueVoxels from zero no cell touching it can hold a zero, so
-//     the ray leaps to the exit of that tile's node (getDim), HDDA style; inside
-//     a lower node a DDA over its 16^3 child slots does this per 8^3 block, and
-//     also passes leaves whose stored min/max keep them that far from zero;
-//  2. inside a leaf: the stored distance dv at the nearest voxel centre v is a true
-//     distance, so the trilinear field (a convex combination of corner values that
-//     are each >= |dv| - |corner - v|) cannot reach zero within a ball of radius
+// world distance along the unit world ray, shared by every object). A crossing of
+// the trilinear field can only lie in a cell whose 8 corners do not all share the
+// ray's sign s0 (inside a cell the field is a convex combination of its corners).
+// MarchAccel, built once per grid in parallel, records that per cell and per
+// 8^3 block:
+//   - per leaf, two 512-bit masks (one per ray sign) of the cells (lower corner in
+//     the leaf, upper corners possibly in a neighbour) that have a corner of the
+//     other sign: exact, from the decoded values the marcher interpolates, so the
+//     encodings need no margin here;
+//   - per lower node, two 4096-bit masks of the 8^3 child slots (leaf or tile) with
+//     no such cell: "clear" for a ray of that sign.
+// The march:
+//  1. above the lower nodes (root and upper tiles): a tile value at least
+//     kMinLeapValueVoxels from zero with the ray's sign is leapt to the exit of
+//     the tile's box (its corners within sqrt(3) voxels keep that sign);
+//  2. in a lower node: a 3D DDA over its 16^3 slots tests one bit per 8^3 block;
+//  3. in a slot that is not clear: on entry, steps by the stored distance: the
+//     distance dv at the nearest voxel centre v is a true distance, so the
+//     trilinear field (a convex combination of corner values that are each
+//     >= |dv| - |corner - v|) cannot reach zero within a ball of radius
 //     sqrt(dv^2 - 3/4) - |p - v| (sum of corner weights times squared corner
 //     offsets <= 3/4); the ray jumps by that much (less the encoding's error);
-//  3. near the surface, cell by cell: the 8 corner signs are tested first, and only
-//     a cell with a sign change gets the exact cubic of the trilinear field along
-//     the ray, split at its extrema, first bracket refined by Illinois regula falsi
-//     to kRootToleranceVoxels. Thin features (a 1-voxel plate) cannot be stepped
-//     over: every cell the ray passes through near the surface is tested.
+//     then a 3D DDA over the block's 8^3 cells tests one bit per cell;
+//  4. a cell whose bit is set gets its 8 corners fetched, the sign test, and the
+//     exact cubic of the trilinear field along the ray, split at its extrema,
+//     first bracket refined by Illinois regula falsi to kRootToleranceVoxels.
+// Thin features (a 1-voxel plate) cannot be stepped over: every cell with a
+// corner of the other sign that the ray passes through is solved.
 #pragma once
 
 #include "core/shapes.h"
 
 #include <nanovdb/NanoVDB.h>
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
 #include <algorithm>
+#include <cstdint>
+#include <stdexcept>
+#include <vector>
 #include <cmath>
 #include <limits>
 #include <ostream>
 
 namespace dmap::detail {
+
 
 /// Subtracted from every distance step (voxels): float rounding of stored values
 /// and of the step arithmetic, far below the voxel scale.
@@ -167,6 +186,199 @@ inline bool firstRoot(double A, double B, double C, double D, double len, int s0
     return false;
 }
 
+/// Which cells and blocks of one grid a ray of either sign must examine (see the
+/// file comment). Built once per grid and shared read-only by every thread.
+template <typename BuildT>
+struct MarchAccel {
+    using GridT = nanovdb::NanoGrid<BuildT>;
+    using AccT = nanovdb::DefaultReadAccessor<BuildT>;
+    using LeafT = typename GridT::TreeType::LeafNodeType;
+    using LowerT = typename GridT::TreeType::Node1;
+
+    const LeafT* firstLeaf = nullptr;
+    const LowerT* firstLower = nullptr;
+    size_t leafCount = 0, lowerCount = 0;
+    /// [leaf][sign][8]: bit y * 8 + z of word x set = the cell with lower corner at
+    /// (x, y, z) in the leaf has a corner of the other sign (sign 0: rays outside).
+    std::vector<uint64_t> leafCells;
+    /// [lower node][sign][4096]: 0 if child slot n (leaf or tile) holds such a cell,
+    /// else the Chebyshev distance (in slots, at most kMaxSlotDistance) from slot n
+    /// to the nearest slot of the node that does: a ray in slot n with distance k
+    /// can leap the box of slots within k - 1 of n (clamped to the node).
+    std::vector<uint8_t> lowerDist;
+    static constexpr int kMaxSlotDistance = 16; // a node is 16 slots across
+
+    static size_t signIndex(int s0) { return s0 > 0 ? 0 : 1; }
+    const uint64_t* cells(const LeafT* leaf, int s0) const {
+        return &leafCells[(size_t(leaf - firstLeaf) * 2 + signIndex(s0)) * 8];
+    }
+    const uint8_t* dist(const LowerT* node, int s0) const {
+        return &lowerDist[(size_t(node - firstLower) * 2 + signIndex(s0)) * LowerT::SIZE];
+    }
+
+    /// Slot distances of one node from its 4096 "holds a cell" bits (rows[x][y], bit z),
+    /// by repeated 3x3x3 dilation of the bit set: distance k = first dilation reaching n.
+    static void slotDistances(const uint16_t blocked[16][16], uint8_t out[4096]) {
+        uint16_t cur[16][16], ty[16][16], tz[16][16];
+        bool any = false;
+        for (int x = 0; x < 16; ++x)
+            for (int y = 0; y < 16; ++y) {
+                cur[x][y] = blocked[x][y];
+                any |= cur[x][y] != 0;
+                for (int z = 0; z < 16; ++z) out[x * 256 + y * 16 + z] = (cur[x][y] >> z) & 1 ? 0 : uint8_t(kMaxSlotDistance);
+            }
+        if (!any) return;
+        for (int k = 1; k < kMaxSlotDistance; ++k) {
+            for (int x = 0; x < 16; ++x)
+                for (int y = 0; y < 16; ++y) {
+                    const uint32_t r = cur[x][y];
+                    tz[x][y] = uint16_t((r | (r << 1) | (r >> 1)) & 0xFFFFu);
+                }
+            for (int x = 0; x < 16; ++x)
+                for (int y = 0; y < 16; ++y)
+                    ty[x][y] = tz[x][y] | (y > 0 ? tz[x][y - 1] : 0) | (y < 15 ? tz[x][y + 1] : 0);
+            bool full = true;
+            for (int x = 0; x < 16; ++x)
+                for (int y = 0; y < 16; ++y) {
+                    const uint16_t r = ty[x][y] | (x > 0 ? ty[x - 1][y] : 0) | (x < 15 ? ty[x + 1][y] : 0);
+                    for (uint32_t fresh = uint32_t(r & ~cur[x][y]); fresh; fresh &= fresh - 1)
+                        out[x * 256 + y * 16 + __builtin_ctz(fresh)] = uint8_t(k);
+                    full &= r == 0xFFFFu;
+                    tz[x][y] = r; // the next level, kept apart until every row is done
+                }
+            for (int x = 0; x < 16; ++x)
+                for (int y = 0; y < 16; ++y) cur[x][y] = tz[x][y];
+            if (full) break;
+        }
+    }
+
+    /// Signs (bit set = negative) of the 9^3 lattice values from org to org + 8:
+    /// rows[x][y] bit z. The block is a leaf or, if leaf is null, a tile of value tile.
+    static void blockSigns(const AccT& acc, const nanovdb::Coord& org, const LeafT* leaf, float tile, uint16_t rows[9][9]) {
+        for (int x = 0; x < 9; ++x)
+            for (int y = 0; y < 9; ++y) rows[x][y] = 0;
+        for (int x = 0; x < 8; ++x)
+            for (int y = 0; y < 8; ++y) {
+                uint16_t r = 0;
+                if (leaf) {
+                    for (int z = 0; z < 8; ++z) r |= uint16_t(leaf->getValue(uint32_t(x * 64 + y * 8 + z)) < 0.0f) << z;
+                } else if (tile < 0.0f) {
+                    r = 0xFF;
+                }
+                rows[x][y] = r;
+            }
+        for (int b = 1; b < 8; ++b) { // the 7 neighbour blocks on the + sides
+            const int bx = (b >> 2) & 1, by = (b >> 1) & 1, bz = b & 1;
+            const nanovdb::Coord nOrg = org.offsetBy(8 * bx, 8 * by, 8 * bz);
+            const LeafT* nl = acc.probeLeaf(nOrg);
+            const float nv = nl ? 0.0f : acc.getValue(nOrg);
+            for (int x = bx ? 8 : 0; x < (bx ? 9 : 8); ++x)
+                for (int y = by ? 8 : 0; y < (by ? 9 : 8); ++y)
+                    for (int z = bz ? 8 : 0; z < (bz ? 9 : 8); ++z) {
+                        const float v = nl ? nl->getValue(uint32_t((x & 7) * 64 + (y & 7) * 8 + (z & 7))) : nv;
+                        rows[x][y] |= uint16_t(v < 0.0f) << z;
+                    }
+        }
+    }
+
+    /// The two cell masks of a block from its 9^3 signs: out[0..7] cells with a
+    /// negative corner (examined by rays outside), out[8..15] with a corner >= 0.
+    static void cellMasks(const uint16_t rows[9][9], uint64_t out[16]) {
+        for (int x = 0; x < 8; ++x) {
+            uint64_t wn = 0, wp = 0;
+            for (int y = 0; y < 8; ++y) {
+                const uint32_t n = rows[x][y] | rows[x][y + 1] | rows[x + 1][y] | rows[x + 1][y + 1];
+                const uint32_t p = (~rows[x][y] | ~rows[x][y + 1] | ~rows[x + 1][y] | ~rows[x + 1][y + 1]) & 0x1FFu;
+                wn |= uint64_t((n | (n >> 1)) & 0xFFu) << (8 * y);
+                wp |= uint64_t((p | (p >> 1)) & 0xFFu) << (8 * y);
+            }
+            out[x] = wn;
+            out[8 + x] = wp;
+        }
+    }
+
+    /// threaded: TBB over leaves and lower nodes (the result does not depend on it).
+    MarchAccel(const GridT& grid, bool threaded) {
+        const auto& tree = grid.tree();
+        leafCount = tree.nodeCount(0);
+        lowerCount = tree.nodeCount(1);
+        if (leafCount) firstLeaf = tree.getFirstLeaf();
+        if (lowerCount) firstLower = tree.getFirstLower();
+        leafCells.assign(leafCount * 16, 0);
+        lowerDist.assign(lowerCount * 2 * LowerT::SIZE, 0);
+        auto leaves = [&](const tbb::blocked_range<size_t>& r) {
+            const AccT acc = grid.getAccessor();
+            uint16_t rows[9][9];
+            for (size_t i = r.begin(); i != r.end(); ++i) {
+                const LeafT* leaf = firstLeaf + i;
+                blockSigns(acc, leaf->origin(), leaf, 0.0f, rows);
+                cellMasks(rows, &leafCells[i * 16]);
+            }
+        };
+        auto lowers = [&](const tbb::blocked_range<size_t>& r) {
+            const AccT acc = grid.getAccessor();
+            uint16_t rows[9][9];
+            uint64_t m[16];
+            for (size_t i = r.begin(); i != r.end(); ++i) {
+                const LowerT* node = firstLower + i;
+                const auto* data = node->data();
+                uint16_t blocked[2][16][16] = {};
+                for (uint32_t n = 0; n < LowerT::SIZE; ++n) {
+                    bool clearPos = true, clearNeg = true;
+                    if (data->isChild(n)) {
+                        const LeafT* leaf = data->getChild(n);
+                        const size_t li = size_t(leaf - firstLeaf);
+                        if (leaf < firstLeaf || li >= leafCount || firstLeaf + li != leaf)
+                            throw std::logic_error("NanoVDB leaves are not stored contiguously");
+                        for (int w = 0; w < 8; ++w) {
+                            clearPos &= leafCells[li * 16 + w] == 0;
+                            clearNeg &= leafCells[li * 16 + 8 + w] == 0;
+                        }
+                    } else {
+                        const float v = data->getValue(n);
+                        const uint32_t sx = n >> 8, sy = (n >> 4) & 15, sz = n & 15;
+                        bool same = sx < 15 && sy < 15 && sz < 15;
+                        for (uint32_t b = 1; b < 8 && same; ++b) {
+                            const uint32_t nn = n + ((b >> 2) & 1) * 256 + ((b >> 1) & 1) * 16 + (b & 1);
+                            same = !data->isChild(nn) && ((data->getValue(nn) < 0.0f) == (v < 0.0f));
+                        }
+                        if (!same) { // at the node's + faces: neighbours through the accessor
+                            const nanovdb::Coord org = node->origin().offsetBy(int(sx) * 8, int(sy) * 8, int(sz) * 8);
+                            same = true;
+                            for (int b = 1; b < 8 && same; ++b) {
+                                const nanovdb::Coord q = org.offsetBy(8 * ((b >> 2) & 1), 8 * ((b >> 1) & 1), 8 * (b & 1));
+                                same = !acc.probeLeaf(q) && ((acc.getValue(q) < 0.0f) == (v < 0.0f));
+                            }
+                        }
+                        if (same) { // every corner has the tile's sign
+                            clearPos = !(v < 0.0f);
+                            clearNeg = v < 0.0f;
+                        } else {
+                            const nanovdb::Coord org = node->origin().offsetBy(int(sx) * 8, int(sy) * 8, int(sz) * 8);
+                            blockSigns(acc, org, nullptr, v, rows);
+                            cellMasks(rows, m);
+                            for (int w = 0; w < 8; ++w) {
+                                clearPos &= m[w] == 0;
+                                clearNeg &= m[8 + w] == 0;
+                            }
+                        }
+                    }
+                    if (!clearPos) blocked[0][n >> 8][(n >> 4) & 15] |= uint16_t(1u << (n & 15));
+                    if (!clearNeg) blocked[1][n >> 8][(n >> 4) & 15] |= uint16_t(1u << (n & 15));
+                }
+                for (int sg = 0; sg < 2; ++sg) slotDistances(blocked[sg], &lowerDist[(i * 2 + sg) * LowerT::SIZE]);
+            }
+        };
+        if (threaded) {
+            tbb::parallel_for(tbb::blocked_range<size_t>(0, leafCount, 256), leaves);
+            tbb::parallel_for(tbb::blocked_range<size_t>(0, lowerCount, 1), lowers);
+        } else {
+            leaves(tbb::blocked_range<size_t>(0, leafCount));
+            lowers(tbb::blocked_range<size_t>(0, lowerCount));
+        }
+    }
+};
+
 template <typename BuildT>
 class Marcher {
 public:
@@ -174,38 +386,19 @@ public:
     using AccT = nanovdb::DefaultReadAccessor<BuildT>;
     using LeafT = typename GridT::TreeType::LeafNodeType;
     using LowerT = typename GridT::TreeType::Node1;
+    using UpperT = typename GridT::TreeType::Node2;
 
     /// quantVoxels: worst-case error of the stored distances (voxels).
-    Marcher(const GridT& grid, double quantVoxels)
-        : mGrid(grid), mAcc(grid.getAccessor()), mInvVs(1.0 / grid.voxelSize()[0]), mQuant(quantVoxels) {}
+    Marcher(const GridT& grid, const MarchAccel<BuildT>& accel, double quantVoxels)
+        : mGrid(grid), mAccel(accel), mAcc(grid.getAccessor()), mInvVs(1.0 / grid.voxelSize()[0]), mQuant(quantVoxels) {}
 
     const GridT& grid() const { return mGrid; }
-
-    /// True if no cell touching this leaf can hold a zero for a ray of sign s0: all
-    /// its values keep that sign at least kMinLeapValueVoxels from zero (the leaf's
-    /// stored min/max; grids written without statistics have min = max = 0 and are
-    /// never leapt this way).
-    bool leafIsClear(const LeafT& leaf, int s0) const {
-        return s0 > 0 ? double(leaf.minimum()) * mInvVs >= kMinLeapValueVoxels
-                      : double(leaf.maximum()) * mInvVs <= -kMinLeapValueVoxels;
-    }
 
     /// Stored distance at a voxel, in voxels.
     double value(const nanovdb::Coord& c) const { return double(mAcc.getValue(c)) * mInvVs; }
 
     /// The 8 cell corners from c to c + (1,1,1), in voxels.
-    void fetchCell(const nanovdb::Coord& c, double v[8]) const {
-        const LeafT* leaf = mAcc.probeLeaf(c);
-        if (leaf && (c[0] & 7) != 7 && (c[1] & 7) != 7 && (c[2] & 7) != 7) {
-            const uint32_t o = LeafT::CoordToOffset(c);
-            constexpr uint32_t X = 64, Y = 8, Z = 1;
-            const uint32_t off[8] = {o, o + Z, o + Y, o + Y + Z, o + X, o + X + Z, o + X + Y, o + X + Y + Z};
-            for (int i = 0; i < 8; ++i) v[i] = double(leaf->getValue(off[i])) * mInvVs;
-            return;
-        }
-        for (int i = 0; i < 8; ++i)
-            v[i] = value(c.offsetBy((i >> 2) & 1, (i >> 1) & 1, i & 1));
-    }
+    void fetchCell(const nanovdb::Coord& c, double v[8]) const { fetchCell(c, mAcc.probeLeaf(c), v); }
 
     /// Trilinearly interpolated distance (voxels) at an index-space point.
     double sample(const Vec3d& p) const {
@@ -215,117 +408,101 @@ public:
         return trilinear(c, p[0] - fx, p[1] - fy, p[2] - fz);
     }
 
+    /// The N^3 lattice values from base to base + (N-1), in voxels, out[(x * N + y) * N + z]:
+    /// one tree lookup per leaf the block touches (at most 8), then direct reads.
+    template <int N>
+    void gather(const nanovdb::Coord& base, double* out) const {
+        static_assert(N >= 1 && N <= 8, "a block spans at most 2 leaves per axis");
+        const LeafT* leaves[2][2][2];
+        double tiles[2][2][2];
+        const nanovdb::Coord lo = base & ~int(LeafT::MASK);
+        const nanovdb::Coord last = base.offsetBy(N - 1, N - 1, N - 1);
+        const int nx = (last[0] & ~int(LeafT::MASK)) != lo[0], ny = (last[1] & ~int(LeafT::MASK)) != lo[1],
+                  nz = (last[2] & ~int(LeafT::MASK)) != lo[2];
+        for (int i = 0; i <= nx; ++i)
+            for (int j = 0; j <= ny; ++j)
+                for (int k = 0; k <= nz; ++k) {
+                    const nanovdb::Coord q = lo.offsetBy(8 * i, 8 * j, 8 * k);
+                    leaves[i][j][k] = mAcc.probeLeaf(q);
+                    tiles[i][j][k] = leaves[i][j][k] ? 0.0 : double(mAcc.getValue(q)) * mInvVs;
+                }
+        for (int x = 0; x < N; ++x) {
+            const int gx = base[0] + x, i = (gx & ~int(LeafT::MASK)) != lo[0];
+            for (int y = 0; y < N; ++y) {
+                const int gy = base[1] + y, j = (gy & ~int(LeafT::MASK)) != lo[1];
+                for (int z = 0; z < N; ++z) {
+                    const int gz = base[2] + z, k = (gz & ~int(LeafT::MASK)) != lo[2];
+                    const LeafT* l = leaves[i][j][k];
+                    out[(x * N + y) * N + z] =
+                        l ? double(l->getValue(uint32_t(((gx & 7) << 6) | ((gy & 7) << 3) | (gz & 7)))) * mInvVs : tiles[i][j][k];
+                }
+            }
+        }
+    }
+
     /// Finds the first zero crossing of the trilinear field on [t0, t1] (world t).
     /// startSign 0: taken from the field at t0. `log`: prints every step.
     bool march(const Vec3d& o, const Vec3d& d, double t0, double t1, int startSign, MarchHit& hit,
                std::ostream* log = nullptr) const {
-        const double perVoxel = 1.0 / d.length(); // world t per voxel along the ray
-        const double nudge = kFaceNudgeVoxels * perVoxel;
-        const InvDir id(d);
-        int s0 = startSign;
-        if (s0 == 0) s0 = signOf(sample(o + d * t0));
+        RayState r{o, d, InvDir(d), 1.0 / d.length(), 0, 0, log};
+        r.s0 = startSign != 0 ? startSign : signOf(sample(o + d * t0));
+        const double nudge = kFaceNudgeVoxels * r.perVoxel;
+        const auto& root = mGrid.tree().root();
         double t = t0;
-        for (long it = 0; t <= t1 && it < kMaxMarchIterations; ++it) {
+        while (t <= t1 && r.iterations < kMaxMarchIterations) {
+            ++r.iterations;
             const Vec3d p = o + d * t;
             const nanovdb::Coord ijk(int(std::floor(p[0])), int(std::floor(p[1])), int(std::floor(p[2])));
-            const LeafT* leaf = mAcc.probeLeaf(ijk);
-            if (!leaf) {
-                const double tv = value(ijk); // also caches the lower node, if any
-                if (std::abs(tv) >= kMinLeapValueVoxels && signOf(tv) == s0) {
-                    const LowerT* lower = mAcc.template getNode<1>();
-                    if (lower && (ijk & ~int(LowerT::MASK)) == lower->origin()) {
-                        const double tn = leapLower(*lower, o, d, id, t, t1, s0, nudge);
-                        if (log) *log << "  leap  t=" << t << " through lower node " << lower->origin()[0] << ","
-                                      << lower->origin()[1] << "," << lower->origin()[2] << " -> t=" << tn << "\n";
-                        t = tn;
-                        continue;
-                    }
-                    struct NoRay {} ray;
-                    const int dim = int(mAcc.getDim(ijk, ray));
-                    const nanovdb::Coord lo(ijk[0] & ~(dim - 1), ijk[1] & ~(dim - 1), ijk[2] & ~(dim - 1));
-                    const Vec3d blo(lo[0], lo[1], lo[2]);
-                    const double te = boxExit(o, d, id, blo, blo + Vec3d(dim));
-                    if (log) *log << "  leap  t=" << t << " node dim " << dim << " at " << lo[0] << "," << lo[1] << ","
-                                  << lo[2] << " value " << tv << " vox -> t=" << te << "\n";
-                    t = std::max(te, t) + nudge;
-                    continue;
+            const auto* tile = root.probeTile(ijk);
+            const LowerT* lower = nullptr;
+            double tv = double(root.background());
+            int dim = int(UpperT::DIM); // root tiles and the gaps between them are upper-node aligned
+            if (tile && tile->isChild()) {
+                const UpperT* up = root.data()->getChild(tile);
+                const uint32_t n = UpperT::CoordToOffset(ijk);
+                if (up->data()->isChild(n)) lower = up->data()->getChild(n);
+                else {
+                    tv = double(up->data()->getValue(n));
+                    dim = int(LowerT::DIM);
                 }
-            } else if (leafIsClear(*leaf, s0)) {
-                // A leaf of the outer band (or deep inside): leap it like a tile.
-                const Vec3d blo(leaf->origin()[0], leaf->origin()[1], leaf->origin()[2]);
-                const double te = boxExit(o, d, id, blo, blo + Vec3d(8.0));
-                if (log) *log << "  leap  t=" << t << " clear leaf at " << leaf->origin()[0] << "," << leaf->origin()[1]
-                              << "," << leaf->origin()[2] << " -> t=" << te << "\n";
+            } else if (tile) {
+                tv = double(tile->value);
+            }
+            if (lower) {
+                if (log) *log << "  node  t=" << t << " lower node " << lower->origin()[0] << "," << lower->origin()[1] << ","
+                              << lower->origin()[2] << "\n";
+                double tOut;
+                if (marchLower(*lower, r, t, t1, hit, tOut)) return true;
+                t = std::max(tOut, t) + nudge;
+                continue;
+            }
+            tv *= mInvVs;
+            if (std::abs(tv) >= kMinLeapValueVoxels && signOf(tv) == r.s0) {
+                const nanovdb::Coord lo(ijk[0] & ~(dim - 1), ijk[1] & ~(dim - 1), ijk[2] & ~(dim - 1));
+                const Vec3d blo(lo[0], lo[1], lo[2]);
+                const double te = boxExit(o, d, r.id, blo, blo + Vec3d(dim));
+                if (log) *log << "  leap  t=" << t << " tile dim " << dim << " at " << lo[0] << "," << lo[1] << ","
+                              << lo[2] << " value " << tv << " vox -> t=" << te << "\n";
                 t = std::max(te, t) + nudge;
                 continue;
-            } else {
-                const nanovdb::Coord v(int(std::floor(p[0] + 0.5)), int(std::floor(p[1] + 0.5)), int(std::floor(p[2] + 0.5)));
-                // The nearest voxel is usually in the same leaf: read it there, no tree walk.
-                const double dv = (v & ~int(LeafT::MASK)) == leaf->origin() ? double(leaf->getValue(v)) * mInvVs : value(v);
-                const double a = signOf(dv) == s0 ? std::abs(dv) - 2.0 * mQuant : -1.0;
-                if (a * a > 0.75 + 1e-12 && a > 0.0) {
-                    const Vec3d pv = p - Vec3d(v[0], v[1], v[2]);
-                    const double s = std::sqrt(a * a - 0.75) - pv.length() - kStepMarginVoxels;
-                    if (s >= kMinSphereStepVoxels) {
-                        if (log) *log << "  step  t=" << t << " voxel " << v[0] << "," << v[1] << "," << v[2] << " d=" << dv
-                                      << " vox -> +" << s << " vox\n";
-                        t += s * perVoxel;
-                        continue;
-                    }
-                }
             }
-            // Cell mode: corner sign test first, cubic only on a sign change.
-            double c[8];
-            fetchCell(ijk, c);
+            // A tile that cannot be leapt (near zero or of the other sign): cell by cell.
             const Vec3d lo(ijk[0], ijk[1], ijk[2]);
-            const double te = std::max(boxExit(o, d, id, lo, lo + Vec3d(1.0)), t);
-            bool mixed = false;
-            for (int i = 0; i < 8; ++i) mixed |= signOf(c[i]) != s0;
-            if (log) *log << "  cell  t=" << t << " " << ijk[0] << "," << ijk[1] << "," << ijk[2]
-                          << (mixed ? " sign change" : " one sign") << " -> t=" << te << "\n";
-            if (mixed) {
-                double A, B, C, D;
-                cubic(c, p - lo, d, A, B, C, D);
-                if (signOf(D) != s0) { // crossed within a face nudge: hit here
-                    hit = {t, p, s0};
-                    return true;
-                }
-                double root;
-                if (firstRoot(A, B, C, D, te - t, s0, kRootTolVoxels * perVoxel, root)) {
-                    hit = {t + root, o + d * (t + root), s0};
-                    if (log) *log << "  hit   t=" << hit.t << " field there " << sample(hit.ijk) << " vox\n";
-                    return true;
-                }
-            }
+            const double te = std::max(boxExit(o, d, r.id, lo, lo + Vec3d(1.0)), t);
+            if (solveCell(ijk, nullptr, r, t, te, hit)) return true;
             t = te + nudge;
         }
         return false;
     }
 
     /// Field value and the six samples one voxel apart along each axis (voxels):
-    /// the paper's Equation 1 stencil. The 7 trilinear samples share 32 lattice
-    /// values (a 4x4x4 block less its edges and corners), fetched once.
+    /// the paper's Equation 1 stencil. The 7 trilinear samples share the 32 inner
+    /// lattice values of a 4x4x4 block, gathered once (at most 8 leaf lookups).
     void stencil(const Vec3d& p, double& f0, double fm[3], double fp[3]) const {
         const double fx = std::floor(p[0]), fy = std::floor(p[1]), fz = std::floor(p[2]);
         const nanovdb::Coord c{int(fx), int(fy), int(fz)};
         double V[4][4][4]; // [x + 1][y + 1][z + 1] relative to c
-        const LeafT* leaf = mAcc.probeLeaf(c);
-        const bool inLeaf = leaf && (c[0] & 7) >= 1 && (c[0] & 7) <= 5 && (c[1] & 7) >= 1 && (c[1] & 7) <= 5 &&
-                            (c[2] & 7) >= 1 && (c[2] & 7) <= 5;
-        auto get = [&](int x, int y, int z) {
-            const nanovdb::Coord q = c.offsetBy(x, y, z);
-            V[x + 1][y + 1][z + 1] = double(inLeaf ? leaf->getValue(q) : mAcc.getValue(q)) * mInvVs;
-        };
-        for (int x = 0; x < 2; ++x)
-            for (int y = 0; y < 2; ++y)
-                for (int z = 0; z < 2; ++z) get(x, y, z);
-        for (int e : {-1, 2})
-            for (int u = 0; u < 2; ++u)
-                for (int w = 0; w < 2; ++w) {
-                    get(e, u, w);
-                    get(u, e, w);
-                    get(u, w, e);
-                }
+        gather<4>(c.offsetBy(-1, -1, -1), &V[0][0][0]);
         const double ax = p[0] - fx, ay = p[1] - fy, az = p[2] - fz;
         auto tri = [&](int ox, int oy, int oz) {
             double cc[8];
@@ -341,50 +518,166 @@ public:
 private:
     static constexpr double kRootTolVoxels = 1e-6; // == kRootToleranceVoxels (renderer.h)
 
-    /// 3D DDA over the 16^3 child slots (8^3 voxels each) of one lower node, from t
-    /// to the first slot that holds a leaf that is not clear or an unsafe tile, or
-    /// out of the node.
-    /// Costs a bit test per 8 voxels instead of a tree lookup.
-    double leapLower(const LowerT& node, const Vec3d& o, const Vec3d& d, const InvDir& id, double t, double t1,
-                     int s0, double nudge) const {
-        const nanovdb::Coord org = node.origin();
-        const Vec3d p = o + d * t;
-        int s[3], step[3];
-        double tMax[3], tDelta[3];
-        for (int a = 0; a < 3; ++a) {
-            s[a] = std::max(0, std::min(15, int(std::floor((p[a] - org[a]) / 8.0))));
-            if (d[a] > 0.0) {
-                step[a] = 1;
-                tMax[a] = (org[a] + 8.0 * (s[a] + 1) - o[a]) * id.inv[a];
-                tDelta[a] = 8.0 * id.inv[a];
-            } else if (d[a] < 0.0) {
-                step[a] = -1;
-                tMax[a] = (org[a] + 8.0 * s[a] - o[a]) * id.inv[a];
-                tDelta[a] = -8.0 * id.inv[a];
-            } else {
-                step[a] = 0;
-                tMax[a] = std::numeric_limits<double>::infinity();
-                tDelta[a] = 0.0;
-            }
+    /// Per-ray constants.
+    struct RayState {
+        Vec3d o, d;
+        InvDir id;
+        double perVoxel; ///< world t per voxel along the ray
+        int s0;          ///< sign of the field where the ray starts
+        long iterations;
+        std::ostream* log;
+    };
+
+    /// The 8 corners of the cell at c; leaf: the leaf holding c, or null.
+    void fetchCell(const nanovdb::Coord& c, const LeafT* leaf, double v[8]) const {
+        if (leaf && (c[0] & 7) != 7 && (c[1] & 7) != 7 && (c[2] & 7) != 7) {
+            const uint32_t o = LeafT::CoordToOffset(c);
+            constexpr uint32_t X = 64, Y = 8, Z = 1;
+            const uint32_t off[8] = {o, o + Z, o + Y, o + Y + Z, o + X, o + X + Z, o + X + Y, o + X + Y + Z};
+            for (int i = 0; i < 8; ++i) v[i] = double(leaf->getValue(off[i])) * mInvVs;
+            return;
         }
+        gather<2>(c, v); // same corner order: (dx << 2) | (dy << 1) | dz
+    }
+
+    /// Sign test, then the zero of the cubic, in the cell at c entered at t and left at te.
+    bool solveCell(const nanovdb::Coord& c, const LeafT* leaf, RayState& r, double t, double te, MarchHit& hit) const {
+        double v[8];
+        fetchCell(c, leaf, v);
+        bool mixed = false;
+        for (int i = 0; i < 8; ++i) mixed |= signOf(v[i]) != r.s0;
+        if (r.log) *r.log << "  cell  t=" << t << " " << c[0] << "," << c[1] << "," << c[2]
+                          << (mixed ? " sign change" : " one sign") << " -> t=" << te << "\n";
+        if (!mixed) return false;
+        const Vec3d p = r.o + r.d * t;
+        double A, B, C, D;
+        cubic(v, p - Vec3d(c[0], c[1], c[2]), r.d, A, B, C, D);
+        if (signOf(D) != r.s0) { // crossed within a face nudge: hit here
+            hit = {t, p, r.s0};
+            return true;
+        }
+        double root;
+        if (firstRoot(A, B, C, D, te - t, r.s0, kRootTolVoxels * r.perVoxel, root)) {
+            hit = {t + root, r.o + r.d * (t + root), r.s0};
+            if (r.log) *r.log << "  hit   t=" << hit.t << " field there " << sample(hit.ijk) << " vox\n";
+            return true;
+        }
+        return false;
+    }
+
+    /// 3D DDA over the 16^3 child slots (8^3 voxels each) of one lower node from t:
+    /// a slot at distance k >= 2 from the nearest slot that is not clear leaps the
+    /// box of slots within k - 1 of it; a clear slot at distance 1 is one DDA step;
+    /// a slot that is not clear is marched cell by cell.
+    /// false: no hit in the node; tOut is where the ray leaves it (or passes t1).
+    bool marchLower(const LowerT& node, RayState& r, double t, double t1, MarchHit& hit, double& tOut) const {
+        const nanovdb::Coord org = node.origin();
+        const uint8_t* dist = mAccel.dist(&node, r.s0);
         const auto* data = node.data();
+        int s[3], step[3];
+        double tMax[3];
+        for (int a = 0; a < 3; ++a) step[a] = r.d[a] > 0.0 ? 1 : (r.d[a] < 0.0 ? -1 : 0);
+        auto locate = [&](double tt) { // slot and face parameters at tt
+            const Vec3d p = r.o + r.d * tt;
+            for (int a = 0; a < 3; ++a) {
+                s[a] = std::max(0, std::min(15, int(std::floor((p[a] - org[a]) * 0.125))));
+                tMax[a] = step[a] == 0 ? std::numeric_limits<double>::infinity()
+                                       : (org[a] + 8.0 * (s[a] + (step[a] > 0)) - r.o[a]) * r.id.inv[a];
+            }
+        };
+        locate(t);
         double tEntry = t;
-        for (int guard = 0; guard < 64; ++guard) {
+        for (;;) {
+            ++r.iterations;
             const uint32_t n = (uint32_t(s[0]) << 8) | (uint32_t(s[1]) << 4) | uint32_t(s[2]);
-            if (data->isChild(n)) {
-                if (!leafIsClear(*data->getChild(n), s0)) return std::max(tEntry + nudge, t);
-            } else {
-                const double v = double(data->getValue(n));
-                if (!(signOf(v) == s0 && std::abs(v) * mInvVs >= kMinLeapValueVoxels)) return std::max(tEntry + nudge, t);
+            const int k = dist[n];
+            if (k >= 2) {
+                // Leap the clear box of slots [s - (k-1), s + (k-1)] within the node.
+                double te = std::numeric_limits<double>::infinity();
+                int ax = 0;
+                for (int a = 0; a < 3; ++a) {
+                    if (step[a] == 0) continue;
+                    const int edge = step[a] > 0 ? std::min(16, s[a] + k) : std::max(0, s[a] - (k - 1));
+                    const double ta = (org[a] + 8.0 * edge - r.o[a]) * r.id.inv[a];
+                    if (ta < te) {
+                        te = ta;
+                        ax = a;
+                    }
+                }
+                te = std::max(te, tEntry);
+                const int next = step[ax] > 0 ? std::min(16, s[ax] + k) : std::max(0, s[ax] - (k - 1)) - 1;
+                if (te > t1 || next < 0 || next > 15 || r.iterations >= kMaxMarchIterations) {
+                    tOut = te;
+                    return false;
+                }
+                tEntry = te;
+                locate(te);
+                s[ax] = next; // exactly the slot beyond the exit face
+                tMax[ax] = (org[ax] + 8.0 * (s[ax] + (step[ax] > 0)) - r.o[ax]) * r.id.inv[ax];
+                continue;
             }
             const int a = tMax[0] < tMax[1] ? (tMax[0] < tMax[2] ? 0 : 2) : (tMax[1] < tMax[2] ? 1 : 2);
+            if (k == 0) {
+                const nanovdb::Coord so = org.offsetBy(8 * s[0], 8 * s[1], 8 * s[2]);
+                const LeafT* leaf = data->isChild(n) ? data->getChild(n) : nullptr;
+                if (marchBlock(so, leaf, r, std::max(tEntry, t), tMax[a], t1, hit)) return true;
+            }
             tEntry = tMax[a];
-            if (tEntry > t1) return tEntry;
             s[a] += step[a];
-            if (s[a] < 0 || s[a] > 15) return tEntry + nudge;
-            tMax[a] += tDelta[a];
+            if (tEntry > t1 || s[a] < 0 || s[a] > 15 || r.iterations >= kMaxMarchIterations) {
+                tOut = tEntry;
+                return false;
+            }
+            tMax[a] = (org[a] + 8.0 * (s[a] + (step[a] > 0)) - r.o[a]) * r.id.inv[a];
         }
-        return std::max(tEntry + nudge, t);
+    }
+
+    /// One 8^3 block (a leaf, or a tile if leaf is null) entered at t and left at tB:
+    /// distance steps, then a 3D DDA over its cells solving those whose bit is set
+    /// (every cell of a tile).
+    bool marchBlock(const nanovdb::Coord& org, const LeafT* leaf, RayState& r, double t, double tB, double t1,
+                    MarchHit& hit) const {
+        if (r.log) *r.log << "  block t=" << t << (leaf ? " leaf " : " tile ") << org[0] << "," << org[1] << "," << org[2] << "\n";
+        const uint64_t* mask = leaf ? mAccel.cells(leaf, r.s0) : nullptr;
+        if (leaf) {
+            // Distance steps while the nearest voxel is in this leaf and far enough.
+            for (;;) {
+                const Vec3d p = r.o + r.d * t;
+                const nanovdb::Coord v(int(std::floor(p[0] + 0.5)), int(std::floor(p[1] + 0.5)), int(std::floor(p[2] + 0.5)));
+                if ((v & ~int(LeafT::MASK)) != org) break;
+                const double dv = double(leaf->getValue(v)) * mInvVs;
+                const double a = signOf(dv) == r.s0 ? std::abs(dv) - 2.0 * mQuant : -1.0;
+                if (!(a > 0.0 && a * a > 0.75 + 1e-12)) break;
+                const Vec3d pv = p - Vec3d(v[0], v[1], v[2]);
+                const double st = std::sqrt(a * a - 0.75) - pv.length() - kStepMarginVoxels;
+                if (st < kMinSphereStepVoxels) break;
+                if (r.log) *r.log << "  step  t=" << t << " voxel " << v[0] << "," << v[1] << "," << v[2] << " d=" << dv
+                                  << " vox -> +" << st << " vox\n";
+                t += st * r.perVoxel;
+                if (t >= tB) return false;
+            }
+        }
+        const Vec3d p = r.o + r.d * t;
+        int c[3], step[3];
+        double tMax[3];
+        for (int a = 0; a < 3; ++a) {
+            c[a] = std::max(0, std::min(7, int(std::floor(p[a] - org[a]))));
+            step[a] = r.d[a] > 0.0 ? 1 : (r.d[a] < 0.0 ? -1 : 0);
+            tMax[a] = step[a] == 0 ? std::numeric_limits<double>::infinity()
+                                   : (org[a] + c[a] + (step[a] > 0) - r.o[a]) * r.id.inv[a];
+        }
+        for (;;) {
+            ++r.iterations;
+            const int a = tMax[0] < tMax[1] ? (tMax[0] < tMax[2] ? 0 : 2) : (tMax[1] < tMax[2] ? 1 : 2);
+            const double te = std::max(tMax[a], t);
+            if (!mask || ((mask[c[0]] >> (c[1] * 8 + c[2])) & 1)) {
+                if (solveCell(org.offsetBy(c[0], c[1], c[2]), leaf, r, t, te, hit)) return true;
+            }
+            t = te;
+            c[a] += step[a];
+            if (c[a] < 0 || c[a] > 7 || t > t1 || r.iterations >= kMaxMarchIterations) return false;
+            tMax[a] = (org[a] + c[a] + (step[a] > 0) - r.o[a]) * r.id.inv[a];
+        }
     }
 
     /// Coefficients of the trilinear field along q(t) = a + t d inside the unit cell.
@@ -403,6 +696,7 @@ private:
     }
 
     const GridT& mGrid;
+    const MarchAccel<BuildT>& mAccel;
     AccT mAcc;
     double mInvVs;
     double mQuant;

@@ -37,6 +37,17 @@ struct Tracer {
     virtual Vec3d gradientToWorld(const Vec3d& g) const = 0;
 };
 
+/// A grid's MarchAccel with its type erased; built once per render, shared by all tasks.
+struct Accel {
+    virtual ~Accel() = default;
+};
+
+template <typename BuildT>
+struct AccelT final : Accel {
+    detail::MarchAccel<BuildT> a;
+    AccelT(const nanovdb::NanoGrid<BuildT>& g, bool threaded) : a(g, threaded) {}
+};
+
 template <typename BuildT>
 struct TracerT final : Tracer {
     using GridT = nanovdb::NanoGrid<BuildT>;
@@ -44,7 +55,7 @@ struct TracerT final : Tracer {
     Vec3d lo{0.0}, hi{-1.0};
     bool empty = true;
 
-    TracerT(const GridT& grid, double quantVoxels) : m(grid, quantVoxels) {
+    TracerT(const GridT& grid, const detail::MarchAccel<BuildT>& accel, double quantVoxels) : m(grid, accel, quantVoxels) {
         const auto b = grid.indexBBox();
         empty = grid.activeVoxelCount() == 0 || b.empty();
         if (!empty) {
@@ -73,18 +84,32 @@ struct TracerT final : Tracer {
 };
 
 template <typename BuildT>
-std::unique_ptr<Tracer> makeTracerT(const RenderObject& o) {
+std::unique_ptr<Accel> makeAccelT(const RenderObject& o, bool threaded) {
+    return std::make_unique<AccelT<BuildT>>(*o.handle.grid<BuildT>(), threaded);
+}
+
+std::unique_ptr<Accel> makeAccel(const RenderObject& o, bool threaded) {
+    switch (o.encoding) {
+    case Encoding::Fp16: return makeAccelT<nanovdb::Fp16>(o, threaded);
+    case Encoding::Fp8: return makeAccelT<nanovdb::Fp8>(o, threaded);
+    default: return makeAccelT<float>(o, threaded);
+    }
+}
+
+template <typename BuildT>
+std::unique_ptr<Tracer> makeTracerT(const RenderObject& o, const Accel& accel) {
     const auto* grid = o.handle.grid<BuildT>();
     const double vs = grid->voxelSize()[0];
     const double halfWidth = double(grid->tree().background()) / vs;
-    return std::make_unique<TracerT<BuildT>>(*grid, errorBoundVoxels(o.encoding, halfWidth, vs));
+    return std::make_unique<TracerT<BuildT>>(*grid, static_cast<const AccelT<BuildT>&>(accel).a,
+                                             errorBoundVoxels(o.encoding, halfWidth, vs));
 }
 
-std::unique_ptr<Tracer> makeTracer(const RenderObject& o) {
+std::unique_ptr<Tracer> makeTracer(const RenderObject& o, const Accel& accel) {
     switch (o.encoding) {
-    case Encoding::Fp16: return makeTracerT<nanovdb::Fp16>(o);
-    case Encoding::Fp8: return makeTracerT<nanovdb::Fp8>(o);
-    default: return makeTracerT<float>(o);
+    case Encoding::Fp16: return makeTracerT<nanovdb::Fp16>(o, accel);
+    case Encoding::Fp8: return makeTracerT<nanovdb::Fp8>(o, accel);
+    default: return makeTracerT<float>(o, accel);
     }
 }
 
@@ -278,9 +303,17 @@ double jitter(uint32_t x, uint32_t y, uint32_t s, uint32_t axis) {
     return double(h >> 11) * (1.0 / 9007199254740992.0);
 }
 
-std::vector<std::unique_ptr<Tracer>> makeTracers(const std::vector<RenderObject>& objects) {
+using Accels = std::vector<std::unique_ptr<Accel>>;
+
+Accels makeAccels(const std::vector<RenderObject>& objects, bool threaded) {
+    Accels a;
+    for (const auto& o : objects) a.push_back(makeAccel(o, threaded));
+    return a;
+}
+
+std::vector<std::unique_ptr<Tracer>> makeTracers(const std::vector<RenderObject>& objects, const Accels& accels) {
     std::vector<std::unique_ptr<Tracer>> t;
-    for (const auto& o : objects) t.push_back(makeTracer(o));
+    for (size_t k = 0; k < objects.size(); ++k) t.push_back(makeTracer(objects[k], *accels[k]));
     return t;
 }
 
@@ -367,8 +400,9 @@ RenderResult render(const std::vector<RenderObject>& objects, const Camera& came
     std::mutex progressMutex;
     const int progressEvery = std::max(1, nTiles / 200);
 
+    const Accels accels = makeAccels(objects, s.threaded);
     auto renderTiles = [&](int first, int last) {
-        const auto tracers = makeTracers(objects); // one accessor per object per task
+        const auto tracers = makeTracers(objects, accels); // one accessor per object per task
         std::vector<ObjRay> st(objects.size());
         for (int tile = first; tile < last; ++tile) {
             std::vector<ObjAcc>& acc = tileAcc[size_t(tile)];
@@ -449,7 +483,8 @@ std::array<float, 4> debugPixel(const std::vector<RenderObject>& objects, const 
         throw UserError("--debug-pixel " + std::to_string(x) + "," + std::to_string(y) + " is outside the " +
                         std::to_string(camera.width) + "x" + std::to_string(camera.height) + " image");
     Context ctx{objects, camera, s, s.lights.empty() ? defaultLights(camera) : s.lights};
-    const auto tracers = makeTracers(objects);
+    const Accels accels = makeAccels(objects, s.threaded);
+    const auto tracers = makeTracers(objects, accels);
     std::vector<ObjRay> st(objects.size());
     const Ray ray = camera.ray(x + 0.5, y + 0.5);
     log << "pixel " << x << "," << y << " ray origin " << ray.origin << " direction " << ray.dir << "\n";
