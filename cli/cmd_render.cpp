@@ -110,7 +110,7 @@ std::vector<RenderObject> loadGridFile(const RenderArgs& a, const SceneObject& p
             SceneObject so = proto;
             so.name = fg->getName();
             const auto tc = Clock::now();
-            out.push_back(prepareObject(toNano(*fg, e), so));
+            out.push_back(prepareObject(toNano(*fg, e, NanoUse::Render), so));
             convertSeconds += since(tc);
         }
     } else {

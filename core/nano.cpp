@@ -7,10 +7,13 @@
 
 namespace dmap {
 
-NanoHandle toNano(const openvdb::FloatGrid& grid, Encoding e) {
+NanoHandle toNano(const openvdb::FloatGrid& grid, Encoding e, NanoUse use) {
     using Buf = nanovdb::HostBuffer;
-    const auto stats = nanovdb::StatsMode::Default;
-    const auto checksum = nanovdb::ChecksumMode::Default;
+    // In memory for the renderer: bounding boxes only (the marcher builds its own
+    // sign masks), no checksum. Files keep every statistic and the checksum.
+    const bool file = use == NanoUse::File;
+    const auto stats = file ? nanovdb::StatsMode::Default : nanovdb::StatsMode::BBox;
+    const auto checksum = file ? nanovdb::ChecksumMode::Default : nanovdb::ChecksumMode::Disable;
     switch (e) {
     case Encoding::Float:
         return nanovdb::openToNanoVDB<Buf, openvdb::FloatTree, float>(grid, stats, checksum);

@@ -15,8 +15,12 @@ namespace dmap {
 
 using NanoHandle = nanovdb::GridHandle<nanovdb::HostBuffer>;
 
+/// What a converted grid is for: a file (full statistics and checksum) or the
+/// renderer in memory (node bounding boxes only, no checksum: faster).
+enum class NanoUse { File, Render };
+
 /// Converts a float grid; encoding must be Float, Fp16 or Fp8 (UserError otherwise).
-NanoHandle toNano(const openvdb::FloatGrid& grid, Encoding encoding);
+NanoHandle toNano(const openvdb::FloatGrid& grid, Encoding encoding, NanoUse use = NanoUse::File);
 
 /// Encoding of a NanoVDB float-family grid handle (Float, Fp16, Fp8); throws
 /// UserError for other value types.

@@ -359,7 +359,7 @@ RenderObject prepareObject(NanoHandle handle, const SceneObject& spec) {
 
 RenderObject prepareObject(const BuiltObject& built, const SceneObject& spec) {
     const Encoding e = built.encoding == Encoding::Half ? Encoding::Float : built.encoding;
-    RenderObject r = prepareObject(toNano(*built.grid, e), spec);
+    RenderObject r = prepareObject(toNano(*built.grid, e, NanoUse::Render), spec);
     r.name = built.name;
     r.exact = built.exact;
     return r;

@@ -25,7 +25,7 @@ NanoHandle makeGrid(const ShapeParams& shape, double voxelSize, Encoding enc) {
     BuildOptions opt;
     auto built = buildObject(so, opt);
     REQUIRE(built.size() == 1);
-    return toNano(*built[0].grid, enc == Encoding::Half ? Encoding::Float : enc);
+    return toNano(*built[0].grid, enc == Encoding::Half ? Encoding::Float : enc, NanoUse::Render);
 }
 
 /// Trilinear field (voxels) straight from the tree accessor: no gathering, no masks.

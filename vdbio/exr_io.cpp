@@ -18,6 +18,11 @@
 #include <thread>
 
 namespace dmap {
+namespace {
+/// zlib level for ZIP/ZIPS: 1 writes a 1920x1080 half RGBA render in about 0.8x
+/// the time of OpenEXR's default 4 for a 1.4x larger file (1.19 vs 0.83 MB).
+constexpr int kZipLevel = 1;
+} // namespace
 
 void writeExr(const std::filesystem::path& path, const ExrImage& im, int threads) {
     if (im.width < 1 || im.height < 1) throw UserError(path.string() + ": cannot write an empty image");
@@ -34,6 +39,7 @@ void writeExr(const std::filesystem::path& path, const ExrImage& im, int threads
         case ExrCompression::Zip: comp = Imf::ZIP_COMPRESSION; break;
         }
         Imf::Header header(im.width, im.height, 1.0f, Imath::V2f(0, 0), 1.0f, Imf::INCREASING_Y, comp);
+        header.zipCompressionLevel() = kZipLevel;
         for (const auto& [k, v] : im.strings) header.insert(k, Imf::StringAttribute(v));
         for (const auto& [k, v] : im.floats) header.insert(k, Imf::FloatAttribute(v));
         for (const auto& [k, v] : im.ints) header.insert(k, Imf::IntAttribute(v));
