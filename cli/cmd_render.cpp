@@ -18,6 +18,8 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdlib>
+#include <cstring>
 #include <iostream>
 #include <sstream>
 
@@ -158,6 +160,16 @@ std::string fmt(const Vec3d& v) {
 }
 
 } // namespace
+
+void reexecRenderWithHugePages(int argc, char** argv) {
+    if (std::getenv("GLIBC_TUNABLES")) return; // the user's choice, or already restarted
+    bool render = false;
+    for (int i = 1; i < argc; ++i) render |= std::strcmp(argv[i], "render") == 0;
+    if (!render) return;
+    if (setenv("GLIBC_TUNABLES", "glibc.malloc.hugetlb=1", 1) != 0) return;
+    execv("/proc/self/exe", argv); // returns only on failure: carry on without
+    unsetenv("GLIBC_TUNABLES");
+}
 
 int runRender(const RenderArgs& a) {
     const auto t0 = Clock::now();

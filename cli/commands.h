@@ -13,6 +13,7 @@ namespace dmap::cli {
 /// Flags shared by inputs that are not scenes (meshes, masks).
 struct InputFlags {
     std::string sign = "auto";
+    std::string meshEngine = "dmap";
     std::optional<int> label;
     std::string labels;            ///< "A,B,..." or "all"
     std::optional<double> threshold;
@@ -48,6 +49,11 @@ struct RenderArgs {
 
 int runConvert(const ConvertArgs& args);
 int runRender(const RenderArgs& args);
+/// For `render`: restarts the process once with glibc's malloc asked for
+/// transparent huge pages (GLIBC_TUNABLES=glibc.malloc.hugetlb=1) unless the
+/// variable is already set; returns if the restart is not possible. The grid,
+/// NanoVDB buffer and image take ~43k page faults otherwise (docs/performance.md).
+void reexecRenderWithHugePages(int argc, char** argv);
 int runInfo(const InfoArgs& args);
 
 /// What INPUT is, by extension; throws UserError listing the valid kinds.

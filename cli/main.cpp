@@ -14,6 +14,7 @@ namespace {
 
 void addInputFlags(CLI::App* c, dmap::cli::InputFlags& f) {
     c->add_option("--sign", f.sign, "mesh inputs: auto|flood|winding|unsigned");
+    c->add_option("--mesh-engine", f.meshEngine, "mesh inputs: dmap (exact, default)|openvdb (meshToVolume)");
     c->add_option("--label", f.label, "mask inputs: one label value");
     c->add_option("--labels", f.labels, "mask inputs: A,B,... or all (one grid per label)");
     c->add_option("--threshold", f.threshold, "mask inputs: inside where value >= T");
@@ -34,6 +35,7 @@ void addBuildFlags(CLI::App* c, dmap::BuildOptions& b, std::string& encoding) {
 } // namespace
 
 int main(int argc, char** argv) {
+    dmap::cli::reexecRenderWithHugePages(argc, argv);
     CLI::App app{"dmap: sparse narrow-band distance maps (OpenVDB level sets) and their renderer"};
     app.set_version_flag("--version", std::string("dmap ") + DMAP_VERSION);
     app.require_subcommand(1);
