@@ -574,26 +574,32 @@ private:
         const nanovdb::Coord org = node.origin();
         const uint8_t* dist = mAccel.dist(&node, r.s0);
         const auto* data = node.data();
-        int s[3], step[3];
-        double tMax[3];
+        int step[3];
         for (int a = 0; a < 3; ++a) step[a] = r.d[a] > 0.0 ? 1 : (r.d[a] < 0.0 ? -1 : 0);
+        // Face parameter of slot s along axis a: (base[a] + 8 s) * inv[a].
+        const double base[3] = {org[0] + 8.0 * (step[0] > 0) - r.o[0], org[1] + 8.0 * (step[1] > 0) - r.o[1],
+                                org[2] + 8.0 * (step[2] > 0) - r.o[2]};
+        constexpr double inf = std::numeric_limits<double>::infinity();
+        int s[3];
+        double tMax[3];
+        auto face = [&](int a) { return step[a] == 0 ? inf : (base[a] + 8.0 * s[a]) * r.id.inv[a]; };
         auto locate = [&](double tt) { // slot and face parameters at tt
             const Vec3d p = r.o + r.d * tt;
             for (int a = 0; a < 3; ++a) {
                 s[a] = std::max(0, std::min(15, int(std::floor((p[a] - org[a]) * 0.125))));
-                tMax[a] = step[a] == 0 ? std::numeric_limits<double>::infinity()
-                                       : (org[a] + 8.0 * (s[a] + (step[a] > 0)) - r.o[a]) * r.id.inv[a];
+                tMax[a] = face(a);
             }
         };
         locate(t);
         double tEntry = t;
+        long it = r.iterations;
         for (;;) {
-            ++r.iterations;
+            ++it;
             const uint32_t n = (uint32_t(s[0]) << 8) | (uint32_t(s[1]) << 4) | uint32_t(s[2]);
             const int k = dist[n];
             if (k >= 2) {
                 // Leap the clear box of slots [s - (k-1), s + (k-1)] within the node.
-                double te = std::numeric_limits<double>::infinity();
+                double te = inf;
                 int ax = 0;
                 for (int a = 0; a < 3; ++a) {
                     if (step[a] == 0) continue;
@@ -606,29 +612,36 @@ private:
                 }
                 te = std::max(te, tEntry);
                 const int next = step[ax] > 0 ? std::min(16, s[ax] + k) : std::max(0, s[ax] - (k - 1)) - 1;
-                if (te > t1 || next < 0 || next > 15 || r.iterations >= kMaxMarchIterations) {
+                if (te > t1 || next < 0 || next > 15 || it >= kMaxMarchIterations) {
+                    r.iterations = it;
                     tOut = te;
                     return false;
                 }
                 tEntry = te;
                 locate(te);
                 s[ax] = next; // exactly the slot beyond the exit face
-                tMax[ax] = (org[ax] + 8.0 * (s[ax] + (step[ax] > 0)) - r.o[ax]) * r.id.inv[ax];
+                tMax[ax] = face(ax);
                 continue;
             }
-            const int a = tMax[0] < tMax[1] ? (tMax[0] < tMax[2] ? 0 : 2) : (tMax[1] < tMax[2] ? 1 : 2);
+            int a;
+            if (tMax[0] < tMax[1]) a = tMax[0] < tMax[2] ? 0 : 2;
+            else a = tMax[1] < tMax[2] ? 1 : 2;
+            const double te = tMax[a];
             if (k == 0) {
                 const nanovdb::Coord so = org.offsetBy(8 * s[0], 8 * s[1], 8 * s[2]);
                 const LeafT* leaf = data->isChild(n) ? data->getChild(n) : nullptr;
-                if (marchBlock(so, leaf, r, std::max(tEntry, t), tMax[a], t1, hit)) return true;
+                r.iterations = it;
+                if (marchBlock(so, leaf, r, std::max(tEntry, t), te, t1, hit)) return true;
+                it = r.iterations;
             }
-            tEntry = tMax[a];
+            tEntry = te;
             s[a] += step[a];
-            if (tEntry > t1 || s[a] < 0 || s[a] > 15 || r.iterations >= kMaxMarchIterations) {
+            if (tEntry > t1 || unsigned(s[a]) > 15u || it >= kMaxMarchIterations) {
+                r.iterations = it;
                 tOut = tEntry;
                 return false;
             }
-            tMax[a] = (org[a] + 8.0 * (s[a] + (step[a] > 0)) - r.o[a]) * r.id.inv[a];
+            tMax[a] = face(a);
         }
     }
 
@@ -658,25 +671,51 @@ private:
             }
         }
         const Vec3d p = r.o + r.d * t;
-        int c[3], step[3];
-        double tMax[3];
-        for (int a = 0; a < 3; ++a) {
-            c[a] = std::max(0, std::min(7, int(std::floor(p[a] - org[a]))));
-            step[a] = r.d[a] > 0.0 ? 1 : (r.d[a] < 0.0 ? -1 : 0);
-            tMax[a] = step[a] == 0 ? std::numeric_limits<double>::infinity()
-                                   : (org[a] + c[a] + (step[a] > 0) - r.o[a]) * r.id.inv[a];
-        }
+        // Scalar DDA state (no arrays indexed by the axis: they stay in registers).
+        const int sx = r.d[0] > 0.0 ? 1 : (r.d[0] < 0.0 ? -1 : 0), sy = r.d[1] > 0.0 ? 1 : (r.d[1] < 0.0 ? -1 : 0),
+                  sz = r.d[2] > 0.0 ? 1 : (r.d[2] < 0.0 ? -1 : 0);
+        // Face parameter of cell c along an axis: (base + c) * inv.
+        const double bx = org[0] + (sx > 0) - r.o[0], by = org[1] + (sy > 0) - r.o[1], bz = org[2] + (sz > 0) - r.o[2];
+        const double ix = r.id.inv[0], iy = r.id.inv[1], iz = r.id.inv[2];
+        constexpr double inf = std::numeric_limits<double>::infinity();
+        int cx = std::max(0, std::min(7, int(std::floor(p[0] - org[0]))));
+        int cy = std::max(0, std::min(7, int(std::floor(p[1] - org[1]))));
+        int cz = std::max(0, std::min(7, int(std::floor(p[2] - org[2]))));
+        double tx = sx ? (bx + cx) * ix : inf, ty = sy ? (by + cy) * iy : inf, tz = sz ? (bz + cz) * iz : inf;
+        long it = r.iterations;
         for (;;) {
-            ++r.iterations;
-            const int a = tMax[0] < tMax[1] ? (tMax[0] < tMax[2] ? 0 : 2) : (tMax[1] < tMax[2] ? 1 : 2);
-            const double te = std::max(tMax[a], t);
-            if (!mask || ((mask[c[0]] >> (c[1] * 8 + c[2])) & 1)) {
-                if (solveCell(org.offsetBy(c[0], c[1], c[2]), leaf, r, t, te, hit)) return true;
+            ++it;
+            int a;
+            double te;
+            if (tx < ty) {
+                if (tx < tz) { a = 0; te = tx; } else { a = 2; te = tz; }
+            } else {
+                if (ty < tz) { a = 1; te = ty; } else { a = 2; te = tz; }
+            }
+            te = std::max(te, t);
+            if (!mask || ((mask[cx] >> (cy * 8 + cz)) & 1)) {
+                r.iterations = it;
+                if (solveCell(org.offsetBy(cx, cy, cz), leaf, r, t, te, hit)) return true;
             }
             t = te;
-            c[a] += step[a];
-            if (c[a] < 0 || c[a] > 7 || t > t1 || r.iterations >= kMaxMarchIterations) return false;
-            tMax[a] = (org[a] + c[a] + (step[a] > 0) - r.o[a]) * r.id.inv[a];
+            bool inside;
+            if (a == 0) {
+                cx += sx;
+                inside = unsigned(cx) < 8u;
+                tx = (bx + cx) * ix;
+            } else if (a == 1) {
+                cy += sy;
+                inside = unsigned(cy) < 8u;
+                ty = (by + cy) * iy;
+            } else {
+                cz += sz;
+                inside = unsigned(cz) < 8u;
+                tz = (bz + cz) * iz;
+            }
+            if (!inside || t > t1 || it >= kMaxMarchIterations) {
+                r.iterations = it;
+                return false;
+            }
         }
     }
 
