@@ -70,7 +70,9 @@ Scene sceneForInput(const std::filesystem::path& input, const InputFlags& f) {
         const std::vector<std::string> valid{"auto", "flood", "winding", "unsigned"};
         if (std::find(valid.begin(), valid.end(), f.sign) == valid.end())
             throw UserError("--sign \"" + f.sign + "\" is unknown; valid: auto, flood, winding, unsigned");
-        o.source = MeshSource{input, f.sign};
+        if (f.meshEngine != "dmap" && f.meshEngine != "openvdb")
+            throw UserError("--mesh-engine \"" + f.meshEngine + "\" is unknown; valid: dmap, openvdb");
+        o.source = MeshSource{input, f.sign, f.meshEngine};
     } else {
         MaskSource m;
         m.path = input;

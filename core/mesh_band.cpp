@@ -44,6 +44,9 @@ constexpr double kCullSlackVoxels = 1e-6;
 /// A triangle whose normal length is below this fraction of its longest squared edge
 /// is a sliver: its plane is not trusted for the slab cull (the box is used).
 constexpr double kSliverRatio = 1e-6;
+/// Triangles with a bounding radius up to this (voxels) are sorted by their sphere
+/// bound (at most 2 radii loose); larger ones by their exact distance.
+constexpr double kSphereBoundRadiusVoxels = 1.0;
 /// Leaf coordinates are packed in 21 bits each: |index| < 2^20 * 8 voxels.
 constexpr int64_t kKeyOffset = int64_t(1) << 20;
 
@@ -63,8 +66,10 @@ Coord leafOrigin(uint64_t key) {
 
 struct Tri {
     Vec3d a, b, c;
-    Vec3d centre; // bounding-sphere centre (vertex mean)
+    Vec3d centre;  // bounding-sphere centre (vertex mean)
     double radius;
+    Vec3d normal;  // unit normal (zero for slivers): |normal.p - offset| <= distance
+    double offset;
 };
 
 double pointTriangleDistance2(const Vec3d& p, const Vec3d& a, const Vec3d& b, const Vec3d& c) {
@@ -186,6 +191,11 @@ Prepared prepare(const std::vector<Vec3d>& ip, const std::vector<Vec3I>& tris, d
         t.centre = (t.a + t.b + t.c) / 3.0;
         t.radius = std::sqrt(std::max({(t.a - t.centre).lengthSqr(), (t.b - t.centre).lengthSqr(),
                                        (t.c - t.centre).lengthSqr()}));
+        const Vec3d n = (t.b - t.a).cross(t.c - t.a);
+        const double nl = n.length();
+        const double e2 = std::max({(t.b - t.a).lengthSqr(), (t.c - t.a).lengthSqr(), (t.c - t.b).lengthSqr()});
+        t.normal = nl > kSliverRatio * e2 ? n / nl : Vec3d(0.0);
+        t.offset = t.normal.dot(t.centre);
     });
     const double hwLeaf = std::max(hw, kTileClearanceVoxels);
     p.reach = hwLeaf + kLeafDim; // any voxel of a leaf whose centre is within R
@@ -257,7 +267,10 @@ openvdb::FloatGrid::Ptr exactMeshBand(const std::vector<Vec3d>& ip, const std::v
         const double R2 = prep.R * prep.R;
         forEachLeafNear(t, prep.R, [&](int x, int y, int z) {
             const Vec3d c(x * 8.0 + 3.5, y * 8.0 + 3.5, z * 8.0 + 3.5);
-            const bool keep = (c - t.centre).length() - t.radius <= prep.R && pointTriangleDistance2(c, t.a, t.b, t.c) <= R2;
+            // Small triangles: the sphere bound is within two radii of exact, and the
+            // leaf's sub-blocks cull again; larger ones are worth the exact test.
+            const bool keep = (c - t.centre).length() - t.radius <= prep.R &&
+                              (t.radius <= kSphereBoundRadiusVoxels || pointTriangleDistance2(c, t.a, t.b, t.c) <= R2);
             *out++ = LeafPair{keep ? leafKey(x, y, z) : ~uint64_t(0), uint32_t(i)};
         });
     });
@@ -331,12 +344,15 @@ openvdb::FloatGrid::Ptr exactMeshBand(const std::vector<Vec3d>& ip, const std::v
             for (int sb = 0; sb < 8; ++sb) {
                 const int sx = (sb >> 2) & 1, sy = (sb >> 1) & 1, sz = sb & 1;
                 const Vec3d c4(org[0] + sx * 4 + 1.5, org[1] + sy * 4 + 1.5, org[2] + sz * 4 + 1.5);
-                // Candidates by a cheap lower bound of their distance from c4: the
-                // bounding sphere's (exact distances here would cost 8 per pair).
+                // Candidates by a lower bound of their distance from c4: the bounding
+                // sphere's, tight for small triangles; larger ones get the exact
+                // distance, which makes the voxels' stopping test tight as well.
                 cand.clear();
                 for (size_t k = leafStart[li]; k < leafStart[li + 1]; ++k) {
                     const Tri& t = T[pairs[k].tri];
-                    const double lb = (c4 - t.centre).length() - t.radius;
+                    double lb = (c4 - t.centre).length() - t.radius;
+                    if (lb > subR) continue;
+                    if (t.radius > kSphereBoundRadiusVoxels) lb = std::sqrt(pointTriangleDistance2(c4, t.a, t.b, t.c));
                     if (lb <= subR) cand.push_back(Cand{lb, pairs[k].tri});
                 }
                 std::sort(cand.begin(), cand.end());
@@ -360,6 +376,9 @@ openvdb::FloatGrid::Ptr exactMeshBand(const std::vector<Vec3d>& ip, const std::v
                                 const Tri& t = T[cd.tri];
                                 const double sr = best + t.radius;
                                 if ((v - t.centre).lengthSqr() >= sr * sr) continue;
+                                // The plane's distance bounds the triangle's from below
+                                // (slack: the normal's rounding, ~1e-16 relative).
+                                if (std::abs(t.normal.dot(v) - t.offset) >= best + kCullSlackVoxels) continue;
                                 const double d = std::sqrt(pointTriangleDistance2(v, t.a, t.b, t.c));
                                 if (d < best) { best = d; bestT = cd.tri; }
                             }

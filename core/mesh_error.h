@@ -1,8 +1,9 @@
 // mesh_error.h: error of a mesh's distance grid against distances computed
 // independently of the conversion (core/mesh_bvh.h, not OpenVDB's mesh-to-volume).
 //
-// Samples: every k-th active voxel in tree order, k chosen so that at least
-// kMeshErrorSamples / 2 voxels are compared (all of them if the band is smaller).
+// Samples: every k-th active voxel in tree order, k = floor(active / kMeshErrorSamples),
+// so that kMeshErrorSamples to twice that many voxels are compared (all of them if the
+// band is smaller).
 // Distance error: | |stored value| - exact unsigned distance | at the voxel centre,
 // in voxels. Sign agreement: the fraction of samples whose sign (value < 0) matches
 // the input mesh's generalized winding number (> 1/2), the mesh taken as given
@@ -19,12 +20,13 @@
 
 namespace dmap {
 
-constexpr uint64_t kMeshErrorSamples = 20000;
+/// At least this many samples (the mesh issue asks for 10,000).
+constexpr uint64_t kMeshErrorSamples = 10000;
 /// Samples closer to a triangle than this (voxels) lie on the surface, where the
 /// winding number is 1/2 and a sign means nothing: left out of the sign agreement.
 constexpr double kOnSurfaceVoxels = 1e-4;
-/// Triangle-sample pairs summed exactly (about 1 s on one core at ~20 ns a pair).
-constexpr double kExactWindingBudget = 5.0e7;
+/// Triangle-sample pairs summed exactly (about 0.4 s on one core at ~20 ns a pair).
+constexpr double kExactWindingBudget = 2.0e7;
 /// Opening ratio of the reference winding number when the exact sum is too costly:
 /// twice the conversion's, so the two approximations are not the same sum.
 constexpr double kReferenceBeta = 4.0;

@@ -71,60 +71,9 @@ Mat3d rotationXYZ(const Vec3d& deg) {
 
 double pointTriangleDistance(const Vec3d& p, const Vec3d& a, const Vec3d& b, const Vec3d& c,
                              Vec3d* closest) {
-    // Ericson, Real-Time Collision Detection, 5.1.5: Voronoi regions of the triangle.
-    const Vec3d ab = b - a, ac = c - a, ap = p - a;
-    Vec3d q;
-    const double d1 = ab.dot(ap), d2 = ac.dot(ap);
-    if (d1 <= 0 && d2 <= 0) {
-        q = a;
-    } else {
-        const Vec3d bp = p - b;
-        const double d3 = ab.dot(bp), d4 = ac.dot(bp);
-        if (d3 >= 0 && d4 <= d3) {
-            q = b;
-        } else {
-            const double vc = d1 * d4 - d3 * d2;
-            if (vc <= 0 && d1 >= 0 && d3 <= 0) {
-                q = a + ab * (d1 / (d1 - d3));
-            } else {
-                const Vec3d cp = p - c;
-                const double d5 = ab.dot(cp), d6 = ac.dot(cp);
-                if (d6 >= 0 && d5 <= d6) {
-                    q = c;
-                } else {
-                    const double vb = d5 * d2 - d1 * d6;
-                    if (vb <= 0 && d2 >= 0 && d6 <= 0) {
-                        q = a + ac * (d2 / (d2 - d6));
-                    } else {
-                        const double va = d3 * d6 - d5 * d4;
-                        if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) {
-                            q = b + (c - b) * ((d4 - d3) / ((d4 - d3) + (d5 - d6)));
-                        } else if (const double sum = va + vb + vc; sum > 0.0) {
-                            q = a + ab * (vb / sum) + ac * (vc / sum);
-                        } else {
-                            // Zero-area triangle reaching the face branch: nearest edge point.
-                            double best = std::numeric_limits<double>::infinity();
-                            for (const auto& [u, w] : {std::pair(a, b), std::pair(b, c), std::pair(c, a)}) {
-                                const Vec3d e = w - u;
-                                const double l2 = e.lengthSqr();
-                                const double t = l2 > 0.0 ? std::clamp((p - u).dot(e) / l2, 0.0, 1.0) : 0.0;
-                                const Vec3d x = u + e * t;
-                                if ((p - x).lengthSqr() < best) { best = (p - x).lengthSqr(); q = x; }
-                            }
-                        }
-                    }
-                }
-            }
-        }
-    }
+    const Vec3d q = closestPointOnTriangle(p, a, b, c);
     if (closest) *closest = q;
     return (p - q).length();
-}
-
-double pointTriangleDistanceSquared(const Vec3d& p, const Vec3d& a, const Vec3d& b, const Vec3d& c) {
-    Vec3d q;
-    pointTriangleDistance(p, a, b, c, &q);
-    return (p - q).lengthSqr();
 }
 
 AnalyticSdf::AnalyticSdf(const ShapeParams& params) : mParams(params), mKind(int(params.index())) {

@@ -61,6 +61,7 @@ std::vector<BuiltObject> buildMeshObject(const SceneObject& o, const MeshSource&
     mo.voxelSize = b.voxelSize;
     mo.halfWidth = b.halfWidth;
     mo.sign = sign;
+    mo.engine = src.engine == "openvdb" ? MeshEngine::OpenVdb : MeshEngine::Dmap;
     mo.threaded = opt.threaded;
     MeshBandResult r;
     try {
@@ -93,11 +94,12 @@ std::vector<BuiltObject> buildMeshObject(const SceneObject& o, const MeshSource&
                        {"flipped_triangles", t.flippedTriangles},
                        {"components", t.components},
                        {"sign_requested", toString(sign)},
-                       {"sign_method", toString(r.signUsed)}};
+                       {"sign_method", toString(r.signUsed)},
+                       {"engine", toString(mo.engine)}};
     nlohmann::json e = {{"max_abs_voxels", err.maxAbsVoxels},
                         {"mean_abs_voxels", err.meanAbsVoxels},
                         {"samples", err.samples},
-                        {"reference", "exact point-triangle distance (BVH, independent of mesh-to-volume)"}};
+                        {"reference", "exact point-triangle distance (BVH, independent of the band engines)"}};
     if (err.signAgreement >= 0) {
         e["sign_agreement"] = err.signAgreement;
         e["sign_reference"] = err.signReference;

@@ -237,11 +237,12 @@ ObjectSource parseSource(const Node& n, const std::filesystem::path& base) {
         return t;
     }
     if (kind == "mesh") {
-        s.requireObject({"path", "sign"});
+        s.requireObject({"path", "sign", "engine"});
         MeshSource m;
         if (!s.has("path")) s.fail("mesh needs \"path\" (relative to the scene file)");
         m.path = path(s.child("path"));
         if (s.has("sign")) m.sign = s.child("sign").string({"auto", "flood", "winding", "unsigned"});
+        if (s.has("engine")) m.engine = s.child("engine").string({"dmap", "openvdb"});
         return m;
     }
     if (kind == "mask") {

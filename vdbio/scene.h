@@ -21,6 +21,7 @@ namespace dmap {
 struct MeshSource {
     std::filesystem::path path;
     std::string sign = "auto"; ///< auto | flood | winding | unsigned
+    std::string engine = "dmap"; ///< dmap (exact band) | openvdb (meshToVolume + repair)
 };
 
 struct MaskSource {
