@@ -75,6 +75,25 @@ TEST_CASE("dmap convert MESH: report with mesh and error blocks, stages, the wri
     REQUIRE(w.status == 0);
     std::ifstream is2(rep);
     CHECK(nlohmann::json::parse(is2)["mesh"]["sign_method"] == "winding");
+
+    // --mesh-engine openvdb (meshToVolume + repair) gives the same active voxels and
+    // is reported; an unknown engine is refused with the valid ones.
+    const Run d = runDmap(cube + " -o " + out.string() + " --voxel-size 1 --report " + rep.string() + " --quiet", dir);
+    REQUIRE(d.status == 0);
+    std::ifstream isd(rep);
+    const nlohmann::json jd = nlohmann::json::parse(isd);
+    CHECK(jd["mesh"]["engine"] == "dmap");
+    const Run o = runDmap(cube + " -o " + out.string() + " --voxel-size 1 --mesh-engine openvdb --report " + rep.string() + " --quiet", dir);
+    REQUIRE(o.status == 0);
+    std::ifstream iso(rep);
+    const nlohmann::json jo = nlohmann::json::parse(iso);
+    CHECK(jo["mesh"]["engine"] == "openvdb");
+    CHECK(jo["grids"][0]["active_voxels"] == jd["grids"][0]["active_voxels"]);
+    CHECK(jo["grids"][0]["error"]["max_abs_voxels"].get<double>() < 1e-3);
+    const Run bad = runDmap(cube + " -o " + (dir / "x.vdb").string() + " --mesh-engine fast", dir);
+    CHECK(bad.status == 1);
+    CHECK(bad.err.find("dmap, openvdb") != std::string::npos);
+    CHECK_FALSE(fs::exists(dir / "x.vdb"));
     fs::remove_all(dir);
 }
 
