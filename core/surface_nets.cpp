@@ -133,46 +133,59 @@ SurfaceNet buildSurfaceNet(const BinaryMask& mask, bool threaded) {
     if (mask.inside.size() != size_t(mask.dims[0]) * mask.dims[1] * mask.dims[2])
         throw UserError("surface net: mask data size does not match its dimensions");
     const ComponentTable& T = components();
-    const CubeIndex ci(mask);
-    checkMemoryBudget(double(ci.size()) * 4.0, "the surface-net cube index of a " + std::to_string(mask.dims[0]) + "x" +
-                                                   std::to_string(mask.dims[1]) + "x" + std::to_string(mask.dims[2]) + " mask");
-    std::vector<int32_t> first(ci.size(), -1);
-    std::vector<uint8_t> config(ci.size());
-    forRange(size_t(ci.n[2]), threaded, [&](size_t s) {
-        const int cz = int(s) - 1;
-        for (int cy = -1; cy < mask.dims[1]; ++cy) {
-            const bool inner = cy >= 0 && cy + 1 < mask.dims[1] && cz >= 0 && cz + 1 < mask.dims[2];
-            for (int cx = -1; cx < mask.dims[0]; ++cx) {
-                int cfg;
-                if (inner && cx >= 0 && cx + 1 < mask.dims[0]) {
-                    const uint8_t* p = &mask.inside[mask.index(cx, cy, cz)];
-                    const size_t dy = size_t(mask.dims[0]), dz = dy * size_t(mask.dims[1]);
-                    cfg = (p[0] != 0) | (p[1] != 0) << 1 | (p[dy] != 0) << 2 | (p[dy + 1] != 0) << 3 |
-                          (p[dz] != 0) << 4 | (p[dz + 1] != 0) << 5 | (p[dz + dy] != 0) << 6 | (p[dz + dy + 1] != 0) << 7;
-                } else {
-                    cfg = cubeConfig(mask, cx, cy, cz);
-                }
-                config[ci(cx, cy, cz)] = uint8_t(cfg);
-            }
-        }
-    }, 1);
-
-    // Pass 1: nodes per cube slab (cz), then prefix sums, so ids follow the lattice order.
-    const int nz = ci.n[2];
-    std::vector<uint64_t> slabCount(size_t(nz), 0);
+    // Cubes (cx, cy, cz), each in [-1, dims - 1]. Only the mixed cubes are stored (no dense
+    // cube lattice: its allocation alone cost more than the rest of the net on the knee):
+    // per cube row (cy, cz), sorted by cx, found by binary search.
+    const int nx = mask.dims[0] + 1, ny = mask.dims[1] + 1, nz = mask.dims[2] + 1;
+    struct Mixed {
+        int32_t cx;
+        uint8_t cfg;
+    };
+    std::vector<std::vector<Mixed>> slabMixed(static_cast<size_t>(nz));
+    std::vector<std::vector<uint32_t>> slabRowStart(static_cast<size_t>(nz));
+    std::vector<uint64_t> slabNodes(size_t(nz), 0), slabQuads(size_t(nz), 0);
+    // Pass 1, per cube slab: the mixed cubes of every row with their configuration, and
+    // how many nodes and quads (mixed edges leaving corner 0 along +x, +y, +z) they hold.
     forRange(size_t(nz), threaded, [&](size_t s) {
         const int cz = int(s) - 1;
-        uint64_t cnt = 0;
-        for (int cy = -1; cy < mask.dims[1]; ++cy)
-            for (int cx = -1; cx < mask.dims[0]; ++cx) {
-                const int cfg = config[ci(cx, cy, cz)];
-                if (cfg != 255) cnt += T.count[size_t(cfg)];
+        std::vector<uint8_t> col(size_t(nx) + 1, 0); // col[x + 1]: corner bits 0, 2, 4, 6 of voxel column x
+        auto& out = slabMixed[s];
+        auto& rs = slabRowStart[s];
+        rs.resize(size_t(ny) + 1);
+        uint64_t nodes = 0, quads = 0;
+        auto row = [&](int y, int z) -> const uint8_t* {
+            if (y < 0 || z < 0 || y >= mask.dims[1] || z >= mask.dims[2]) return nullptr;
+            return &mask.inside[mask.index(0, y, z)];
+        };
+        for (int cy = -1; cy < mask.dims[1]; ++cy) {
+            rs[size_t(cy + 1)] = uint32_t(out.size());
+            const uint8_t* r[4] = {row(cy, cz), row(cy + 1, cz), row(cy, cz + 1), row(cy + 1, cz + 1)};
+            if (!r[0] && !r[1] && !r[2] && !r[3]) continue;
+            for (int x = 0; x < mask.dims[0]; ++x) {
+                int c = 0;
+                for (int q = 0; q < 4; ++q)
+                    if (r[q] && r[q][x]) c |= 1 << (2 * q);
+                col[size_t(x) + 1] = uint8_t(c);
             }
-        slabCount[s] = cnt;
+            for (int cx = -1; cx < mask.dims[0]; ++cx) {
+                const int cfg = col[size_t(cx) + 1] | col[size_t(cx) + 2] << 1;
+                if (cfg == 0 || cfg == 255) continue;
+                out.push_back({cx, uint8_t(cfg)});
+                nodes += T.count[size_t(cfg)];
+                for (int ax = 0; ax < 3; ++ax) quads += (cfg & 1) != (cfg >> (1 << ax) & 1);
+            }
+        }
+        rs[size_t(ny)] = uint32_t(out.size());
+        slabNodes[s] = nodes;
+        slabQuads[s] = quads;
     }, 1);
-    std::vector<uint64_t> slabFirst(size_t(nz) + 1, 0);
-    for (int s = 0; s < nz; ++s) slabFirst[size_t(s) + 1] = slabFirst[size_t(s)] + slabCount[size_t(s)];
-    const uint64_t nodeCount = slabFirst.back();
+    std::vector<uint64_t> slabFirstNode(size_t(nz) + 1, 0), slabFirstQuad(size_t(nz) + 1, 0), slabFirstMixed(size_t(nz) + 1, 0);
+    for (size_t s = 0; s < size_t(nz); ++s) {
+        slabFirstNode[s + 1] = slabFirstNode[s] + slabNodes[s];
+        slabFirstQuad[s + 1] = slabFirstQuad[s] + slabQuads[s];
+        slabFirstMixed[s + 1] = slabFirstMixed[s] + slabMixed[s].size();
+    }
+    const uint64_t nodeCount = slabFirstNode.back();
     if (nodeCount == 0) {
         throw UserError("the mask has no surface: " +
                         std::string(mask.countInside() ? "" : "no voxel is inside (empty mask); ") +
@@ -182,6 +195,12 @@ SurfaceNet buildSurfaceNet(const BinaryMask& mask, bool threaded) {
     checkMemoryBudget(double(nodeCount) * (24 + 12 + 1 + 4 * kMaxLinks + 8 + 6 * 48), "the surface net (" +
                                                                                          std::to_string(nodeCount) + " nodes)");
 
+    // Pass 2, per slab: flat mixed-cube arrays, node ids in lattice order, node positions.
+    const size_t M = slabFirstMixed.back();
+    std::vector<int32_t> mixedCx(M);
+    std::vector<uint8_t> mixedCfg(M);
+    std::vector<uint32_t> mixedNode(M), rowStart(size_t(nz) * size_t(ny) + 1);
+    rowStart.back() = uint32_t(M);
     SurfaceNet net;
     net.nodes.resize(nodeCount);
     net.cube.resize(nodeCount);
@@ -189,12 +208,17 @@ SurfaceNet buildSurfaceNet(const BinaryMask& mask, bool threaded) {
     std::vector<uint64_t> slabAmbiguous(size_t(nz), 0);
     forRange(size_t(nz), threaded, [&](size_t s) {
         const int cz = int(s) - 1;
-        uint64_t id = slabFirst[s];
+        const auto& mixed = slabMixed[s];
+        const auto& rs = slabRowStart[s];
+        const size_t m0 = slabFirstMixed[s];
+        for (int cy = -1; cy < mask.dims[1]; ++cy) rowStart[s * size_t(ny) + size_t(cy + 1)] = uint32_t(m0 + rs[size_t(cy + 1)]);
+        uint64_t id = slabFirstNode[s];
         for (int cy = -1; cy < mask.dims[1]; ++cy)
-            for (int cx = -1; cx < mask.dims[0]; ++cx) {
-                const int cfg = config[ci(cx, cy, cz)];
-                if (cfg == 0 || cfg == 255) continue;
-                first[ci(cx, cy, cz)] = int32_t(id);
+            for (uint32_t t = rs[size_t(cy + 1)]; t < rs[size_t(cy + 2)]; ++t) {
+                const int cx = mixed[t].cx, cfg = mixed[t].cfg;
+                mixedCx[m0 + t] = cx;
+                mixedCfg[m0 + t] = uint8_t(cfg);
+                mixedNode[m0 + t] = uint32_t(id);
                 const int k = T.count[size_t(cfg)];
                 if (k > 1) ++slabAmbiguous[s];
                 for (int c = 0; c < k; ++c, ++id) {
@@ -203,79 +227,96 @@ SurfaceNet buildSurfaceNet(const BinaryMask& mask, bool threaded) {
                     net.parity[id] = uint8_t((cx + cy + cz) & 1);
                 }
             }
+        std::vector<Mixed>().swap(slabMixed[s]);
     }, 1);
     net.ambiguousCubes = std::accumulate(slabAmbiguous.begin(), slabAmbiguous.end(), uint64_t(0));
 
+    // The mixed-cube index of cube c (which must be mixed).
+    auto findCube = [&](const std::array<int, 3>& c) -> size_t {
+        const size_t r = size_t(c[2] + 1) * size_t(ny) + size_t(c[1] + 1);
+        const auto b = mixedCx.begin() + rowStart[r], e = mixedCx.begin() + rowStart[r + 1];
+        const auto it = std::lower_bound(b, e, c[0]);
+        if (it == e || *it != c[0]) throw std::logic_error("surface net: a cube next to a mixed edge is not mixed");
+        return size_t(it - mixedCx.begin());
+    };
+    // The node of cube c whose sheet holds the inside voxel v (a corner of c).
     auto nodeOf = [&](const std::array<int, 3>& c, const std::array<int, 3>& v) -> uint32_t {
-        const size_t id = ci(c);
-        const int cfg = config[id];
-        return uint32_t(first[id] + T.comp[size_t(cfg)][size_t(cornerBit(v, c))]);
+        const size_t m = findCube(c);
+        return uint32_t(mixedNode[m] + T.comp[mixedCfg[m]][size_t(cornerBit(v, c))]);
     };
 
-    // Quads: one per mixed voxel edge, found from its inside voxel, slab by slab.
-    std::vector<std::vector<SurfaceNet::Quad>> slabQuads(size_t(mask.dims[2]));
-    forRange(size_t(mask.dims[2]), threaded, [&](size_t s) {
-        const int k = int(s);
-        auto& out = slabQuads[s];
-        for (int j = 0; j < mask.dims[1]; ++j)
-            for (int i = 0; i < mask.dims[0]; ++i) {
-                if (!mask.inside[mask.index(i, j, k)]) continue;
-                const std::array<int, 3> v{i, j, k};
-                for (int dir = 0; dir < 6; ++dir) {
-                    const int a = dir / 2, sgn = (dir & 1) ? 1 : -1;
-                    std::array<int, 3> w = v;
-                    w[size_t(a)] += sgn;
-                    if (mask.at(w[0], w[1], w[2])) continue;
-                    const int b = (a + 1) % 3, c = (a + 2) % 3;
-                    const std::array<int, 3> u = sgn > 0 ? v : w; // lower end of the edge
-                    std::array<std::array<int, 3>, 4> cubes{u, u, u, u};
-                    // counter-clockwise around +e_a (e_a x e_b = e_c)
-                    cubes[1][size_t(b)] -= 1;
-                    cubes[2][size_t(b)] -= 1;
-                    cubes[2][size_t(c)] -= 1;
-                    cubes[3][size_t(c)] -= 1;
-                    if (sgn < 0) std::swap(cubes[1], cubes[3]);
-                    SurfaceNet::Quad q;
-                    for (int n = 0; n < 4; ++n) q.nodes[size_t(n)] = nodeOf(cubes[size_t(n)], v);
-                    q.voxel = v;
-                    q.dir = uint8_t(dir);
-                    out.push_back(q);
-                }
+    // Pass 3, per slab: one quad per mixed voxel edge, found at the cube whose corner 0 is the
+    // edge's lower end, written straight into place (counts from pass 1).
+    net.quads.resize(slabFirstQuad.back());
+    forRange(size_t(nz), threaded, [&](size_t s) {
+        const int cz = int(s) - 1;
+        size_t qi = slabFirstQuad[s];
+        for (size_t m = slabFirstMixed[s]; m < slabFirstMixed[s + 1]; ++m) {
+            const int cfg = mixedCfg[m];
+            const std::array<int, 3> u{mixedCx[m], net.cube[mixedNode[m]][1], cz};
+            for (int a = 0; a < 3; ++a) {
+                const bool lowIn = cfg & 1, highIn = cfg >> (1 << a) & 1;
+                if (lowIn == highIn) continue;
+                std::array<int, 3> v = u;
+                if (!lowIn) v[size_t(a)] += 1;
+                const int b = (a + 1) % 3, c = (a + 2) % 3;
+                std::array<std::array<int, 3>, 4> cubes{u, u, u, u};
+                // counter-clockwise around +e_a (e_a x e_b = e_c), seen from the outside voxel
+                cubes[1][size_t(b)] -= 1;
+                cubes[2][size_t(b)] -= 1;
+                cubes[2][size_t(c)] -= 1;
+                cubes[3][size_t(c)] -= 1;
+                if (!lowIn) std::swap(cubes[1], cubes[3]);
+                SurfaceNet::Quad& q = net.quads[qi++];
+                for (int n = 0; n < 4; ++n) q.nodes[size_t(n)] = nodeOf(cubes[size_t(n)], v);
+                q.voxel = v;
+                q.dir = uint8_t(2 * a + (lowIn ? 1 : 0)); // towards the outside voxel
             }
-    }, 1);
-    size_t nq = 0;
-    for (auto& v : slabQuads) nq += v.size();
-    net.quads.reserve(nq);
-    for (auto& v : slabQuads) {
-        net.quads.insert(net.quads.end(), v.begin(), v.end());
-        std::vector<SurfaceNet::Quad>().swap(v);
-    }
-
-    // Links: the sides of the quads (the mixed faces the node's sheet crosses); each side
-    // is shared by two quads, so links are deduplicated. Serial, in quad order.
-    std::vector<std::array<uint32_t, kMaxLinks>> tmp(nodeCount);
-    std::vector<uint8_t> tmpCount(nodeCount, 0);
-    auto addLink = [&](uint32_t from, uint32_t to) {
-        auto& lk = tmp[from];
-        const int cnt = tmpCount[from];
-        for (int t = 0; t < cnt; ++t)
-            if (lk[size_t(t)] == to) return;
-        if (cnt >= kMaxLinks) throw std::logic_error("surface net: more than 12 links at a node");
-        lk[size_t(cnt)] = to;
-        tmpCount[from] = uint8_t(cnt + 1);
-    };
-    for (const SurfaceNet::Quad& q : net.quads)
-        for (int s = 0; s < 4; ++s) {
-            addLink(q.nodes[size_t(s)], q.nodes[size_t((s + 1) % 4)]);
-            addLink(q.nodes[size_t((s + 1) % 4)], q.nodes[size_t(s)]);
         }
-    net.linkStart.resize(nodeCount + 1);
-    net.linkStart[0] = 0;
-    for (size_t n = 0; n < nodeCount; ++n) net.linkStart[n + 1] = net.linkStart[n] + tmpCount[n];
+    }, 1);
+
+    // Pass 4, per node (count, then fill): the links are the quad sides, i.e. for every mixed
+    // edge of the node's cube whose inside voxel is in the node's sheet, the nodes holding that
+    // voxel in the two cubes across the faces that contain the edge.
+    auto nodeLinks = [&](size_t n, uint32_t* out) -> int {
+        const std::array<int, 3>& C = net.cube[n];
+        const size_t m = findCube(C);
+        const int cfg = mixedCfg[m], K = int(n - mixedNode[m]);
+        int cnt = 0;
+        uint32_t tmp[24];
+        auto add = [&](uint32_t to) {
+            for (int t = 0; t < cnt; ++t)
+                if (tmp[t] == to) return;
+            tmp[cnt++] = to;
+        };
+        for (int a = 0; a < 3; ++a) {
+            const int b = (a + 1) % 3, c = (a + 2) % 3;
+            for (int e = 0; e < 4; ++e) {
+                const int ob = e & 1, oc = (e >> 1) & 1;
+                const int p = (ob << b) | (oc << c);
+                const int q = p | (1 << a);
+                const int ip = (cfg >> p) & 1, iq = (cfg >> q) & 1;
+                if (ip == iq) continue;
+                const int inCorner = ip ? p : q;
+                if (T.comp[size_t(cfg)][size_t(inCorner)] != K) continue;
+                const std::array<int, 3> v{C[0] + (inCorner & 1), C[1] + ((inCorner >> 1) & 1), C[2] + ((inCorner >> 2) & 1)};
+                std::array<int, 3> c1 = C;
+                c1[size_t(b)] += ob ? 1 : -1;
+                add(nodeOf(c1, v));
+                std::array<int, 3> c2 = C;
+                c2[size_t(c)] += oc ? 1 : -1;
+                add(nodeOf(c2, v));
+            }
+        }
+        if (cnt > kMaxLinks) throw std::logic_error("surface net: more than 12 links at a node");
+        if (out) std::copy(tmp, tmp + cnt, out);
+        return cnt;
+    };
+    net.linkStart.assign(nodeCount + 1, 0);
+    forRange(nodeCount, threaded, [&](size_t n) { net.linkStart[n + 1] = uint32_t(nodeLinks(n, nullptr)); });
+    for (size_t n = 0; n < nodeCount; ++n) net.linkStart[n + 1] += net.linkStart[n];
     net.links.resize(net.linkStart.back());
-    forRange(nodeCount, threaded, [&](size_t n) {
-        std::copy(tmp[n].begin(), tmp[n].begin() + tmpCount[n], net.links.begin() + net.linkStart[n]);
-    });
+    forRange(nodeCount, threaded, [&](size_t n) { nodeLinks(n, net.links.data() + net.linkStart[n]); });
     return net;
 }
 
