@@ -56,7 +56,10 @@ std::string describeLabels(const std::map<int, uint64_t>& present) {
 struct Selection {
     std::string name;  ///< grid name
     std::string what;  ///< for messages: "label 5", "voxels > 0"
-    std::function<bool(float)> inside;
+    enum Kind { Positive, AtLeast, Equal } kind = Positive;
+    float value = 0.0f; ///< the threshold or label
+    /// Inline, not a std::function: it runs for every voxel, twice.
+    bool inside(float x) const { return kind == Positive ? x > 0.0f : kind == AtLeast ? x >= value : x == value; }
 };
 
 /// The inside voxels of one selection, cropped to their bounding box grown by `pad`.
@@ -122,9 +125,9 @@ std::vector<BuiltObject> buildMaskObject(const SceneObject& o, const MaskSource&
         const float t = float(*src.threshold);
         std::ostringstream w;
         w << "voxels >= " << *src.threshold;
-        sels.push_back({o.name, w.str(), [t](float x) { return x >= t; }});
+        sels.push_back({o.name, w.str(), Selection::AtLeast, t});
     } else if (src.labels.empty() && !src.allLabels) {
-        sels.push_back({o.name, "voxels > 0", [](float x) { return x > 0.0f; }});
+        sels.push_back({o.name, "voxels > 0", Selection::Positive, 0.0f});
     } else {
         if (!vol.integerValued)
             throw UserError(src.path.string() + ": labels need integer voxel values, but this " + vol.format +
@@ -143,7 +146,7 @@ std::vector<BuiltObject> buildMaskObject(const SceneObject& o, const MaskSource&
                 throw UserError(src.path.string() + ": label " + std::to_string(l) + " does not occur in the volume; labels present: " +
                                 describeLabels(present));
             const float fl = float(l);
-            sels.push_back({"label_" + std::to_string(l), "label " + std::to_string(l), [fl](float x) { return x == fl; }});
+            sels.push_back({"label_" + std::to_string(l), "label " + std::to_string(l), Selection::Equal, fl});
         }
     }
 

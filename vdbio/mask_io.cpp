@@ -54,6 +54,27 @@ void checkDims(const std::filesystem::path& p, const std::array<double, 3>& d, s
 void convert(const unsigned char* src, size_t n, Scalar t, bool swap, double slope, double inter, MaskVolume& v) {
     const size_t b = scalarBytes(t);
     v.values.resize(n);
+    // Fast path for the common label types stored as is: every value is an integer, no
+    // swap, no scaling (one branch-free loop instead of the generic one below).
+    if (slope == 1.0 && inter == 0.0 && (t == Scalar::U8 || ((t == Scalar::U16 || t == Scalar::I16) && !swap))) {
+        if (t == Scalar::U8) {
+            for (size_t i = 0; i < n; ++i) v.values[i] = float(src[i]);
+        } else if (t == Scalar::U16) {
+            for (size_t i = 0; i < n; ++i) {
+                uint16_t y;
+                std::memcpy(&y, src + 2 * i, 2);
+                v.values[i] = float(y);
+            }
+        } else {
+            for (size_t i = 0; i < n; ++i) {
+                int16_t y;
+                std::memcpy(&y, src + 2 * i, 2);
+                v.values[i] = float(y);
+            }
+        }
+        v.integerValued = true;
+        return;
+    }
     bool integer = true;
     unsigned char tmp[8];
     for (size_t i = 0; i < n; ++i) {
