@@ -8,6 +8,8 @@
 #include "core/surface_nets.h"
 #include "vdbio/build.h"
 #include "vdbio/mask_io.h"
+#include "render/camera.h"
+#include "render/renderer.h"
 
 #include <doctest/doctest.h>
 #include <zlib.h>
@@ -235,6 +237,7 @@ namespace {
 
 struct Measured {
     SurfaceError err;    ///< world units
+    openvdb::FloatGrid::Ptr grid;
     double seconds = 0;  ///< net + relax + triangulate + distance (or edt + sampling)
     bool empty = false;
 };
@@ -274,7 +277,25 @@ Measured measure(const AnalyticSdf& shape, const Vec3d& spacing, const std::stri
     }
     m.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     m.err = surfaceError(*grid, exact);
+    m.grid = grid;
     return m;
+}
+
+/// Mean angle (degrees) between the renderer's shaded normal (the paper's central
+/// differences of the distance map) and the exact normal of the analytic shape at each
+/// first hit: 256 x 256 pixels, default camera framing the grid, from the render report.
+double renderedNormalError(const openvdb::FloatGrid& grid, const AnalyticSdf& shape, double voxelSize) {
+    RenderObject o;
+    o.name = "mask";
+    o.handle = toNano(grid, Encoding::Float, NanoUse::Render);
+    o.voxelSize = voxelSize;
+    o.exact = shape;
+    std::vector<RenderObject> objects;
+    objects.push_back(std::move(o));
+    const Camera cam = makeCamera(CameraSpec{}, 256, 256, sceneBounds(objects));
+    RenderSettings rs;
+    const RenderResult r = render(objects, cam, rs);
+    return r.stats.objects.at(0).normalErrorDeg.mean;
 }
 
 } // namespace
@@ -283,6 +304,13 @@ TEST_CASE("masks: cesn beats the paper's relaxation and the baselines on voxeliz
     const AnalyticSdf r10(Sphere{Vec3d(0.31, 0.17, -0.23), 10.0});
     const Measured cesn = measure(r10, Vec3d(1.0), "cesn");
     CHECK(cesn.err.meanAbs <= 0.10);
+    // the shaded normals too: relaxed nets give smoother distance gradients than the terraces
+    // of the cube-centre net
+    const double cesnNormal = renderedNormalError(*cesn.grid, r10, 1.0);
+    const double naiveNormal = renderedNormalError(*measure(r10, Vec3d(1.0), "naive").grid, r10, 1.0);
+    INFO("rendered normal error: cesn " << cesnNormal << " deg, naive " << naiveNormal << " deg");
+    CHECK(cesnNormal > 0.0);
+    CHECK(cesnNormal < 0.5 * naiveNormal);
     for (const char* peer : {"naive", "cesn-paper", "crossings", "edt"}) {
         INFO(peer);
         CHECK(cesn.err.meanAbs < measure(r10, Vec3d(1.0), peer).err.meanAbs);
@@ -308,8 +336,8 @@ TEST_CASE("mask accuracy table" * doctest::skip()) {
     };
     const std::vector<std::pair<std::string, Vec3d>> spacings = {
         {"1:1:1", Vec3d(1.0)}, {"0.25:0.25:1.4", Vec3d(0.25, 0.25, 1.4)}, {"1:1:5", Vec3d(1.0, 1.0, 5.0)}};
-    std::printf("| shape | spacing | method | mean (vox) | max (vox) | mean (mm) | max (mm) | seconds |\n");
-    std::printf("|---|---|---|---|---|---|---|---|\n");
+    std::printf("| shape | spacing | method | mean (vox) | max (vox) | mean (mm) | max (mm) | normal (deg) | seconds |\n");
+    std::printf("|---|---|---|---|---|---|---|---|---|\n");
     for (const auto& [sp, s] : spacings)
         for (const Shape& sh : shapes) {
             // shapes are in voxels of the finest axis: scale to world units
@@ -322,11 +350,13 @@ TEST_CASE("mask accuracy table" * doctest::skip()) {
             for (const char* method : {"naive", "crossings", "cesn-paper", "gaussian", "edt", "cesn"}) {
                 const Measured m = measure(shape, s, method);
                 if (m.empty) {
-                    std::printf("| %s | %s | %s | erased | | | | |\n", sh.name.c_str(), sp.c_str(), method);
+                    std::printf("| %s | %s | %s | erased | | | | | |\n", sh.name.c_str(), sp.c_str(), method);
                     continue;
                 }
-                std::printf("| %s | %s | %s | %.3f | %.3f | %.4f | %.4f | %.3f |\n", sh.name.c_str(), sp.c_str(), method,
-                            m.err.meanAbs / unit, m.err.maxAbs / unit, m.err.meanAbs, m.err.maxAbs, m.seconds);
+                const double normalDeg = renderedNormalError(*m.grid, shape, unit);
+                std::printf("| %s | %s | %s | %.3f | %.3f | %.4f | %.4f | %.2f | %.3f |\n", sh.name.c_str(), sp.c_str(), method,
+                            m.err.meanAbs / unit, m.err.maxAbs / unit, m.err.meanAbs, m.err.maxAbs, normalDeg, m.seconds);
+                std::fflush(stdout);
             }
         }
 }
