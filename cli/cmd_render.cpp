@@ -161,11 +161,11 @@ std::string fmt(const Vec3d& v) {
 
 } // namespace
 
-void reexecRenderWithHugePages(int argc, char** argv) {
+void reexecWithHugePages(int argc, char** argv) {
     if (std::getenv("GLIBC_TUNABLES")) return; // the user's choice, or already restarted
-    bool render = false;
-    for (int i = 1; i < argc; ++i) render |= std::strcmp(argv[i], "render") == 0;
-    if (!render) return;
+    bool heavy = false;
+    for (int i = 1; i < argc; ++i) heavy |= std::strcmp(argv[i], "render") == 0 || std::strcmp(argv[i], "convert") == 0;
+    if (!heavy) return;
     if (setenv("GLIBC_TUNABLES", "glibc.malloc.hugetlb=1", 1) != 0) return;
     execv("/proc/self/exe", argv); // returns only on failure: carry on without
     unsetenv("GLIBC_TUNABLES");

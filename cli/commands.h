@@ -49,11 +49,12 @@ struct RenderArgs {
 
 int runConvert(const ConvertArgs& args);
 int runRender(const RenderArgs& args);
-/// For `render`: restarts the process once with glibc's malloc asked for
+/// For `render` and `convert`: restarts the process once with glibc's malloc asked for
 /// transparent huge pages (GLIBC_TUNABLES=glibc.malloc.hugetlb=1) unless the
 /// variable is already set; returns if the restart is not possible. The grid,
-/// NanoVDB buffer and image take ~43k page faults otherwise (docs/performance.md).
-void reexecRenderWithHugePages(int argc, char** argv);
+/// NanoVDB buffer and image take ~43k page faults otherwise, a 1M-triangle mesh
+/// conversion 171k (8.5k with huge pages; docs/performance.md).
+void reexecWithHugePages(int argc, char** argv);
 int runInfo(const InfoArgs& args);
 
 /// What INPUT is, by extension; throws UserError listing the valid kinds.

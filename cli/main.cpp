@@ -35,7 +35,7 @@ void addBuildFlags(CLI::App* c, dmap::BuildOptions& b, std::string& encoding) {
 } // namespace
 
 int main(int argc, char** argv) {
-    dmap::cli::reexecRenderWithHugePages(argc, argv);
+    dmap::cli::reexecWithHugePages(argc, argv);
     CLI::App app{"dmap: sparse narrow-band distance maps (OpenVDB level sets) and their renderer"};
     app.set_version_flag("--version", std::string("dmap ") + DMAP_VERSION);
     app.require_subcommand(1);

@@ -327,8 +327,14 @@ openvdb::FloatGrid::Ptr exactMeshBand(const std::vector<Vec3d>& ip, const std::v
     // 3. Leaves: exact distances per voxel, sign from the crossings above it.
     t0 = Clock::now();
     std::vector<std::unique_ptr<LeafT>> leaves(nLeaves);
+    // The culling data travels with the candidate, so the voxel loop streams through
+    // one small array instead of chasing triangle indices into the whole mesh.
     struct Cand {
         double d;
+        Vec3d centre;
+        double radius;
+        Vec3d normal;
+        double offset;
         uint32_t tri;
         bool operator<(const Cand& o) const { return d != o.d ? d < o.d : tri < o.tri; }
     };
@@ -353,7 +359,7 @@ openvdb::FloatGrid::Ptr exactMeshBand(const std::vector<Vec3d>& ip, const std::v
                     double lb = (c4 - t.centre).length() - t.radius;
                     if (lb > subR) continue;
                     if (t.radius > kSphereBoundRadiusVoxels) lb = std::sqrt(pointTriangleDistance2(c4, t.a, t.b, t.c));
-                    if (lb <= subR) cand.push_back(Cand{lb, pairs[k].tri});
+                    if (lb <= subR) cand.push_back(Cand{lb, t.centre, t.radius, t.normal, t.offset, pairs[k].tri});
                 }
                 std::sort(cand.begin(), cand.end());
                 int64_t prev = -1;
@@ -373,12 +379,12 @@ openvdb::FloatGrid::Ptr exactMeshBand(const std::vector<Vec3d>& ip, const std::v
                             for (const Cand& cd : cand) {
                                 if (cd.d - rv >= best) break;
                                 if (int64_t(cd.tri) == prev) continue;
-                                const Tri& t = T[cd.tri];
-                                const double sr = best + t.radius;
-                                if ((v - t.centre).lengthSqr() >= sr * sr) continue;
+                                const double sr = best + cd.radius;
+                                if ((v - cd.centre).lengthSqr() >= sr * sr) continue;
                                 // The plane's distance bounds the triangle's from below
                                 // (slack: the normal's rounding, ~1e-16 relative).
-                                if (std::abs(t.normal.dot(v) - t.offset) >= best + kCullSlackVoxels) continue;
+                                if (std::abs(cd.normal.dot(v) - cd.offset) >= best + kCullSlackVoxels) continue;
+                                const Tri& t = T[cd.tri];
                                 const double d = std::sqrt(pointTriangleDistance2(v, t.a, t.b, t.c));
                                 if (d < best) { best = d; bestT = cd.tri; }
                             }

@@ -153,7 +153,7 @@ private:
 double pointTriangleDistance(const Vec3d& p, const Vec3d& a, const Vec3d& b, const Vec3d& c,
                              Vec3d* closest = nullptr);
 /// The same, squared (no square root).
-inline double pointTriangleDistanceSquared(const Vec3d& p, const Vec3d& a, const Vec3d& b, const Vec3d& c) {
+[[gnu::always_inline]] inline double pointTriangleDistanceSquared(const Vec3d& p, const Vec3d& a, const Vec3d& b, const Vec3d& c) {
     return (p - closestPointOnTriangle(p, a, b, c)).lengthSqr();
 }
 
