@@ -111,7 +111,7 @@ std::vector<BuiltObject> buildMeshObject(const SceneObject& o, const MeshSource&
     if (sign == SignMethod::Flood && (t.boundaryEdges > 0 || t.nonmanifoldEdges > 0)) {
         std::ostringstream s;
         s << src.path.filename().string() << " is not closed (" << t.boundaryEdges << " boundary edges, "
-          << t.nonmanifoldEdges << " non-manifold edges); --sign flood may leak; --sign winding is meant for such meshes";
+          << t.nonmanifoldEdges << " non-manifold edges); --sign flood counts ray crossings, which are wrong along rays through a hole; --sign winding is meant for such meshes";
         b.warnings.push_back(s.str());
     }
     std::ostringstream d;
