@@ -417,6 +417,14 @@ constexpr double kCesnStep = 0.45;
 /// spheres: 1e-2 stops after 80-130 iterations at 0.046 (r = 3) and 0.030 (r = 10) voxel
 /// mean error; 1e-3 takes three times the iterations for 0.045 and 0.023.
 constexpr double kCesnEnergyTolerance = 1e-2;
+/// ... for this many consecutive iterations: on anisotropic lattices the energy pauses
+/// after a few iterations before the long inter-slice links relax, and a single calm
+/// iteration stopped there (5 iterations, r = 30 sphere at 0.25 x 0.25 x 1.4: 0.62 voxel
+/// mean error; with 5 calm iterations 197 iterations and 0.31; isotropic results unchanged).
+constexpr int kCesnCalmIterations = 5;
+/// Energy (relative to the initial one) below which the net counts as converged even while
+/// it still falls by more than 1 % per iteration (a geometric decay towards zero).
+constexpr double kCesnEnergyFloor = 1e-6;
 
 /// Nodes per chunk of the deterministic reductions: partial sums over fixed node ranges,
 /// added in chunk order, so the totals do not depend on how TBB splits the work.
@@ -627,6 +635,7 @@ RelaxResult relaxCesn(SurfaceNet& net, const BinaryMask& mask, int maxIt, bool t
     r.energyInitial = r.energyFinal = variationPass();
     double prev = r.energyInitial;
     r.converged = false;
+    int calm = 0;
     for (int it = 0; it < maxIt; ++it) {
         x.swap(xNext);
         surfacePass();
@@ -634,7 +643,8 @@ RelaxResult relaxCesn(SurfaceNet& net, const BinaryMask& mask, int maxIt, bool t
         r.energies.push_back(E);
         r.iterations = it + 1;
         r.energyFinal = E;
-        if (std::abs(prev - E) <= kCesnEnergyTolerance * prev) {
+        calm = std::abs(prev - E) <= kCesnEnergyTolerance * prev ? calm + 1 : 0;
+        if (calm >= kCesnCalmIterations || E <= kCesnEnergyFloor * r.energyInitial) {
             r.converged = true;
             break;
         }

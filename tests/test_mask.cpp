@@ -360,3 +360,14 @@ TEST_CASE("mask accuracy table" * doctest::skip()) {
             }
         }
 }
+
+TEST_CASE("cesn anisotropic probe" * doctest::skip()) {
+    for (const Vec3d s : {Vec3d(1.0), Vec3d(0.25, 0.25, 1.4), Vec3d(1.0, 1.0, 5.0)})
+        for (double r : {30.0, 10.0, 3.0}) {
+            const double unit = std::min(s[0], std::min(s[1], s[2]));
+            const AnalyticSdf sh(Sphere{Vec3d(0.31, 0.17, -0.23) * unit, r * unit});
+            const Measured m = measure(sh, s, "cesn");
+            std::printf("spacing %g:%g:%g r %g: cesn mean %.3f max %.3f voxels\n", s[0], s[1], s[2], r, m.err.meanAbs / unit,
+                        m.err.maxAbs / unit);
+        }
+}
