@@ -12,8 +12,6 @@
 #include <tbb/parallel_sort.h>
 
 #include <algorithm>
-#include <cstdio>
-#include <cstdlib>
 #include <chrono>
 #include <cmath>
 #include <limits>
@@ -284,8 +282,6 @@ openvdb::FloatGrid::Ptr exactMeshBand(const std::vector<Vec3d>& ip, const std::v
     const size_t nLeaves = leafStart.size() - 1;
     st.leafCandidates = pairs.size();
     st.binSeconds = since(t0);
-    if (std::getenv("DMAP_DEBUG_BAND"))
-        std::fprintf(stderr, "band: %zu triangles, %zu leaves, %zu pairs\n", T.size(), nLeaves, pairs.size());
 
     // 2. Crossings of the z lattice lines, sorted per column, with suffix sums.
     t0 = Clock::now();
