@@ -125,6 +125,42 @@ struct Crossing {
     }
 };
 
+/// Drops the rejected pairs (key ~0) and sorts the rest by leaf with a stable LSD radix
+/// sort on the leaf's rank in its bounding box (lexicographic like the key), so pairs
+/// of one leaf keep their triangle order: the same result as sorting by (key,
+/// triangle), in two or three linear passes instead of a comparison sort.
+void sortPairsByLeaf(std::vector<LeafPair>& pairs) {
+    size_t n = 0;
+    for (const LeafPair& p : pairs)
+        if (p.key != ~uint64_t(0)) pairs[n++] = p;
+    pairs.resize(n);
+    if (n == 0) return;
+    const uint64_t m = (uint64_t(1) << 21) - 1;
+    uint64_t lo[3] = {m, m, m}, hi[3] = {0, 0, 0};
+    for (const LeafPair& p : pairs)
+        for (int k = 0; k < 3; ++k) {
+            const uint64_t c = (p.key >> (42 - 21 * k)) & m;
+            lo[k] = std::min(lo[k], c);
+            hi[k] = std::max(hi[k], c);
+        }
+    const uint64_t ny = hi[1] - lo[1] + 1, nz = hi[2] - lo[2] + 1;
+    auto rank = [&](uint64_t key) {
+        return (((key >> 42) & m) - lo[0]) * ny * nz + (((key >> 21) & m) - lo[1]) * nz + ((key & m) - lo[2]);
+    };
+    const uint64_t maxRank = (hi[0] - lo[0] + 1) * ny * nz; // ranks are below this
+    constexpr int kDigitBits = 11;
+    std::vector<LeafPair> tmp(n);
+    std::vector<size_t> count(size_t(1) << kDigitBits);
+    for (int shift = 0; shift < 64 && (maxRank >> shift) != 0; shift += kDigitBits) {
+        std::fill(count.begin(), count.end(), 0);
+        for (const LeafPair& p : pairs) ++count[(rank(p.key) >> shift) & ((1u << kDigitBits) - 1)];
+        size_t sum = 0;
+        for (size_t& c : count) { const size_t t = c; c = sum; sum += t; }
+        for (const LeafPair& p : pairs) tmp[count[(rank(p.key) >> shift) & ((1u << kDigitBits) - 1)]++] = p;
+        pairs.swap(tmp);
+    }
+}
+
 uint64_t columnKey(int x, int y) { return (uint64_t(uint32_t(x) ^ 0x80000000u) << 32) | uint64_t(uint32_t(y) ^ 0x80000000u); }
 
 /// Calls f(lx, ly, lz) for every leaf whose centre may lie within R (voxels) of the
@@ -230,7 +266,7 @@ double exactBandScratchBytes(const std::vector<Vec3d>& ip, const std::vector<Vec
         pairs += box;
         crossings += ext[0] * ext[1];
     }
-    return double(tris.size()) * sizeof(Tri) + pairs * sizeof(LeafPair) + crossings * sizeof(Crossing);
+    return double(tris.size()) * sizeof(Tri) + 2 * pairs * sizeof(LeafPair) + crossings * sizeof(Crossing);
 }
 
 openvdb::FloatGrid::Ptr exactMeshBand(const std::vector<Vec3d>& ip, const std::vector<Vec3I>& triIdx,
@@ -273,8 +309,7 @@ openvdb::FloatGrid::Ptr exactMeshBand(const std::vector<Vec3d>& ip, const std::v
         });
     });
     std::vector<uint64_t>().swap(offset);
-    tbb::parallel_sort(pairs.begin(), pairs.end());
-    pairs.erase(std::lower_bound(pairs.begin(), pairs.end(), LeafPair{~uint64_t(0), 0}), pairs.end());
+    sortPairsByLeaf(pairs);
     std::vector<size_t> leafStart;
     for (size_t i = 0; i < pairs.size(); ++i)
         if (i == 0 || pairs[i].key != pairs[i - 1].key) leafStart.push_back(i);
@@ -334,10 +369,19 @@ openvdb::FloatGrid::Ptr exactMeshBand(const std::vector<Vec3d>& ip, const std::v
         uint32_t tri;
         bool operator<(const Cand& o) const { return d != o.d ? d < o.d : tri < o.tri; }
     };
+    struct CandKey {
+        double d;
+        uint32_t tri, index;
+        bool operator<(const CandKey& o) const { return d != o.d ? d < o.d : tri < o.tri; }
+    };
+    tbb::enumerable_thread_specific<std::vector<CandKey>> keyBuf;
+    tbb::enumerable_thread_specific<std::vector<Cand>> sortedBuf;
     const double subR = hw + kSubHalfDiagonal + kCullSlackVoxels;
     tbb::enumerable_thread_specific<std::vector<Cand>> candBuf;
     tbb::parallel_for(tbb::blocked_range<size_t>(0, nLeaves, 4), [&](const tbb::blocked_range<size_t>& r) {
         std::vector<Cand>& cand = candBuf.local();
+        std::vector<CandKey>& keys = keyBuf.local();
+        std::vector<Cand>& sorted = sortedBuf.local();
         for (size_t li = r.begin(); li != r.end(); ++li) {
             const Coord org = leafOrigin(pairs[leafStart[li]].key);
             auto leaf = std::make_unique<LeafT>(org, bg, false);
@@ -357,7 +401,13 @@ openvdb::FloatGrid::Ptr exactMeshBand(const std::vector<Vec3d>& ip, const std::v
                     if (t.radius > kSphereBoundRadiusVoxels) lb = std::sqrt(pointTriangleDistance2(c4, t.a, t.b, t.c));
                     if (lb <= subR) cand.push_back(Cand{lb, t.centre, t.radius, t.normal, t.offset, pairs[k].tri});
                 }
-                std::sort(cand.begin(), cand.end());
+                // Sort small keys, then gather: cheaper than moving 80-byte candidates.
+                keys.clear();
+                for (uint32_t i = 0; i < uint32_t(cand.size()); ++i) keys.push_back(CandKey{cand[i].d, cand[i].tri, i});
+                std::sort(keys.begin(), keys.end());
+                sorted.clear();
+                for (const CandKey& k : keys) sorted.push_back(cand[k.index]);
+                cand.swap(sorted);
                 int64_t prev = -1;
                 for (int x = 0; x < 4; ++x)
                     for (int y = 0; y < 4; ++y)
