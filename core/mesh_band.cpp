@@ -70,10 +70,6 @@ struct Tri {
     double offset;
 };
 
-double pointTriangleDistance2(const Vec3d& p, const Vec3d& a, const Vec3d& b, const Vec3d& c) {
-    return pointTriangleDistanceSquared(p, a, b, c);
-}
-
 /// SDFGen's tie-breaking 2D orientation (Bridson): the sign of y1*x2 - x1*y2, with
 /// ties broken by the coordinates so that the sign is antisymmetric and a lattice
 /// point on a shared edge lands in exactly one of the two triangles.
@@ -179,16 +175,13 @@ void forEachLeafNear(const Tri& t, double R, F&& f) {
         l0[k] = int(std::ceil((lo[k] - R - 3.5) / 8.0));
         l1[k] = int(std::floor((hi[k] + R - 3.5) / 8.0));
     }
-    Vec3d n = (t.b - t.a).cross(t.c - t.a);
-    const double nl = n.length();
-    const double e2 = std::max({(t.b - t.a).lengthSqr(), (t.c - t.a).lengthSqr(), (t.c - t.b).lengthSqr()});
-    if (!(nl > kSliverRatio * e2)) {
+    const Vec3d& n = t.normal; // zero for slivers (prepare)
+    if (n == Vec3d(0.0)) {
         for (int x = l0[0]; x <= l1[0]; ++x)
             for (int y = l0[1]; y <= l1[1]; ++y)
                 for (int z = l0[2]; z <= l1[2]; ++z) f(x, y, z);
         return;
     }
-    n /= nl;
     const int m = std::abs(n[0]) >= std::abs(n[1]) ? (std::abs(n[0]) >= std::abs(n[2]) ? 0 : 2)
                                                      : (std::abs(n[1]) >= std::abs(n[2]) ? 1 : 2);
     const int u = (m + 1) % 3, w = (m + 2) % 3;
@@ -207,6 +200,11 @@ void forEachLeafNear(const Tri& t, double R, F&& f) {
         }
 }
 
+
+/// Leaf culling (voxels): leaves exist within max(halfWidth, kTileClearanceVoxels) of the
+/// surface, so a leaf centre counts within that plus the leaf half-diagonal.
+double leafHalfWidth(double hw) { return std::max(hw, kTileClearanceVoxels); }
+double leafCullRadius(double hw) { return leafHalfWidth(hw) + kLeafHalfDiagonal + kCullSlackVoxels; }
 
 struct Prepared {
     std::vector<Tri> tris;
@@ -231,9 +229,8 @@ Prepared prepare(const std::vector<Vec3d>& ip, const std::vector<Vec3I>& tris, d
         t.normal = nl > kSliverRatio * e2 ? n / nl : Vec3d(0.0);
         t.offset = t.normal.dot(t.centre);
     });
-    const double hwLeaf = std::max(hw, kTileClearanceVoxels);
-    p.reach = hwLeaf + kLeafDim; // any voxel of a leaf whose centre is within R
-    p.R = hwLeaf + kLeafHalfDiagonal + kCullSlackVoxels;
+    p.reach = leafHalfWidth(hw) + kLeafDim; // any voxel of a leaf whose centre is within R
+    p.R = leafCullRadius(hw);
     return p;
 }
 
@@ -242,8 +239,7 @@ Prepared prepare(const std::vector<Vec3d>& ip, const std::vector<Vec3I>& tris, d
 double exactBandScratchBytes(const std::vector<Vec3d>& ip, const std::vector<Vec3I>& tris, double hw) {
     // Closed-form bounds per triangle (O(1) each, so a request far too big for memory
     // is refused at once): leaf columns of the dilated box times the slab's leaf depth.
-    const double hwLeaf = std::max(hw, kTileClearanceVoxels);
-    const double R = hwLeaf + kLeafHalfDiagonal + kCullSlackVoxels;
+    const double R = leafCullRadius(hw);
     double pairs = 0, crossings = 0;
     for (const Vec3I& ti : tris) {
         const Vec3d &a = ip[ti[0]], &b = ip[ti[1]], &c = ip[ti[2]];
@@ -304,7 +300,7 @@ openvdb::FloatGrid::Ptr exactMeshBand(const std::vector<Vec3d>& ip, const std::v
             // Small triangles: the sphere bound is within two radii of exact, and the
             // leaf's sub-blocks cull again; larger ones are worth the exact test.
             const bool keep = (c - t.centre).length() - t.radius <= prep.R &&
-                              (t.radius <= kSphereBoundRadiusVoxels || pointTriangleDistance2(c, t.a, t.b, t.c) <= R2);
+                              (t.radius <= kSphereBoundRadiusVoxels || pointTriangleDistanceSquared(c, t.a, t.b, t.c) <= R2);
             *out++ = LeafPair{keep ? leafKey(x, y, z) : ~uint64_t(0), uint32_t(i)};
         });
     });
@@ -367,7 +363,6 @@ openvdb::FloatGrid::Ptr exactMeshBand(const std::vector<Vec3d>& ip, const std::v
         Vec3d normal;
         double offset;
         uint32_t tri;
-        bool operator<(const Cand& o) const { return d != o.d ? d < o.d : tri < o.tri; }
     };
     struct CandKey {
         double d;
@@ -398,7 +393,7 @@ openvdb::FloatGrid::Ptr exactMeshBand(const std::vector<Vec3d>& ip, const std::v
                     const Tri& t = T[pairs[k].tri];
                     double lb = (c4 - t.centre).length() - t.radius;
                     if (lb > subR) continue;
-                    if (t.radius > kSphereBoundRadiusVoxels) lb = std::sqrt(pointTriangleDistance2(c4, t.a, t.b, t.c));
+                    if (t.radius > kSphereBoundRadiusVoxels) lb = std::sqrt(pointTriangleDistanceSquared(c4, t.a, t.b, t.c));
                     if (lb <= subR) cand.push_back(Cand{lb, t.centre, t.radius, t.normal, t.offset, pairs[k].tri});
                 }
                 // Sort small keys, then gather: cheaper than moving 80-byte candidates.
@@ -419,7 +414,7 @@ openvdb::FloatGrid::Ptr exactMeshBand(const std::vector<Vec3d>& ip, const std::v
                             int64_t bestT = -1;
                             if (prev >= 0) {
                                 const Tri& t = T[size_t(prev)];
-                                const double d = std::sqrt(pointTriangleDistance2(v, t.a, t.b, t.c));
+                                const double d = std::sqrt(pointTriangleDistanceSquared(v, t.a, t.b, t.c));
                                 if (d < best) { best = d; bestT = prev; }
                             }
                             for (const Cand& cd : cand) {
@@ -431,7 +426,7 @@ openvdb::FloatGrid::Ptr exactMeshBand(const std::vector<Vec3d>& ip, const std::v
                                 // (slack: the normal's rounding, ~1e-16 relative).
                                 if (std::abs(cd.normal.dot(v) - cd.offset) >= best + kCullSlackVoxels) continue;
                                 const Tri& t = T[cd.tri];
-                                const double d = std::sqrt(pointTriangleDistance2(v, t.a, t.b, t.c));
+                                const double d = std::sqrt(pointTriangleDistanceSquared(v, t.a, t.b, t.c));
                                 if (d < best) { best = d; bestT = cd.tri; }
                             }
                             if (bestT >= 0) prev = bestT;

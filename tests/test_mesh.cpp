@@ -5,6 +5,7 @@
 #include "core/mesh_sdf.h"
 #include "core/shapes.h"
 #include "vdbio/mesh_io.h"
+#include "mesh_test_util.h"
 
 #include <doctest/doctest.h>
 #include <zlib.h>
@@ -18,31 +19,10 @@
 
 using namespace dmap;
 using openvdb::Vec3I;
+using dmap::test::append;
+using dmap::test::boxMesh;
 
 namespace {
-
-/// Exactly the box of core/shapes.h as 12 outward triangles.
-TriangleMesh boxMesh(const Vec3d& centre, const Vec3d& size, const Vec3d& rotDeg) {
-    const Mat3d R = rotationXYZ(rotDeg);
-    TriangleMesh m;
-    for (int i = 0; i < 8; ++i) {
-        const Vec3d l((i & 4 ? 0.5 : -0.5) * size[0], (i & 2 ? 0.5 : -0.5) * size[1], (i & 1 ? 0.5 : -0.5) * size[2]);
-        m.points.push_back(centre + R * l);
-    }
-    const int quads[6][4] = {{0, 1, 3, 2}, {4, 6, 7, 5}, {0, 4, 5, 1}, {2, 3, 7, 6}, {0, 2, 6, 4}, {1, 5, 7, 3}};
-    for (const auto& q : quads) {
-        m.triangles.emplace_back(q[0], q[1], q[2]);
-        m.triangles.emplace_back(q[0], q[2], q[3]);
-    }
-    return m;
-}
-
-void append(TriangleMesh& a, const TriangleMesh& b, bool flip = false) {
-    const uint32_t off = uint32_t(a.points.size());
-    a.points.insert(a.points.end(), b.points.begin(), b.points.end());
-    for (const auto& t : b.triangles)
-        a.triangles.push_back(flip ? Vec3I(t[0] + off, t[2] + off, t[1] + off) : Vec3I(t[0] + off, t[1] + off, t[2] + off));
-}
 
 struct Comparison {
     double maxErrVoxels = 0.0; ///< |value - exact| over active voxels

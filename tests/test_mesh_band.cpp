@@ -6,6 +6,7 @@
 #include "core/mesh_bvh.h"
 #include "core/mesh_sdf.h"
 #include "core/shapes.h"
+#include "mesh_test_util.h"
 
 #include <doctest/doctest.h>
 
@@ -16,23 +17,10 @@
 
 using namespace dmap;
 using openvdb::Vec3I;
+using dmap::test::append;
+using dmap::test::boxMesh;
 
 namespace {
-
-TriangleMesh boxMesh(const Vec3d& centre, const Vec3d& size, const Vec3d& rotDeg) {
-    const Mat3d R = rotationXYZ(rotDeg);
-    TriangleMesh m;
-    for (int i = 0; i < 8; ++i) {
-        const Vec3d l((i & 4 ? 0.5 : -0.5) * size[0], (i & 2 ? 0.5 : -0.5) * size[1], (i & 1 ? 0.5 : -0.5) * size[2]);
-        m.points.push_back(centre + R * l);
-    }
-    const int quads[6][4] = {{0, 1, 3, 2}, {4, 6, 7, 5}, {0, 4, 5, 1}, {2, 3, 7, 6}, {0, 2, 6, 4}, {1, 5, 7, 3}};
-    for (const auto& q : quads) {
-        m.triangles.emplace_back(q[0], q[1], q[2]);
-        m.triangles.emplace_back(q[0], q[2], q[3]);
-    }
-    return m;
-}
 
 /// A closed, bumpy sphere: a subdivided octahedron with random radial jitter.
 TriangleMesh bumpySphere(const Vec3d& centre, double radius, int levels, double jitter, unsigned seed) {
@@ -157,9 +145,7 @@ TEST_CASE("ray-crossing sign: union of overlapping shells, an inward-oriented me
     const AnalyticSdf B(Box{c + Vec3d(7.0, 3.0, 2.0), Vec3d(14.0), Vec3d(10.0, 0.0, 0.0)});
     TriangleMesh uni = boxMesh(c, Vec3d(16.0), Vec3d(0.0, 0.0, 25.0));
     const TriangleMesh second = boxMesh(c + Vec3d(7.0, 3.0, 2.0), Vec3d(14.0), Vec3d(10.0, 0.0, 0.0));
-    const uint32_t off = uint32_t(uni.points.size());
-    uni.points.insert(uni.points.end(), second.points.begin(), second.points.end());
-    for (const auto& t : second.triangles) uni.triangles.emplace_back(t[0] + off, t[1] + off, t[2] + off);
+    append(uni, second);
     const openvdb::CoordBBox box(openvdb::Coord(-2), openvdb::Coord(42));
     const TriangleBvh bvh(uni.points, uni.triangles);
     auto dist = [&](const Vec3d& p) { return bvh.distance(p); };
@@ -179,9 +165,7 @@ TEST_CASE("ray-crossing sign: union of overlapping shells, an inward-oriented me
     // An outward box with an inverted box inside: a cavity (winding 1 - 1 = 0).
     TriangleMesh cav = boxMesh(c, Vec3d(24.0), Vec3d(0.0, 20.0, 0.0));
     const TriangleMesh hole = boxMesh(c, Vec3d(10.0), Vec3d(0.0, 20.0, 0.0));
-    const uint32_t o2 = uint32_t(cav.points.size());
-    cav.points.insert(cav.points.end(), hole.points.begin(), hole.points.end());
-    for (const auto& t : hole.triangles) cav.triangles.emplace_back(t[0] + o2, t[2] + o2, t[1] + o2);
+    append(cav, hole, /*flip=*/true);
     const AnalyticSdf outer(Box{c, Vec3d(24.0), Vec3d(0.0, 20.0, 0.0)}), inner(Box{c, Vec3d(10.0), Vec3d(0.0, 20.0, 0.0)});
     r = band(cav, SignMethod::Flood, 1.0, 3.0);
     const TriangleBvh bvh2(cav.points, cav.triangles);
