@@ -208,6 +208,56 @@ struct MarchAccel {
     std::vector<uint8_t> lowerDist;
     static constexpr int kMaxSlotDistance = 16; // a node is 16 slots across
 
+    /// Cells (by lower corner, inclusive) lo..hi: the region [lo, hi + 1] in index space.
+    struct CellBox {
+        nanovdb::Coord lo, hi;
+    };
+    /// For a start-depth prepass (render/start_depth.h): boxes that together hold
+    /// every cell a ray starting outside (sign +) must examine before its first
+    /// crossing could happen: per leaf and per lower-node tile slot the bounding box
+    /// of its mixed cells (corners of both signs; a ray of one sign first meets the
+    /// other sign in such a cell), plus every upper-node or root tile the marcher
+    /// would not leap (value below kMinLeapValueVoxels), grown by one voxel.
+    /// Empty and startBoxesValid false if the background itself cannot be leapt.
+    std::vector<CellBox> startBoxes;
+    bool startBoxesValid = false;
+
+    /// Bounding box (in the block, 0..7 per axis) of the set bits of 8 cell words;
+    /// false if none is set.
+    static bool maskBox(const uint64_t w[8], int lo[3], int hi[3]) {
+        uint64_t any = 0;
+        lo[0] = 8;
+        hi[0] = -1;
+        for (int x = 0; x < 8; ++x)
+            if (w[x]) {
+                lo[0] = std::min(lo[0], x);
+                hi[0] = x;
+                any |= w[x];
+            }
+        if (!any) return false;
+        uint32_t ys = 0, zs = 0;
+        for (int y = 0; y < 8; ++y) {
+            const uint32_t b = uint32_t((any >> (8 * y)) & 0xFFu);
+            if (b) ys |= 1u << y;
+            zs |= b;
+        }
+        lo[1] = __builtin_ctz(ys);
+        hi[1] = 31 - __builtin_clz(ys);
+        lo[2] = __builtin_ctz(zs);
+        hi[2] = 31 - __builtin_clz(zs);
+        return true;
+    }
+    /// Appends the box of the mixed cells of a block with cell masks m (see cellMasks).
+    static bool mixedBox(const nanovdb::Coord& org, const uint64_t m[16], CellBox& box) {
+        uint64_t mixed[8];
+        for (int w = 0; w < 8; ++w) mixed[w] = m[w] & m[8 + w];
+        int lo[3], hi[3];
+        if (!maskBox(mixed, lo, hi)) return false;
+        box.lo = org.offsetBy(lo[0], lo[1], lo[2]);
+        box.hi = org.offsetBy(hi[0], hi[1], hi[2]);
+        return true;
+    }
+
     static size_t signIndex(int s0) { return s0 > 0 ? 0 : 1; }
     const uint64_t* cells(const LeafT* leaf, int s0) const {
         return &leafCells[(size_t(leaf - firstLeaf) * 2 + signIndex(s0)) * 8];
@@ -306,6 +356,9 @@ struct MarchAccel {
         if (lowerCount) firstLower = tree.getFirstLower();
         leafCells.assign(leafCount * 16, 0);
         lowerDist.assign(lowerCount * 2 * LowerT::SIZE, 0);
+        std::vector<CellBox> leafBox(leafCount);
+        std::vector<uint8_t> leafHasBox(leafCount, 0);
+        std::vector<std::vector<CellBox>> lowerBoxes(lowerCount);
         auto leaves = [&](const tbb::blocked_range<size_t>& r) {
             const AccT acc = grid.getAccessor();
             uint16_t rows[9][9];
@@ -313,6 +366,7 @@ struct MarchAccel {
                 const LeafT* leaf = firstLeaf + i;
                 blockSigns(acc, leaf->origin(), leaf, 0.0f, rows);
                 cellMasks(rows, &leafCells[i * 16]);
+                leafHasBox[i] = mixedBox(leaf->origin(), &leafCells[i * 16], leafBox[i]);
             }
         };
         auto lowers = [&](const tbb::blocked_range<size_t>& r) {
@@ -357,6 +411,8 @@ struct MarchAccel {
                             const nanovdb::Coord org = node->origin().offsetBy(int(sx) * 8, int(sy) * 8, int(sz) * 8);
                             blockSigns(acc, org, nullptr, v, rows);
                             cellMasks(rows, m);
+                            CellBox box;
+                            if (mixedBox(org, m, box)) lowerBoxes[i].push_back(box);
                             for (int w = 0; w < 8; ++w) {
                                 clearPos &= m[w] == 0;
                                 clearNeg &= m[8 + w] == 0;
@@ -376,7 +432,39 @@ struct MarchAccel {
             leaves(tbb::blocked_range<size_t>(0, leafCount));
             lowers(tbb::blocked_range<size_t>(0, lowerCount));
         }
+        collectStartBoxes(grid, leafBox, leafHasBox, lowerBoxes);
     }
+
+private:
+    void collectStartBoxes(const GridT& grid, const std::vector<CellBox>& leafBox, const std::vector<uint8_t>& leafHasBox,
+                           const std::vector<std::vector<CellBox>>& lowerBoxes) {
+        const double invVs = 1.0 / grid.voxelSize()[0];
+        const auto& root = grid.tree().root();
+        startBoxesValid = double(root.background()) * invVs >= kMinLeapValueVoxels;
+        if (!startBoxesValid) return;
+        for (size_t i = 0; i < leafCount; ++i)
+            if (leafHasBox[i]) startBoxes.push_back(leafBox[i]);
+        for (const auto& b : lowerBoxes) startBoxes.insert(startBoxes.end(), b.begin(), b.end());
+        using UpperT = typename GridT::TreeType::Node2;
+        auto tileBox = [&](const nanovdb::Coord& org, int dim) { // grown by one voxel
+            startBoxes.push_back({org.offsetBy(-1, -1, -1), org.offsetBy(dim - 1, dim - 1, dim - 1)});
+        };
+        const auto* rd = root.data();
+        for (uint32_t k = 0; k < rd->mTableSize; ++k) {
+            const auto* tile = rd->tile(k);
+            if (!tile->isChild()) {
+                if (double(tile->value) * invVs < kMinLeapValueVoxels) tileBox(tile->origin(), int(UpperT::DIM));
+                continue;
+            }
+            const UpperT* up = rd->getChild(tile);
+            const auto* ud = up->data();
+            for (uint32_t n = 0; n < UpperT::SIZE; ++n) {
+                if (ud->isChild(n) || double(ud->getValue(n)) * invVs >= kMinLeapValueVoxels) continue;
+                tileBox(up->offsetToGlobalCoord(n), int(LowerT::DIM));
+            }
+        }
+    }
+public:
 };
 
 template <typename BuildT>

@@ -1,6 +1,7 @@
 #include "renderer.h"
 
 #include "march.h"
+#include "start_depth.h"
 
 #include "core/errors.h"
 
@@ -25,6 +26,8 @@ constexpr int kTileSize = 16;
 constexpr double kRestartVoxels = 1e-4;
 /// Bound on composited layers per ray (each transparent crossing is one).
 constexpr int kMaxLayers = 64;
+/// Subtracted from every start depth (voxels): float rounding, far below a cell.
+constexpr double kStartMarginVoxels = 0.01;
 
 /// The marcher of one object with its grid type erased; one per object per task.
 struct Tracer {
@@ -35,17 +38,35 @@ struct Tracer {
                        std::ostream* log) const = 0;
     virtual void stencil(const Vec3d& p, double& f0, double fm[3], double fp[3]) const = 0;
     virtual Vec3d gradientToWorld(const Vec3d& g) const = 0;
+    /// Sign of the trilinear field at o + t d (index ray).
+    virtual int signAt(const Vec3d& o, const Vec3d& d, double t) const = 0;
 };
 
 /// A grid's MarchAccel with its type erased; built once per render, shared by all tasks.
 struct Accel {
     virtual ~Accel() = default;
+    /// The object's start-depth raster (start_depth.h); false if there is none.
+    virtual bool startDepths(const Camera& cam, bool threaded, std::vector<float>& out) const = 0;
 };
 
 template <typename BuildT>
 struct AccelT final : Accel {
+    const nanovdb::NanoGrid<BuildT>& grid;
     detail::MarchAccel<BuildT> a;
-    AccelT(const nanovdb::NanoGrid<BuildT>& g, bool threaded) : a(g, threaded) {}
+    AccelT(const nanovdb::NanoGrid<BuildT>& g, bool threaded) : grid(g), a(g, threaded) {}
+    bool startDepths(const Camera& cam, bool threaded, std::vector<float>& out) const override {
+        if (!a.startBoxesValid) return false;
+        auto box = [&](size_t i) {
+            const auto& b = a.startBoxes[i];
+            return IndexBoxD{Vec3d(b.lo[0], b.lo[1], b.lo[2]), Vec3d(b.hi[0] + 1.0, b.hi[1] + 1.0, b.hi[2] + 1.0)};
+        };
+        auto toWorld = [&](const Vec3d& p) {
+            const auto w = grid.indexToWorld(nanovdb::Vec3d(p[0], p[1], p[2]));
+            return Vec3d(w[0], w[1], w[2]);
+        };
+        return dmap::startDepths(cam, a.startBoxes.size(), box, toWorld, kStartMarginVoxels * grid.voxelSize()[0],
+                                 threaded, out);
+    }
 };
 
 template <typename BuildT>
@@ -81,6 +102,7 @@ struct TracerT final : Tracer {
         const auto w = m.grid().indexToWorldGrad(nanovdb::Vec3d(g[0], g[1], g[2]));
         return Vec3d(w[0], w[1], w[2]);
     }
+    int signAt(const Vec3d& o, const Vec3d& d, double t) const override { return detail::signOf(m.sample(o + d * t)); }
 };
 
 template <typename BuildT>
@@ -208,9 +230,10 @@ Vec3d shade(const Material& m, const Vec3d& n, const Vec3d& view, const std::vec
 }
 
 /// Traces one camera ray through every object, compositing front to back.
+/// starts: per object the start-depth raster (null: none), read at `pixel`.
 std::array<double, 4> traceSample(const Context& ctx, const std::vector<std::unique_ptr<Tracer>>& tracers,
                                   std::vector<ObjRay>& st, std::vector<ObjAcc>* acc, const Ray& ray, SampleInfo& info,
-                                  std::ostream* log) {
+                                  std::ostream* log, const float* const* starts = nullptr, size_t pixel = 0) {
     const size_t n = tracers.size();
     for (size_t k = 0; k < n; ++k) {
         ObjRay& s = st[k];
@@ -227,8 +250,22 @@ std::array<double, 4> traceSample(const Context& ctx, const std::vector<std::uni
             ObjRay& s = st[k];
             if (!s.active) continue;
             if (!s.haveHit) {
-                if (log) *log << "march " << ctx.objects[k].name << " from t=" << s.from << "\n";
-                s.haveHit = tracers[k]->march(s.o, s.d, s.from, s.to, s.sign, s.hit, log);
+                double from = s.from;
+                int sign = s.sign;
+                if (sign == 0 && starts && starts[k]) {
+                    // First march of a ray that starts outside: no crossing before the raster's bound.
+                    sign = tracers[k]->signAt(s.o, s.d, s.from);
+                    if (sign > 0) {
+                        const double ts = double(starts[k][pixel]);
+                        if (!(ts <= s.to)) {
+                            s.active = false;
+                            continue;
+                        }
+                        from = std::max(from, ts);
+                    }
+                }
+                if (log) *log << "march " << ctx.objects[k].name << " from t=" << from << "\n";
+                s.haveHit = tracers[k]->march(s.o, s.d, from, s.to, sign, s.hit, log);
                 if (!s.haveHit) {
                     s.active = false;
                     continue;
@@ -375,7 +412,9 @@ RenderResult render(const std::vector<RenderObject>& objects, const Camera& came
     bool anyExact = false;
     for (const auto& o : objects) anyExact |= bool(o.exact);
     // Image buffers, the writer's copy, and per-hit errors for the p95 of analytic objects.
-    const double bytes = pixels * channels * 4.0 * 2.0 + (anyExact ? pixels * s.samples * 4.0 : 0.0);
+    // Plus one float per pixel and object for the start-depth rasters.
+    const double bytes = pixels * channels * 4.0 * 2.0 + (anyExact ? pixels * s.samples * 4.0 : 0.0) +
+                         pixels * 4.0 * double(objects.size());
     checkMemoryBudget(bytes, "a " + std::to_string(W) + "x" + std::to_string(H) + " render with " +
                                  std::to_string(s.samples) + " samples per pixel",
                       "use a smaller --res or fewer --samples");
@@ -401,6 +440,14 @@ RenderResult render(const std::vector<RenderObject>& objects, const Camera& came
     const int progressEvery = std::max(1, nTiles / 200);
 
     const Accels accels = makeAccels(objects, s.threaded);
+    std::vector<std::vector<float>> startRaster(objects.size());
+    std::vector<const float*> starts(objects.size(), nullptr);
+    bool anyStart = false;
+    for (size_t k = 0; k < objects.size(); ++k)
+        if (s.startRaster && accels[k]->startDepths(camera, s.threaded, startRaster[k])) {
+            starts[k] = startRaster[k].data();
+            anyStart = true;
+        }
     auto renderTiles = [&](int first, int last) {
         const auto tracers = makeTracers(objects, accels); // one accessor per object per task
         std::vector<ObjRay> st(objects.size());
@@ -419,7 +466,8 @@ RenderResult render(const std::vector<RenderObject>& objects, const Camera& came
                             py = y + ((k / nx) + jitter(x, y, k, 1)) / ny;
                         }
                         SampleInfo info;
-                        const auto c = traceSample(ctx, tracers, st, &acc, camera.ray(px, py), info, nullptr);
+                        const auto c = traceSample(ctx, tracers, st, &acc, camera.ray(px, py), info, nullptr,
+                                                   anyStart ? starts.data() : nullptr, size_t(y) * W + x);
                         for (int i = 0; i < 4; ++i) sum[i] += c[i];
                         if (k == 0) first = info;
                     }

@@ -86,6 +86,7 @@ struct RenderSettings {
     bool irregularFallback = true;         ///< re-estimate irregular distance normals
     double opacityCutoff = 0.99;           ///< early ray termination
     bool threaded = true;
+    bool startRaster = true;               ///< start-depth prepass (start_depth.h); false: march from the grid's box
     std::function<void(double)> progress;  ///< fraction done, called from worker threads (serialised)
 };
 

@@ -340,3 +340,45 @@ TEST_CASE("camera framing: no camera frames the scene's bounding box") {
     same.lookAt = Vec3d(1);
     CHECK_THROWS_AS(makeCamera(same, 4, 4, BBoxd()), UserError);
 }
+
+TEST_CASE("the start-depth prepass changes no hit") {
+    // Every first hit (depth AOV) and colour must match the march from the grid's box:
+    // perspective and orthographic, supersampled, a camera inside, transparent layers,
+    // a thin grazing plate, a tiny sphere.
+    std::vector<RenderObject> objs;
+    objs.push_back(makeObject(Sphere{Vec3d(0.3, -0.2, 0.1), 4.0}, 0.25, Encoding::Float, {}, 0.5, "glass"));
+    objs.push_back(makeObject(Torus{Vec3d(6, 1, -2), 3.0, 0.8, Vec3d(0, 0.3, 1)}, 0.2, Encoding::Fp8));
+    objs.push_back(makeObject(Box{Vec3d(-5, 2, -6), Vec3d(8, 0.7, 6), Vec3d(10, 20, 5)}, 0.25));
+    objs.push_back(makeObject(Sphere{Vec3d(-3, -3, 2), 0.4}, 0.25));
+    struct View {
+        Camera cam;
+        int samples;
+    };
+    const std::vector<View> views = {
+        {lookCamera(Vec3d(3, 4, 25), Vec3d(0), 96, 64, 40.0), 1},
+        {lookCamera(Vec3d(-20, 6, 10), Vec3d(1, 0, -1), 64, 48, 50.0), 4},
+        {lookCamera(Vec3d(2, 30, 3), Vec3d(0), 80, 80, 30, true, 24.0), 1},
+        {lookCamera(Vec3d(0.3, -0.2, 0.1), Vec3d(6, 1, -2), 64, 40, 100.0), 1}, // inside the sphere
+        {lookCamera(Vec3d(-5, 2.0, 40), Vec3d(-5, 2.0, -6), 64, 40, 30.0), 1},  // grazing the plate
+    };
+    for (size_t v = 0; v < views.size(); ++v) {
+        CAPTURE(v);
+        RenderSettings on = withAovs(), off = withAovs();
+        on.samples = off.samples = views[v].samples;
+        off.startRaster = false;
+        const auto a = render(objs, views[v].cam, on), b = render(objs, views[v].cam, off);
+        REQUIRE(allFinite(a.image));
+        long long hitsA = 0, hitsB = 0;
+        for (size_t k = 0; k < objs.size(); ++k) {
+            hitsA += a.stats.objects[k].hits;
+            hitsB += b.stats.objects[k].hits;
+        }
+        CHECK(hitsA == hitsB);
+        CHECK(hitsA > 100);
+        double maxDepth = 0.0, maxRgba = 0.0;
+        for (size_t i = 0; i < a.image.depth.size(); ++i) maxDepth = std::max(maxDepth, double(std::abs(a.image.depth[i] - b.image.depth[i])));
+        for (size_t i = 0; i < a.image.rgba.size(); ++i) maxRgba = std::max(maxRgba, double(std::abs(a.image.rgba[i] - b.image.rgba[i])));
+        CHECK(maxDepth < 1e-5);
+        CHECK(maxRgba < 1e-4);
+    }
+}

@@ -1,0 +1,42 @@
+// start_depth.h: a per-pixel lower bound on the depth of an object's first
+// crossing, rasterised from boxes (the start-depth prepass).
+//
+// A ray that starts outside an object (field sign +) can first change sign only
+// in a cell with corners of both signs. MarchAccel::startBoxes holds boxes that
+// contain every such cell (and every tile the marcher would not leap). Each box
+// is bounded by a sphere (centre c, radius R, world units): a ray from the eye
+// cannot reach the box before t = |c - eye| - R (perspective) or (c - eye).forward
+// - R (orthographic). The box's 8 projected corners give a screen rectangle,
+// grown by a pixel, that holds every pixel whose rays can meet it (any position
+// inside the pixel, so supersampled rays are covered). Each pixel keeps the
+// smallest bound of the rectangles that cover it; a pixel no rectangle covers
+// keeps +inf: its rays, if they start outside, meet no crossing at all.
+// The marcher then starts at that bound instead of the grid's box, which skips
+// the empty-space traversal in front of the surface.
+#pragma once
+
+#include "camera.h"
+
+#include <functional>
+#include <vector>
+
+namespace dmap {
+
+/// Index-space box [lo, hi] (continuous coordinates).
+struct IndexBoxD {
+    Vec3d lo, hi;
+};
+
+/// Raster work above this many pixel updates per image pixel is not worth it (a
+/// camera in the middle of the band): startDepths then returns false.
+constexpr double kMaxStartRasterPerPixel = 24.0;
+
+/// Per-pixel start depths (world t, rounded down) for one object; false (out
+/// untouched) if the raster would cost too much. boxes(i) gives box i of n;
+/// toWorld maps index to world space (an affine map); margin (world units) is
+/// subtracted from every bound.
+bool startDepths(const Camera& cam, size_t n, const std::function<IndexBoxD(size_t)>& boxes,
+                 const std::function<Vec3d(const Vec3d&)>& toWorld, double margin, bool threaded,
+                 std::vector<float>& out);
+
+} // namespace dmap
