@@ -161,12 +161,20 @@ std::string fmt(const Vec3d& v) {
 
 } // namespace
 
+/// Huge pages for malloc; blocks up to 32 MiB (glibc's largest mmap threshold)
+/// from the heap and no trimming, so memory freed by one stage (the OpenVDB tree
+/// after its NanoVDB conversion) serves the next instead of fresh pages, which
+/// cost about 2.5 ms per MiB on first touch on the benchmark machine
+/// (docs/performance.md).
+constexpr const char* kMallocTunables =
+    "glibc.malloc.hugetlb=1:glibc.malloc.mmap_threshold=33554432:glibc.malloc.trim_threshold=17179869184";
+
 void reexecWithHugePages(int argc, char** argv) {
     if (std::getenv("GLIBC_TUNABLES")) return; // the user's choice, or already restarted
     bool heavy = false;
     for (int i = 1; i < argc; ++i) heavy |= std::strcmp(argv[i], "render") == 0 || std::strcmp(argv[i], "convert") == 0;
     if (!heavy) return;
-    if (setenv("GLIBC_TUNABLES", "glibc.malloc.hugetlb=1", 1) != 0) return;
+    if (setenv("GLIBC_TUNABLES", kMallocTunables, 1) != 0) return;
     execv("/proc/self/exe", argv); // returns only on failure: carry on without
     unsetenv("GLIBC_TUNABLES");
 }

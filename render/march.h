@@ -160,22 +160,21 @@ inline bool firstRoot(double A, double B, double C, double D, double len, int s0
         const double b = cuts[i];
         const double fb = f(b);
         if (signOf(fb) != s0) {
-            // Bracket [a, b]: fa has sign s0, fb the other. Illinois regula falsi.
-            double lo = a, hi = b, flo = fa, fhi = fb;
-            int side = 0;
+            // Bracket [a, b]: fa has sign s0, fb the other. Newton from the regula falsi
+            // point, kept inside the bracket (bisection otherwise); once its step is below
+            // the tolerance, a probe just past the iterate closes the bracket.
+            double lo = a, hi = b;
+            double x = (fa * hi - fb * lo) / (fa - fb);
+            if (!(x > lo && x < hi)) x = 0.5 * (lo + hi);
             for (int it = 0; it < 100 && hi - lo > tol; ++it) {
-                double m = (flo * hi - fhi * lo) / (flo - fhi);
-                if (!(m > lo && m < hi)) m = 0.5 * (lo + hi);
-                const double fm = f(m);
-                if (signOf(fm) == s0) {
-                    lo = m; flo = fm;
-                    if (side == -1) fhi *= 0.5;
-                    side = -1;
-                } else {
-                    hi = m; fhi = fm;
-                    if (side == 1) flo *= 0.5;
-                    side = 1;
-                }
+                const double fx = f(x);
+                (signOf(fx) == s0 ? lo : hi) = x;
+                if (hi - lo <= tol) break;
+                const double dfx = (qa * x + qb) * x + qc;
+                double xn = dfx != 0.0 ? x - fx / dfx : 0.5 * (lo + hi);
+                if (std::abs(xn - x) < 0.5 * tol) xn = x + (x == lo ? 0.5 : -0.5) * tol;
+                if (!(xn > lo && xn < hi)) xn = 0.5 * (lo + hi);
+                x = xn;
             }
             root = hi; // first point known to be on the far side
             return true;
@@ -212,13 +211,12 @@ struct MarchAccel {
     struct CellBox {
         nanovdb::Coord lo, hi;
     };
-    /// For a start-depth prepass (render/start_depth.h): boxes that together hold
-    /// every cell a ray starting outside (sign +) must examine before its first
-    /// crossing could happen: per leaf and per lower-node tile slot the bounding box
-    /// of its mixed cells (corners of both signs; a ray of one sign first meets the
-    /// other sign in such a cell), plus every upper-node or root tile the marcher
-    /// would not leap (value below kMinLeapValueVoxels), grown by one voxel.
-    /// Empty and startBoxesValid false if the background itself cannot be leapt.
+    /// For the start-depth prepass (render/start_depth.h): boxes that together hold
+    /// every cell where the field can change sign: per leaf and per lower-node tile
+    /// slot the bounding box of its mixed cells (corners of both signs), plus every
+    /// upper-node or root tile the marcher would not leap (|value| below
+    /// kMinLeapValueVoxels), grown by one voxel. Empty and startBoxesValid false if
+    /// the background itself cannot be leapt.
     std::vector<CellBox> startBoxes;
     bool startBoxesValid = false;
 
@@ -453,13 +451,13 @@ private:
         for (uint32_t k = 0; k < rd->mTableSize; ++k) {
             const auto* tile = rd->tile(k);
             if (!tile->isChild()) {
-                if (double(tile->value) * invVs < kMinLeapValueVoxels) tileBox(tile->origin(), int(UpperT::DIM));
+                if (std::abs(double(tile->value)) * invVs < kMinLeapValueVoxels) tileBox(tile->origin(), int(UpperT::DIM));
                 continue;
             }
             const UpperT* up = rd->getChild(tile);
             const auto* ud = up->data();
             for (uint32_t n = 0; n < UpperT::SIZE; ++n) {
-                if (ud->isChild(n) || double(ud->getValue(n)) * invVs >= kMinLeapValueVoxels) continue;
+                if (ud->isChild(n) || std::abs(double(ud->getValue(n))) * invVs >= kMinLeapValueVoxels) continue;
                 tileBox(up->offsetToGlobalCoord(n), int(LowerT::DIM));
             }
         }
@@ -807,19 +805,27 @@ private:
         }
     }
 
-    /// Coefficients of the trilinear field along q(t) = a + t d inside the unit cell.
+    /// Coefficients of the trilinear field along q(t) = a + t d inside the unit cell:
+    /// the lerps along x, y, z applied to polynomials in t (linear, quadratic, cubic).
     static void cubic(const double c[8], const Vec3d& a, const Vec3d& d, double& A, double& B, double& C, double& D) {
-        A = B = C = D = 0.0;
-        for (int i = 0; i < 8; ++i) {
-            const int bx = (i >> 2) & 1, by = (i >> 1) & 1, bz = i & 1;
-            const double ax = bx ? a[0] : 1.0 - a[0], dx = bx ? d[0] : -d[0];
-            const double ay = by ? a[1] : 1.0 - a[1], dy = by ? d[1] : -d[1];
-            const double az = bz ? a[2] : 1.0 - a[2], dz = bz ? d[2] : -d[2];
-            D += c[i] * ax * ay * az;
-            C += c[i] * (dx * ay * az + ax * dy * az + ax * ay * dz);
-            B += c[i] * (dx * dy * az + dx * ay * dz + ax * dy * dz);
-            A += c[i] * dx * dy * dz;
+        double p[4], q[4]; // along x, for (y, z) = i: p + q t
+        for (int i = 0; i < 4; ++i) {
+            const double e = c[4 | i] - c[i];
+            p[i] = c[i] + e * a[0];
+            q[i] = e * d[0];
         }
+        double m[2][3]; // along y, for z = 0, 1: m0 + m1 t + m2 t^2
+        for (int z = 0; z < 2; ++z) {
+            const double r = p[2 | z] - p[z], s = q[2 | z] - q[z];
+            m[z][0] = p[z] + r * a[1];
+            m[z][1] = q[z] + r * d[1] + s * a[1];
+            m[z][2] = s * d[1];
+        }
+        const double u0 = m[1][0] - m[0][0], u1 = m[1][1] - m[0][1], u2 = m[1][2] - m[0][2];
+        D = m[0][0] + u0 * a[2];
+        C = m[0][1] + u0 * d[2] + u1 * a[2];
+        B = m[0][2] + u1 * d[2] + u2 * a[2];
+        A = u2 * d[2];
     }
 
     const GridT& mGrid;

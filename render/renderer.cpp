@@ -38,8 +38,6 @@ struct Tracer {
                        std::ostream* log) const = 0;
     virtual void stencil(const Vec3d& p, double& f0, double fm[3], double fp[3]) const = 0;
     virtual Vec3d gradientToWorld(const Vec3d& g) const = 0;
-    /// Sign of the trilinear field at o + t d (index ray).
-    virtual int signAt(const Vec3d& o, const Vec3d& d, double t) const = 0;
 };
 
 /// A grid's MarchAccel with its type erased; built once per render, shared by all tasks.
@@ -102,7 +100,6 @@ struct TracerT final : Tracer {
         const auto w = m.grid().indexToWorldGrad(nanovdb::Vec3d(g[0], g[1], g[2]));
         return Vec3d(w[0], w[1], w[2]);
     }
-    int signAt(const Vec3d& o, const Vec3d& d, double t) const override { return detail::signOf(m.sample(o + d * t)); }
 };
 
 template <typename BuildT>
@@ -251,21 +248,17 @@ std::array<double, 4> traceSample(const Context& ctx, const std::vector<std::uni
             if (!s.active) continue;
             if (!s.haveHit) {
                 double from = s.from;
-                int sign = s.sign;
-                if (sign == 0 && starts && starts[k]) {
-                    // First march of a ray that starts outside: no crossing before the raster's bound.
-                    sign = tracers[k]->signAt(s.o, s.d, s.from);
-                    if (sign > 0) {
-                        const double ts = double(starts[k][pixel]);
-                        if (!(ts <= s.to)) {
-                            s.active = false;
-                            continue;
-                        }
-                        from = std::max(from, ts);
+                if (s.sign == 0 && starts && starts[k]) {
+                    // First march: no sign change of the field before the raster's bound.
+                    const double ts = double(starts[k][pixel]);
+                    if (!(ts <= s.to)) {
+                        s.active = false;
+                        continue;
                     }
+                    from = std::max(from, ts);
                 }
                 if (log) *log << "march " << ctx.objects[k].name << " from t=" << from << "\n";
-                s.haveHit = tracers[k]->march(s.o, s.d, from, s.to, sign, s.hit, log);
+                s.haveHit = tracers[k]->march(s.o, s.d, from, s.to, s.sign, s.hit, log);
                 if (!s.haveHit) {
                     s.active = false;
                     continue;
@@ -533,11 +526,19 @@ std::array<float, 4> debugPixel(const std::vector<RenderObject>& objects, const 
     Context ctx{objects, camera, s, s.lights.empty() ? defaultLights(camera) : s.lights};
     const Accels accels = makeAccels(objects, s.threaded);
     const auto tracers = makeTracers(objects, accels);
+    std::vector<std::vector<float>> startRaster(objects.size());
+    std::vector<const float*> starts(objects.size(), nullptr);
+    for (size_t k = 0; k < objects.size(); ++k)
+        if (s.startRaster && accels[k]->startDepths(camera, s.threaded, startRaster[k])) starts[k] = startRaster[k].data();
     std::vector<ObjRay> st(objects.size());
     const Ray ray = camera.ray(x + 0.5, y + 0.5);
+    const size_t pixel = size_t(y) * camera.width + x;
     log << "pixel " << x << "," << y << " ray origin " << ray.origin << " direction " << ray.dir << "\n";
+    for (size_t k = 0; k < objects.size(); ++k)
+        log << "object " << objects[k].name << " start depth "
+            << (starts[k] ? std::to_string(starts[k][pixel]) : std::string("(no prepass)")) << "\n";
     SampleInfo info;
-    const auto c = traceSample(ctx, tracers, st, nullptr, ray, info, &log);
+    const auto c = traceSample(ctx, tracers, st, nullptr, ray, info, &log, starts.data(), pixel);
     log << "rgba " << c[0] << " " << c[1] << " " << c[2] << " " << c[3] << "\n";
     return {float(c[0]), float(c[1]), float(c[2]), float(c[3])};
 }

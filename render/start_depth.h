@@ -1,18 +1,20 @@
 // start_depth.h: a per-pixel lower bound on the depth of an object's first
 // crossing, rasterised from boxes (the start-depth prepass).
 //
-// A ray that starts outside an object (field sign +) can first change sign only
-// in a cell with corners of both signs. MarchAccel::startBoxes holds boxes that
-// contain every such cell (and every tile the marcher would not leap). Each box
-// is bounded by a sphere (centre c, radius R, world units): a ray from the eye
-// cannot reach the box before t = |c - eye| - R (perspective) or (c - eye).forward
-// - R (orthographic). The box's 8 projected corners give a screen rectangle,
-// grown by a pixel, that holds every pixel whose rays can meet it (any position
-// inside the pixel, so supersampled rays are covered). Each pixel keeps the
-// smallest bound of the rectangles that cover it; a pixel no rectangle covers
-// keeps +inf: its rays, if they start outside, meet no crossing at all.
-// The marcher then starts at that bound instead of the grid's box, which skips
-// the empty-space traversal in front of the surface.
+// The field along a ray is continuous and changes sign only inside a cell with
+// corners of both signs. MarchAccel::startBoxes holds boxes that contain every
+// such cell, given the property the marcher's tile leaps already rely on (a tile
+// value of 2 voxels or more has no value of the other sign within sqrt(3) voxels),
+// plus every tile the marcher would not leap. Each box is bounded by a sphere
+// (centre c, radius R, world units): a ray from the eye cannot reach the box
+// before t = |c - eye| - R (perspective) or (c - eye).forward - R (orthographic).
+// The box's 8 projected corners give a screen rectangle, grown by a pixel, that
+// holds every pixel whose rays can meet it (any position inside the pixel, so
+// supersampled rays are covered). Each pixel keeps the smallest bound of the
+// rectangles that cover it; +inf where none does: those rays cross nothing.
+// An object's first march then starts at that bound, whatever the sign where the
+// ray enters the grid (a camera inside an object included), which skips the
+// empty-space traversal in front of the surface and starts next to it.
 #pragma once
 
 #include "camera.h"

@@ -15,6 +15,9 @@
 #include <ImfThreading.h>
 #include <Imath/half.h>
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
 #include <thread>
 
 namespace dmap {
@@ -53,7 +56,14 @@ void writeExr(const std::filesystem::path& path, const ExrImage& im, int threads
                 header.channels().insert(c.name, Imf::Channel(Imf::HALF));
                 halves.emplace_back(n);
                 auto& h = halves.back();
-                for (size_t i = 0; i < n; ++i) h[i] = Imath::half(c.data[i * c.stride]);
+                auto convert = [&](size_t a, size_t b) {
+                    for (size_t i = a; i < b; ++i) h[i] = Imath::half(c.data[i * c.stride]);
+                };
+                if (threads > 1)
+                    tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 1 << 16),
+                                      [&](const tbb::blocked_range<size_t>& r) { convert(r.begin(), r.end()); });
+                else
+                    convert(0, n);
                 fb.insert(c.name, Imf::Slice(Imf::HALF, reinterpret_cast<char*>(h.data()), sizeof(Imath::half),
                                              sizeof(Imath::half) * im.width));
             } else {
