@@ -24,7 +24,9 @@ std::string str(const Vec3d& v) {
 
 } // namespace
 
-Ray Camera::ray(double px, double py) const {
+double Camera::tanHalfFov() const { return std::tan(0.5 * fovDeg * M_PI / 180.0); }
+
+Ray Camera::ray(double px, double py, double k) const {
     const double sx = 2.0 * px / double(width) - 1.0;            // -1 .. 1, left to right
     const double sy = (double(height) - 2.0 * py) / double(width); // square pixels, up positive
     Ray r;
@@ -33,7 +35,6 @@ Ray Camera::ray(double px, double py) const {
         r.origin = eye + right * (sx * half) + up * (sy * half);
         r.dir = forward;
     } else {
-        const double k = std::tan(0.5 * fovDeg * M_PI / 180.0);
         r.origin = eye;
         Vec3d d = forward + right * (sx * k) + up * (sy * k);
         r.dir = d / d.length();

@@ -29,7 +29,10 @@ struct Camera {
     int width = 512, height = 512;
 
     /// Ray through continuous image position (px, py), 0 <= px <= width.
-    Ray ray(double px, double py) const;
+    Ray ray(double px, double py) const { return ray(px, py, tanHalfFov()); }
+    /// The same with tanHalfFov() computed once by the caller (per image, not per ray).
+    Ray ray(double px, double py, double tanHalf) const;
+    double tanHalfFov() const;
 };
 
 /// Builds the camera of `spec` for a width x height image. Missing parts are

@@ -75,6 +75,13 @@ struct MarchHit {
 
 inline int signOf(double v) { return v < 0.0 ? -1 : 1; }
 
+/// floor() to int for index coordinates (|x| < 2^31): a truncation and a compare,
+/// where std::floor without SSE4.1 costs a dozen instructions on the hot path.
+inline int ifloor(double x) {
+    const int i = int(x);
+    return i - (double(i) > x);
+}
+
 /// Exit parameter of the ray from the index box [lo, hi] (hi exclusive for cells).
 inline double boxExit(const Vec3d& o, const Vec3d& d, const Vec3d& lo, const Vec3d& hi) {
     double t = std::numeric_limits<double>::infinity();
@@ -245,15 +252,22 @@ struct MarchAccel {
         hi[2] = 31 - __builtin_clz(zs);
         return true;
     }
-    /// Appends the box of the mixed cells of a block with cell masks m (see cellMasks).
-    static bool mixedBox(const nanovdb::Coord& org, const uint64_t m[16], CellBox& box) {
-        uint64_t mixed[8];
-        for (int w = 0; w < 8; ++w) mixed[w] = m[w] & m[8 + w];
-        int lo[3], hi[3];
-        if (!maskBox(mixed, lo, hi)) return false;
-        box.lo = org.offsetBy(lo[0], lo[1], lo[2]);
-        box.hi = org.offsetBy(hi[0], hi[1], hi[2]);
-        return true;
+    /// Appends, per 4^3 quarter of a block with cell masks m (see cellMasks), the box
+    /// of its mixed cells: a surface crossing the block at a slant has a deep box in
+    /// the view direction; quarters keep the start depth within a few voxels of it.
+    static void mixedBoxes(const nanovdb::Coord& org, const uint64_t m[16], std::vector<CellBox>& out) {
+        uint64_t mixed[8], any = 0;
+        for (int w = 0; w < 8; ++w) any |= mixed[w] = m[w] & m[8 + w];
+        if (!any) return;
+        for (int q = 0; q < 8; ++q) {
+            const int qx = (q >> 2) & 1, qy = (q >> 1) & 1, qz = q & 1;
+            uint64_t sel = 0; // bits y * 8 + z of the quarter's y and z halves
+            for (int y = 4 * qy; y < 4 * qy + 4; ++y) sel |= uint64_t(0x0Fu << (4 * qz)) << (8 * y);
+            uint64_t part[8] = {};
+            for (int x = 4 * qx; x < 4 * qx + 4; ++x) part[x] = mixed[x] & sel;
+            int lo[3], hi[3];
+            if (maskBox(part, lo, hi)) out.push_back({org.offsetBy(lo[0], lo[1], lo[2]), org.offsetBy(hi[0], hi[1], hi[2])});
+        }
     }
 
     static size_t signIndex(int s0) { return s0 > 0 ? 0 : 1; }
@@ -315,18 +329,32 @@ struct MarchAccel {
                 }
                 rows[x][y] = r;
             }
-        for (int b = 1; b < 8; ++b) { // the 7 neighbour blocks on the + sides
-            const int bx = (b >> 2) & 1, by = (b >> 1) & 1, bz = b & 1;
-            const nanovdb::Coord nOrg = org.offsetBy(8 * bx, 8 * by, 8 * bz);
-            const LeafT* nl = acc.probeLeaf(nOrg);
-            const float nv = nl ? 0.0f : acc.getValue(nOrg);
-            for (int x = bx ? 8 : 0; x < (bx ? 9 : 8); ++x)
-                for (int y = by ? 8 : 0; y < (by ? 9 : 8); ++y)
-                    for (int z = bz ? 8 : 0; z < (bz ? 9 : 8); ++z) {
-                        const float v = nl ? nl->getValue(uint32_t((x & 7) * 64 + (y & 7) * 8 + (z & 7))) : nv;
-                        rows[x][y] |= uint16_t(v < 0.0f) << z;
-                    }
+        // The 7 neighbour blocks on the + sides: faces, edges and the corner.
+        const LeafT* nl[8];
+        bool nneg[8]; // tile sign where the neighbour is not a leaf
+        for (int b = 1; b < 8; ++b) {
+            const nanovdb::Coord q = org.offsetBy(8 * ((b >> 2) & 1), 8 * ((b >> 1) & 1), 8 * (b & 1));
+            nl[b] = acc.probeLeaf(q);
+            nneg[b] = !nl[b] && acc.getValue(q) < 0.0f;
         }
+        auto neg = [&](int b, uint32_t x, uint32_t y, uint32_t z) {
+            return nl[b] ? nl[b]->getValue((x << 6) | (y << 3) | z) < 0.0f : nneg[b];
+        };
+        for (uint32_t x = 0; x < 8; ++x)
+            for (uint32_t y = 0; y < 8; ++y) rows[x][y] |= uint16_t(neg(1, x, y, 0)) << 8; // +z face
+        for (uint32_t x = 0; x < 8; ++x) {
+            uint16_t r = 0;
+            for (uint32_t z = 0; z < 8; ++z) r |= uint16_t(neg(2, x, 0, z)) << z; // +y face
+            rows[x][8] = uint16_t(r | (uint16_t(neg(3, x, 0, 0)) << 8));      // +y+z edge
+        }
+        for (uint32_t y = 0; y < 8; ++y) {
+            uint16_t r = 0;
+            for (uint32_t z = 0; z < 8; ++z) r |= uint16_t(neg(4, 0, y, z)) << z; // +x face
+            rows[8][y] = uint16_t(r | (uint16_t(neg(5, 0, y, 0)) << 8));      // +x+z edge
+        }
+        uint16_t r = 0;
+        for (uint32_t z = 0; z < 8; ++z) r |= uint16_t(neg(6, 0, 0, z)) << z; // +x+y edge
+        rows[8][8] = uint16_t(r | (uint16_t(neg(7, 0, 0, 0)) << 8));      // corner
     }
 
     /// The two cell masks of a block from its 9^3 signs: out[0..7] cells with a
@@ -354,9 +382,7 @@ struct MarchAccel {
         if (lowerCount) firstLower = tree.getFirstLower();
         leafCells.assign(leafCount * 16, 0);
         lowerDist.assign(lowerCount * 2 * LowerT::SIZE, 0);
-        std::vector<CellBox> leafBox(leafCount);
-        std::vector<uint8_t> leafHasBox(leafCount, 0);
-        std::vector<std::vector<CellBox>> lowerBoxes(lowerCount);
+        std::vector<std::vector<CellBox>> lowerBoxes(lowerCount); // per lower node: its leaves' and tiles' boxes
         auto leaves = [&](const tbb::blocked_range<size_t>& r) {
             const AccT acc = grid.getAccessor();
             uint16_t rows[9][9];
@@ -364,7 +390,6 @@ struct MarchAccel {
                 const LeafT* leaf = firstLeaf + i;
                 blockSigns(acc, leaf->origin(), leaf, 0.0f, rows);
                 cellMasks(rows, &leafCells[i * 16]);
-                leafHasBox[i] = mixedBox(leaf->origin(), &leafCells[i * 16], leafBox[i]);
             }
         };
         auto lowers = [&](const tbb::blocked_range<size_t>& r) {
@@ -386,6 +411,7 @@ struct MarchAccel {
                             clearPos &= leafCells[li * 16 + w] == 0;
                             clearNeg &= leafCells[li * 16 + 8 + w] == 0;
                         }
+                        mixedBoxes(leaf->origin(), &leafCells[li * 16], lowerBoxes[i]);
                     } else {
                         const float v = data->getValue(n);
                         const uint32_t sx = n >> 8, sy = (n >> 4) & 15, sz = n & 15;
@@ -409,8 +435,7 @@ struct MarchAccel {
                             const nanovdb::Coord org = node->origin().offsetBy(int(sx) * 8, int(sy) * 8, int(sz) * 8);
                             blockSigns(acc, org, nullptr, v, rows);
                             cellMasks(rows, m);
-                            CellBox box;
-                            if (mixedBox(org, m, box)) lowerBoxes[i].push_back(box);
+                            mixedBoxes(org, m, lowerBoxes[i]);
                             for (int w = 0; w < 8; ++w) {
                                 clearPos &= m[w] == 0;
                                 clearNeg &= m[8 + w] == 0;
@@ -430,18 +455,18 @@ struct MarchAccel {
             leaves(tbb::blocked_range<size_t>(0, leafCount));
             lowers(tbb::blocked_range<size_t>(0, lowerCount));
         }
-        collectStartBoxes(grid, leafBox, leafHasBox, lowerBoxes);
+        collectStartBoxes(grid, lowerBoxes);
     }
 
 private:
-    void collectStartBoxes(const GridT& grid, const std::vector<CellBox>& leafBox, const std::vector<uint8_t>& leafHasBox,
-                           const std::vector<std::vector<CellBox>>& lowerBoxes) {
+    void collectStartBoxes(const GridT& grid, const std::vector<std::vector<CellBox>>& lowerBoxes) {
         const double invVs = 1.0 / grid.voxelSize()[0];
         const auto& root = grid.tree().root();
         startBoxesValid = double(root.background()) * invVs >= kMinLeapValueVoxels;
         if (!startBoxesValid) return;
-        for (size_t i = 0; i < leafCount; ++i)
-            if (leafHasBox[i]) startBoxes.push_back(leafBox[i]);
+        size_t total = 0;
+        for (const auto& b : lowerBoxes) total += b.size();
+        startBoxes.reserve(total);
         for (const auto& b : lowerBoxes) startBoxes.insert(startBoxes.end(), b.begin(), b.end());
         using UpperT = typename GridT::TreeType::Node2;
         auto tileBox = [&](const nanovdb::Coord& org, int dim) { // grown by one voxel
@@ -488,7 +513,7 @@ public:
 
     /// Trilinearly interpolated distance (voxels) at an index-space point.
     double sample(const Vec3d& p) const {
-        const double fx = std::floor(p[0]), fy = std::floor(p[1]), fz = std::floor(p[2]);
+        const double fx = ifloor(p[0]), fy = ifloor(p[1]), fz = ifloor(p[2]);
         double c[8];
         fetchCell(nanovdb::Coord(int(fx), int(fy), int(fz)), c);
         return trilinear(c, p[0] - fx, p[1] - fy, p[2] - fz);
@@ -538,16 +563,21 @@ public:
         while (t <= t1 && r.iterations < kMaxMarchIterations) {
             ++r.iterations;
             const Vec3d p = o + d * t;
-            const nanovdb::Coord ijk(int(std::floor(p[0])), int(std::floor(p[1])), int(std::floor(p[2])));
-            const auto* tile = root.probeTile(ijk);
+            const nanovdb::Coord ijk(ifloor(p[0]), ifloor(p[1]), ifloor(p[2]));
             const LowerT* lower = nullptr;
             double tv = double(root.background());
             int dim = int(UpperT::DIM); // root tiles and the gaps between them are upper-node aligned
-            if (tile && tile->isChild()) {
+            const auto* tile = (ijk & ~int(LowerT::MASK)) == mLastLowerOrigin ? nullptr : root.probeTile(ijk);
+            if (!tile && (ijk & ~int(LowerT::MASK)) == mLastLowerOrigin) {
+                lower = mLastLower; // the previous ray's node: no root and upper lookups
+            } else if (tile && tile->isChild()) {
                 const UpperT* up = root.data()->getChild(tile);
                 const uint32_t n = UpperT::CoordToOffset(ijk);
-                if (up->data()->isChild(n)) lower = up->data()->getChild(n);
-                else {
+                if (up->data()->isChild(n)) {
+                    lower = up->data()->getChild(n);
+                    mLastLower = lower;
+                    mLastLowerOrigin = lower->origin();
+                } else {
                     tv = double(up->data()->getValue(n));
                     dim = int(LowerT::DIM);
                 }
@@ -585,10 +615,20 @@ public:
     /// the paper's Equation 1 stencil. The 7 trilinear samples share the 32 inner
     /// lattice values of a 4x4x4 block, gathered once (at most 8 leaf lookups).
     void stencil(const Vec3d& p, double& f0, double fm[3], double fp[3]) const {
-        const double fx = std::floor(p[0]), fy = std::floor(p[1]), fz = std::floor(p[2]);
+        const double fx = ifloor(p[0]), fy = ifloor(p[1]), fz = ifloor(p[2]);
         const nanovdb::Coord c{int(fx), int(fy), int(fz)};
         double V[4][4][4]; // [x + 1][y + 1][z + 1] relative to c
-        gather<4>(c.offsetBy(-1, -1, -1), &V[0][0][0]);
+        const LeafT* leaf = unsigned((c[0] & 7) - 1) <= 4u && unsigned((c[1] & 7) - 1) <= 4u && unsigned((c[2] & 7) - 1) <= 4u
+                                ? mAcc.probeLeaf(c)
+                                : nullptr;
+        if (leaf) { // the block lies in one leaf: direct reads
+            const uint32_t o = LeafT::CoordToOffset(c.offsetBy(-1, -1, -1));
+            for (uint32_t x = 0; x < 4; ++x)
+                for (uint32_t y = 0; y < 4; ++y)
+                    for (uint32_t z = 0; z < 4; ++z) V[x][y][z] = double(leaf->getValue(o + x * 64 + y * 8 + z)) * mInvVs;
+        } else {
+            gather<4>(c.offsetBy(-1, -1, -1), &V[0][0][0]);
+        }
         const double ax = p[0] - fx, ay = p[1] - fy, az = p[2] - fz;
         auto tri = [&](int ox, int oy, int oz) {
             double cc[8];
@@ -642,8 +682,21 @@ private:
             hit = {t, p, r.s0};
             return true;
         }
+        const double len = te - t, fe = ((A * len + B) * len + C) * len + D;
+        if (signOf(fe) == r.s0) {
+            // Both ends keep the sign. |df/dt| <= L (per axis the largest corner difference
+            // times the direction), so a zero needs |f(0)| + |f(len)| <= L len.
+            double gx = 0.0, gy = 0.0, gz = 0.0;
+            for (int i = 0; i < 4; ++i) {
+                gx = std::max(gx, std::abs(v[4 | i] - v[i]));
+                gy = std::max(gy, std::abs(v[((i & 2) << 1) | 2 | (i & 1)] - v[((i & 2) << 1) | (i & 1)]));
+                gz = std::max(gz, std::abs(v[2 * i + 1] - v[2 * i]));
+            }
+            const double L = gx * std::abs(r.d[0]) + gy * std::abs(r.d[1]) + gz * std::abs(r.d[2]);
+            if (std::abs(D) + std::abs(fe) > L * len * (1.0 + 1e-12)) return false;
+        }
         double root;
-        if (firstRoot(A, B, C, D, te - t, r.s0, kRootTolVoxels * r.perVoxel, root)) {
+        if (firstRoot(A, B, C, D, len, r.s0, kRootTolVoxels * r.perVoxel, root)) {
             hit = {t + root, r.o + r.d * (t + root), r.s0};
             if (r.log) *r.log << "  hit   t=" << hit.t << " field there " << sample(hit.ijk) << " vox\n";
             return true;
@@ -672,7 +725,7 @@ private:
         auto locate = [&](double tt) { // slot and face parameters at tt
             const Vec3d p = r.o + r.d * tt;
             for (int a = 0; a < 3; ++a) {
-                s[a] = std::max(0, std::min(15, int(std::floor((p[a] - org[a]) * 0.125))));
+                s[a] = std::max(0, std::min(15, ifloor((p[a] - org[a]) * 0.125)));
                 tMax[a] = face(a);
             }
         };
@@ -742,8 +795,10 @@ private:
             // Distance steps while the nearest voxel is in this leaf and far enough.
             for (;;) {
                 const Vec3d p = r.o + r.d * t;
-                const nanovdb::Coord v(int(std::floor(p[0] + 0.5)), int(std::floor(p[1] + 0.5)), int(std::floor(p[2] + 0.5)));
-                if ((v & ~int(LeafT::MASK)) != org) break;
+                // The nearest voxel of this leaf (any lattice point gives a valid bound;
+                // clamping keeps rays that enter through a face stepping).
+                auto near = [&](int a) { return std::max(org[a], std::min(org[a] + 7, ifloor(p[a] + 0.5))); };
+                const nanovdb::Coord v(near(0), near(1), near(2));
                 const double dv = double(leaf->getValue(v)) * mInvVs;
                 const double a = signOf(dv) == r.s0 ? std::abs(dv) - 2.0 * mQuant : -1.0;
                 if (!(a > 0.0 && a * a > 0.75 + 1e-12)) break;
@@ -764,9 +819,9 @@ private:
         const double bx = org[0] + (sx > 0) - r.o[0], by = org[1] + (sy > 0) - r.o[1], bz = org[2] + (sz > 0) - r.o[2];
         const double ix = r.id.inv[0], iy = r.id.inv[1], iz = r.id.inv[2];
         constexpr double inf = std::numeric_limits<double>::infinity();
-        int cx = std::max(0, std::min(7, int(std::floor(p[0] - org[0]))));
-        int cy = std::max(0, std::min(7, int(std::floor(p[1] - org[1]))));
-        int cz = std::max(0, std::min(7, int(std::floor(p[2] - org[2]))));
+        int cx = std::max(0, std::min(7, ifloor(p[0] - org[0])));
+        int cy = std::max(0, std::min(7, ifloor(p[1] - org[1])));
+        int cz = std::max(0, std::min(7, ifloor(p[2] - org[2])));
         double tx = sx ? (bx + cx) * ix : inf, ty = sy ? (by + cy) * iy : inf, tz = sz ? (bz + cz) * iz : inf;
         long it = r.iterations;
         for (;;) {
@@ -831,6 +886,9 @@ private:
     const GridT& mGrid;
     const MarchAccel<BuildT>& mAccel;
     AccT mAcc;
+    /// The lower node the last lookup went through (one Marcher per thread and task).
+    mutable const LowerT* mLastLower = nullptr;
+    mutable nanovdb::Coord mLastLowerOrigin{std::numeric_limits<int>::min()};
     double mInvVs;
     double mQuant;
 };

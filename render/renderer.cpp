@@ -58,10 +58,13 @@ struct AccelT final : Accel {
             const auto& b = a.startBoxes[i];
             return IndexBoxD{Vec3d(b.lo[0], b.lo[1], b.lo[2]), Vec3d(b.hi[0] + 1.0, b.hi[1] + 1.0, b.hi[2] + 1.0)};
         };
-        auto toWorld = [&](const Vec3d& p) {
-            const auto w = grid.indexToWorld(nanovdb::Vec3d(p[0], p[1], p[2]));
+        auto world = [&](double x, double y, double z) {
+            const auto w = grid.indexToWorld(nanovdb::Vec3d(x, y, z));
             return Vec3d(w[0], w[1], w[2]);
         };
+        AffineMap toWorld;
+        toWorld.origin = world(0, 0, 0);
+        for (int a = 0; a < 3; ++a) toWorld.axis[a] = world(a == 0, a == 1, a == 2) - toWorld.origin;
         return dmap::startDepths(cam, a.startBoxes.size(), box, toWorld, kStartMarginVoxels * grid.voxelSize()[0],
                                  threaded, out);
     }
@@ -212,6 +215,19 @@ Vec3d estimateGradient(const Tracer& tr, const RenderObject& obj, const Vec3d& p
     return g;
 }
 
+/// x^e for 0 < x <= 1: binary powering for whole exponents up to 1024 (the usual
+/// Phong shininess; a few multiplications instead of pow), pow otherwise.
+double specularPower(double x, double e) {
+    if (e >= 0.0 && e <= 1024.0 && e == std::floor(e)) {
+        unsigned n = unsigned(e);
+        double r = 1.0;
+        for (double b = x; n; n >>= 1, b *= b)
+            if (n & 1) r *= b;
+        return r;
+    }
+    return std::pow(x, e);
+}
+
 Vec3d shade(const Material& m, const Vec3d& n, const Vec3d& view, const std::vector<Light>& lights) {
     Vec3d col = m.color * m.ambient;
     for (const Light& l : lights) {
@@ -221,7 +237,7 @@ Vec3d shade(const Material& m, const Vec3d& n, const Vec3d& view, const std::vec
         col += Vec3d(l.color[0] * m.color[0], l.color[1] * m.color[1], l.color[2] * m.color[2]) * (m.diffuse * ndl);
         const Vec3d r = n * (2.0 * ndl) - L;
         const double rv = r.dot(view);
-        if (rv > 0.0 && m.specular > 0.0) col += l.color * (m.specular * std::pow(rv, m.shininess));
+        if (rv > 0.0 && m.specular > 0.0) col += l.color * (m.specular * specularPower(rv, m.shininess));
     }
     return col;
 }
@@ -441,6 +457,7 @@ RenderResult render(const std::vector<RenderObject>& objects, const Camera& came
             starts[k] = startRaster[k].data();
             anyStart = true;
         }
+    const double tanHalf = camera.tanHalfFov();
     auto renderTiles = [&](int first, int last) {
         const auto tracers = makeTracers(objects, accels); // one accessor per object per task
         std::vector<ObjRay> st(objects.size());
@@ -459,7 +476,7 @@ RenderResult render(const std::vector<RenderObject>& objects, const Camera& came
                             py = y + ((k / nx) + jitter(x, y, k, 1)) / ny;
                         }
                         SampleInfo info;
-                        const auto c = traceSample(ctx, tracers, st, &acc, camera.ray(px, py), info, nullptr,
+                        const auto c = traceSample(ctx, tracers, st, &acc, camera.ray(px, py, tanHalf), info, nullptr,
                                                    anyStart ? starts.data() : nullptr, size_t(y) * W + x);
                         for (int i = 0; i < 4; ++i) sum[i] += c[i];
                         if (k == 0) first = info;

@@ -28,21 +28,34 @@ float floatBelow(double v) {
 
 } // namespace
 
-bool startDepths(const Camera& cam, size_t n, const std::function<IndexBoxD(size_t)>& boxes,
-                 const std::function<Vec3d(const Vec3d&)>& toWorld, double margin, bool threaded,
-                 std::vector<float>& out) {
+bool startDepths(const Camera& cam, size_t n, const std::function<IndexBoxD(size_t)>& boxes, const AffineMap& toWorld,
+                 double margin, bool threaded, std::vector<float>& out) {
     const int W = cam.width, H = cam.height;
     const double k = std::tan(0.5 * cam.fovDeg * M_PI / 180.0), half = 0.5 * cam.orthoWidth;
     std::vector<Footprint> fp(n);
+    // An axis-aligned index-to-world map (scales and a translation): world boxes are
+    // boxes, and the eye's distance to the box bounds t more tightly than the sphere.
+    bool aligned = true;
+    for (int a = 0; a < 3; ++a) {
+        const Vec3d& col = toWorld.axis[a];
+        for (int b = 0; b < 3; ++b)
+            if (b != a && std::abs(col[b]) > 1e-12 * col.length()) aligned = false;
+    }
     // Footprint of box i; area 0 (x0 > x1) when no ray can meet it.
     auto project = [&](size_t i) -> double {
         const IndexBoxD b = boxes(i);
         Footprint& f = fp[i];
         f = {0.0f, 1, 0, 1, 0};
         Vec3d cw[8];
-        for (int c = 0; c < 8; ++c)
-            cw[c] = toWorld(Vec3d(c & 4 ? b.hi[0] : b.lo[0], c & 2 ? b.hi[1] : b.lo[1], c & 1 ? b.hi[2] : b.lo[2]));
-        const Vec3d centre = toWorld((b.lo + b.hi) * 0.5);
+        const Vec3d base = toWorld(b.lo), ex = toWorld.axis[0] * (b.hi[0] - b.lo[0]),
+                    ey = toWorld.axis[1] * (b.hi[1] - b.lo[1]), ez = toWorld.axis[2] * (b.hi[2] - b.lo[2]);
+        for (int c = 0; c < 8; ++c) {
+            cw[c] = base;
+            if (c & 4) cw[c] += ex;
+            if (c & 2) cw[c] += ey;
+            if (c & 1) cw[c] += ez;
+        }
+        const Vec3d centre = base + (ex + ey + ez) * 0.5;
         double R = 0.0, zmin = std::numeric_limits<double>::infinity(), zmax = -zmin;
         for (const Vec3d& q : cw) {
             R = std::max(R, (q - centre).length());
@@ -51,7 +64,25 @@ bool startDepths(const Camera& cam, size_t n, const std::function<IndexBoxD(size
             zmax = std::max(zmax, z);
         }
         if (zmax <= 0.0) return 0.0; // behind the camera: rays go forward only
-        const double t = cam.orthographic ? (centre - cam.eye).dot(cam.forward) - R : (centre - cam.eye).length() - R;
+        double t;
+        if (cam.orthographic) {
+            t = zmin; // (q - eye).forward over the box is smallest at a corner
+        } else if (aligned) {
+            Vec3d lo = cw[0], hi = cw[0];
+            for (const Vec3d& q : cw)
+                for (int a = 0; a < 3; ++a) {
+                    lo[a] = std::min(lo[a], q[a]);
+                    hi[a] = std::max(hi[a], q[a]);
+                }
+            double d2 = 0.0; // squared distance from the eye to the box
+            for (int a = 0; a < 3; ++a) {
+                const double g = std::max({lo[a] - cam.eye[a], 0.0, cam.eye[a] - hi[a]});
+                d2 += g * g;
+            }
+            t = std::sqrt(d2);
+        } else {
+            t = (centre - cam.eye).length() - R;
+        }
         f.t = floatBelow(t - margin - 1e-9 * std::abs(t));
         double x0 = 0.0, x1 = W - 1, y0 = 0.0, y1 = H - 1;
         if (cam.orthographic || zmin > 1e-9 * (1.0 + zmax)) {

@@ -5,9 +5,10 @@
 // corners of both signs. MarchAccel::startBoxes holds boxes that contain every
 // such cell, given the property the marcher's tile leaps already rely on (a tile
 // value of 2 voxels or more has no value of the other sign within sqrt(3) voxels),
-// plus every tile the marcher would not leap. Each box is bounded by a sphere
-// (centre c, radius R, world units): a ray from the eye cannot reach the box
-// before t = |c - eye| - R (perspective) or (c - eye).forward - R (orthographic).
+// plus every tile the marcher would not leap. A ray cannot reach a box before t =
+// the eye's distance to the box (perspective, axis-aligned index-to-world map),
+// |c - eye| - R for the box's bounding sphere (centre c, radius R; rotated maps),
+// or the smallest (corner - eye).forward (orthographic).
 // The box's 8 projected corners give a screen rectangle, grown by a pixel, that
 // holds every pixel whose rays can meet it (any position inside the pixel, so
 // supersampled rays are covered). Each pixel keeps the smallest bound of the
@@ -33,12 +34,17 @@ struct IndexBoxD {
 /// camera in the middle of the band): startDepths then returns false.
 constexpr double kMaxStartRasterPerPixel = 24.0;
 
+/// The index-to-world map of a grid: world = origin + x * axis[0] + y * axis[1] + z * axis[2].
+struct AffineMap {
+    Vec3d origin{0.0};
+    Vec3d axis[3] = {Vec3d(1, 0, 0), Vec3d(0, 1, 0), Vec3d(0, 0, 1)};
+    Vec3d operator()(const Vec3d& p) const { return origin + axis[0] * p[0] + axis[1] * p[1] + axis[2] * p[2]; }
+};
+
 /// Per-pixel start depths (world t, rounded down) for one object; false (out
 /// untouched) if the raster would cost too much. boxes(i) gives box i of n;
-/// toWorld maps index to world space (an affine map); margin (world units) is
-/// subtracted from every bound.
-bool startDepths(const Camera& cam, size_t n, const std::function<IndexBoxD(size_t)>& boxes,
-                 const std::function<Vec3d(const Vec3d&)>& toWorld, double margin, bool threaded,
-                 std::vector<float>& out);
+/// margin (world units) is subtracted from every bound.
+bool startDepths(const Camera& cam, size_t n, const std::function<IndexBoxD(size_t)>& boxes, const AffineMap& toWorld,
+                 double margin, bool threaded, std::vector<float>& out);
 
 } // namespace dmap
