@@ -13,3 +13,6 @@ find_library(DMAP_NIFTIIO niftiio REQUIRED)
 find_library(DMAP_ZNZ znz REQUIRED)
 target_include_directories(dmap_vdbio PRIVATE /usr/include/nifti)
 target_link_libraries(dmap_vdbio PRIVATE ${DMAP_NIFTIIO} ${DMAP_ZNZ} ZLIB::ZLIB)
+# Blosc chunks of .vdb files, decoded by the direct reader (vdb_direct.cpp; libblosc-dev).
+find_library(DMAP_BLOSC blosc REQUIRED)
+target_link_libraries(dmap_vdbio PRIVATE ${DMAP_BLOSC})

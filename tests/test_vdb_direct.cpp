@@ -1,0 +1,311 @@
+// The direct .vdb -> NanoVDB reader against OpenVDB's reader + toNano: every
+// compression, half storage, tiles at every level, several grids, linear maps;
+// truncated files refused; unsupported layouts fall back (nullopt).
+#include "core/errors.h"
+#include "core/nano.h"
+#include "core/narrowband.h"
+#include "core/shapes.h"
+#include "vdbio/vdb_direct.h"
+#include "vdbio/vdb_file.h"
+
+#include <doctest/doctest.h>
+#include <openvdb/io/File.h>
+#include <openvdb/io/Stream.h>
+
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <unistd.h>
+
+using namespace dmap;
+namespace fs = std::filesystem;
+
+namespace {
+
+struct Dir {
+    fs::path path;
+    Dir() {
+        static int n = 0;
+        path = fs::temp_directory_path() / ("dmap_direct_" + std::to_string(::getpid()) + "_" + std::to_string(n++));
+        fs::create_directories(path);
+    }
+    ~Dir() {
+        std::error_code ec;
+        fs::remove_all(path, ec);
+    }
+    fs::path operator/(const std::string& f) const { return path / f; }
+};
+
+bool sameBits(const void* a, const void* b, size_t n) { return std::memcmp(a, b, n) == 0; }
+
+/// Field-by-field equality of two NanoVDB float grids (the union slots of
+/// internal-node tiles are compared by what they hold: a value or a child offset;
+/// toNano leaves the other 4 bytes of a value slot unset).
+void checkSameNano(const NanoHandle& direct, const NanoHandle& ref) {
+    const auto* a = direct.grid<float>();
+    const auto* b = ref.grid<float>();
+    REQUIRE(a != nullptr);
+    REQUIRE(b != nullptr);
+    const auto& ga = *a->data();
+    const auto& gb = *b->data();
+    CHECK(ga.mMagic == gb.mMagic);
+    CHECK(ga.mChecksum == gb.mChecksum);
+    CHECK(ga.mVersion.id() == gb.mVersion.id());
+    CHECK(ga.mFlags == gb.mFlags);
+    CHECK(ga.mGridSize == gb.mGridSize);
+    CHECK(std::string(ga.mGridName) == std::string(gb.mGridName));
+    CHECK(sameBits(&ga.mMap, &gb.mMap, sizeof(ga.mMap)));
+    CHECK(sameBits(&ga.mWorldBBox, &gb.mWorldBBox, sizeof(ga.mWorldBBox)));
+    CHECK(sameBits(&ga.mVoxelSize, &gb.mVoxelSize, sizeof(ga.mVoxelSize)));
+    CHECK(ga.mGridClass == gb.mGridClass);
+    CHECK(ga.mGridType == gb.mGridType);
+    CHECK(ga.mBlindMetadataCount == gb.mBlindMetadataCount);
+    REQUIRE(direct.size() == ref.size());
+    // Tree: node offsets, node and tile counts, active voxel count (64 B, all set).
+    CHECK(sameBits(a->tree().data(), b->tree().data(), sizeof(*a->tree().data())));
+    // Root: zeroed then filled by both, so byte-identical with its tiles.
+    const auto& ra = a->tree().root();
+    const auto& rb = b->tree().root();
+    REQUIRE(ra.tileCount() == rb.tileCount());
+    CHECK(sameBits(ra.data(), rb.data(), nanovdb::NanoRoot<float>::memUsage(ra.tileCount())));
+    auto checkNodes = [](const auto* na, const auto* nb, uint32_t count) {
+        for (uint32_t i = 0; i < count; ++i) {
+            const auto& da = *na[i].data();
+            const auto& db = *nb[i].data();
+            CHECK(sameBits(&da.mBBox, &db.mBBox, sizeof(da.mBBox)));
+            CHECK(da.mFlags == db.mFlags);
+            CHECK(sameBits(&da.mValueMask, &db.mValueMask, sizeof(da.mValueMask)));
+            CHECK(sameBits(&da.mChildMask, &db.mChildMask, sizeof(da.mChildMask)));
+            CHECK(sameBits(&da.mMinimum, &db.mMinimum, 16));
+            uint32_t bad = 0;
+            for (uint32_t n = 0; n < (1u << (3 * std::remove_reference_t<decltype(na[i])>::LOG2DIM)); ++n) {
+                if (da.mChildMask.isOn(n)) bad += da.mTable[n].child != db.mTable[n].child;
+                else bad += !sameBits(&da.mTable[n].value, &db.mTable[n].value, sizeof(float));
+            }
+            CHECK(bad == 0);
+        }
+    };
+    const auto& ta = a->tree();
+    const auto& tb = b->tree();
+    checkNodes(ta.getFirstNode<2>(), tb.getFirstNode<2>(), ta.nodeCount(2));
+    checkNodes(ta.getFirstNode<1>(), tb.getFirstNode<1>(), ta.nodeCount(1));
+    // Leaves: bbox, flags, mask, statistics and all 512 values, byte for byte.
+    CHECK(sameBits(ta.getFirstNode<0>(), tb.getFirstNode<0>(), size_t(ta.nodeCount(0)) * sizeof(nanovdb::NanoLeaf<float>)));
+}
+
+/// Reads `p` both ways and compares every grid; returns the number of float grids.
+int checkFile(const fs::path& p) {
+    const auto direct = readVdbDirect(p);
+    REQUIRE(direct.has_value());
+    const auto ref = readVdb(p);
+    REQUIRE(direct->size() == ref.size());
+    int floats = 0;
+    for (size_t i = 0; i < ref.size(); ++i) {
+        const auto& d = (*direct)[i];
+        CAPTURE(d.name);
+        CHECK(d.name == ref[i]->getName());
+        CHECK(d.valueType == ref[i]->valueType());
+        CHECK(d.gridClass == openvdb::GridBase::gridClassToString(ref[i]->getGridClass()));
+        auto fg = openvdb::gridPtrCast<openvdb::FloatGrid>(ref[i]);
+        CHECK(d.nano.has_value() == bool(fg));
+        if (!fg || !d.nano) continue;
+        ++floats;
+        CHECK(d.uniformVoxels == fg->hasUniformVoxels());
+        // Real answers from the OpenVDB tree, then the full structural comparison.
+        const auto* g = d.nano->grid<float>();
+        CHECK(g->activeVoxelCount() == fg->activeVoxelCount());
+        const auto bb = fg->evalActiveVoxelBoundingBox();
+        if (fg->activeVoxelCount() > 0) {
+            CHECK(g->indexBBox().min() == nanovdb::Coord(bb.min()[0], bb.min()[1], bb.min()[2]));
+            CHECK(g->indexBBox().max() == nanovdb::Coord(bb.max()[0], bb.max()[1], bb.max()[2]));
+        }
+        checkSameNano(*d.nano, toNano(*fg, Encoding::Float, NanoUse::Render));
+    }
+    return floats;
+}
+
+openvdb::FloatGrid::Ptr sphereGrid() {
+    AnalyticSdf s(Sphere{Vec3d(0.3, -0.2, 0.1), 21.0});
+    auto g = sampleNarrowBand(s, 1.0, 3.0);
+    g->setName("ball");
+    return g;
+}
+
+/// Tiles at the root, upper and lower levels and leaves with every kind of
+/// inactive values (each active-mask compression case of io/Compression.h).
+openvdb::FloatGrid::Ptr tiledGrid() {
+    const float bg = 2.f;
+    auto g = openvdb::FloatGrid::create(bg);
+    g->setName("tiles");
+    auto& t = g->tree();
+    t.addTile(1, openvdb::Coord(0, 0, 0), 0.5f, true);        // leaf-sized active tile in a lower node
+    t.addTile(1, openvdb::Coord(8, 0, 0), -7.f, false);       // inactive leaf-sized tile
+    t.addTile(2, openvdb::Coord(256, 0, 0), 0.75f, true);     // lower-sized active tile in an upper node
+    t.addTile(3, openvdb::Coord(8192, 0, 0), 1.f, true);      // active root tile
+    t.addTile(3, openvdb::Coord(-4096, 0, 4096), 0.25f, false); // inactive, non-background root tile
+    // Leaves along y; i = inactive pattern.
+    for (int kind = 0; kind < 8; ++kind) {
+        auto* leaf = t.touchLeaf(openvdb::Coord(16, 8 * kind, 0));
+        for (openvdb::Index n = 0; n < 512; ++n) {
+            const bool on = kind == 7 || (n % 3 == 0);
+            float inactive = bg;
+            switch (kind) {
+            case 0: inactive = bg; break;                           // NO_MASK_OR_INACTIVE_VALS
+            case 1: inactive = -bg; break;                          // NO_MASK_AND_MINUS_BG
+            case 2: inactive = 0.3f; break;                         // NO_MASK_AND_ONE_INACTIVE_VAL
+            case 3: inactive = (n & 1) ? bg : -bg; break;           // MASK_AND_NO_INACTIVE_VALS
+            case 4: inactive = (n & 1) ? bg : 0.3f; break;          // MASK_AND_ONE_INACTIVE_VAL
+            case 5: inactive = (n & 1) ? 0.6f : 0.3f; break;        // MASK_AND_TWO_INACTIVE_VALS
+            case 6: inactive = float(n % 5) * 0.1f; break;          // NO_MASK_AND_ALL_VALS
+            default: break;                                         // 7: all active
+            }
+            leaf->setValueOnly(n, on ? 0.01f * float(n) - 1.f : inactive);
+            leaf->setActiveState(n, on);
+        }
+    }
+    return g;
+}
+
+openvdb::Vec3fGrid::Ptr vectorGrid() {
+    auto v = openvdb::Vec3fGrid::create(openvdb::Vec3f(0.f));
+    v->setName("velocity");
+    v->tree().setValue(openvdb::Coord(1, 2, 3), openvdb::Vec3f(1.f, 2.f, 3.f));
+    return v;
+}
+
+void writeFile(const fs::path& p, const openvdb::GridPtrVec& grids, uint32_t compression) {
+    openvdb::io::File f(p.string());
+    f.setCompression(compression);
+    f.write(grids);
+    f.close();
+}
+
+std::string readBytes(const fs::path& p) {
+    std::ifstream in(p, std::ios::binary);
+    return std::string(std::istreambuf_iterator<char>(in), {});
+}
+
+} // namespace
+
+TEST_CASE("direct .vdb reader: every compression, half storage, tiles, several grids, bit-identical to OpenVDB + toNano") {
+    initVdb();
+    Dir d;
+    auto ball = sphereGrid();
+    auto tiles = tiledGrid();
+    auto halfBall = openvdb::gridPtrCast<openvdb::FloatGrid>(ball->deepCopyGrid());
+    halfBall->setName("ball_half");
+    halfBall->setSaveFloatAsHalf(true);
+    auto halfTiles = openvdb::gridPtrCast<openvdb::FloatGrid>(tiles->deepCopyGrid());
+    halfTiles->setName("tiles_half");
+    halfTiles->setSaveFloatAsHalf(true);
+    auto fog = openvdb::gridPtrCast<openvdb::FloatGrid>(tiles->deepCopyGrid());
+    fog->setName("fog");
+    fog->setGridClass(openvdb::GRID_FOG_VOLUME);
+    const openvdb::GridPtrVec grids{ball, vectorGrid(), tiles, halfBall, halfTiles, fog};
+    using namespace openvdb::io;
+    for (uint32_t c : {uint32_t(COMPRESS_NONE), uint32_t(COMPRESS_ZIP), uint32_t(COMPRESS_ACTIVE_MASK),
+                       uint32_t(COMPRESS_BLOSC), uint32_t(COMPRESS_ZIP | COMPRESS_ACTIVE_MASK),
+                       uint32_t(COMPRESS_BLOSC | COMPRESS_ACTIVE_MASK)}) {
+        CAPTURE(c);
+        const fs::path p = d / ("c" + std::to_string(c) + ".vdb");
+        writeFile(p, grids, c);
+        CHECK(checkFile(p) == 5);
+    }
+    // dmap's own writer (active mask), and io::Stream (no grid offsets).
+    writeVdb(d / "dmap.vdb", {ball, halfTiles});
+    CHECK(checkFile(d / "dmap.vdb") == 2);
+    {
+        std::ofstream os(d / "stream.vdb", std::ios::binary);
+        openvdb::io::Stream(os).write(openvdb::GridPtrVec{tiles, ball});
+    }
+    CHECK(checkFile(d / "stream.vdb") == 2);
+    // A vector grid in a stream file cannot be skipped without offsets: fallback.
+    {
+        std::ofstream os(d / "stream_vec.vdb", std::ios::binary);
+        openvdb::io::Stream(os).write(openvdb::GridPtrVec{vectorGrid(), ball});
+    }
+    CHECK_FALSE(readVdbDirect(d / "stream_vec.vdb").has_value());
+    // The tile grid really has tiles at every level (so the test covers them).
+    const auto direct = readVdbDirect(d / "dmap.vdb");
+    REQUIRE(direct.has_value());
+    const auto* tg = (*direct)[1].nano->grid<float>();
+    CHECK(tg->tree().data()->mTileCount[0] == 1);
+    CHECK(tg->tree().data()->mTileCount[1] == 1);
+    CHECK(tg->tree().data()->mTileCount[2] == 1);
+    CHECK(tg->tree().nodeCount(0) == 8);
+    // root tile 4096^3, upper-level tile 128^3, lower-level tile 8^3, 7 leaves with 171
+    // active voxels (n % 3 == 0) and one full leaf.
+    CHECK(tg->activeVoxelCount() == 4096ull * 4096 * 4096 + 128ull * 128 * 128 + 512 + 7 * 171 + 512);
+}
+
+TEST_CASE("direct .vdb reader: linear maps incl. an affine map and non-uniform scale; frustum falls back") {
+    initVdb();
+    Dir d;
+    auto affine = sphereGrid();
+    openvdb::math::Mat4d m = openvdb::math::Mat4d::identity();
+    m.preRotate(openvdb::math::X_AXIS, 0.3);
+    m.preScale(openvdb::Vec3d(0.5));
+    m.postTranslate(openvdb::Vec3d(1, 2, 3));
+    affine->setTransform(openvdb::math::Transform::createLinearTransform(m));
+    REQUIRE(affine->transform().mapType() == "AffineMap");
+    auto scaled = sphereGrid();
+    scaled->setName("scaled");
+    scaled->setTransform(openvdb::math::Transform::Ptr(
+        new openvdb::math::Transform(openvdb::math::MapBase::Ptr(new openvdb::math::ScaleMap(openvdb::Vec3d(1, 2, 3))))));
+    auto shifted = sphereGrid();
+    shifted->setName("shifted");
+    shifted->setTransform(openvdb::math::Transform::Ptr(new openvdb::math::Transform(
+        openvdb::math::MapBase::Ptr(new openvdb::math::TranslationMap(openvdb::Vec3d(-1, 0.5, 2))))));
+    auto uniform = sphereGrid();
+    uniform->setName("uniform");
+    uniform->setTransform(openvdb::math::Transform::createLinearTransform(0.25));
+    uniform->transform().postTranslate(openvdb::Vec3d(4, 5, 6));
+    writeVdb(d / "maps.vdb", {affine, scaled, shifted, uniform});
+    CHECK(checkFile(d / "maps.vdb") == 4);
+    const auto r = readVdbDirect(d / "maps.vdb");
+    REQUIRE(r.has_value());
+    CHECK((*r)[0].uniformVoxels);
+    CHECK_FALSE((*r)[1].uniformVoxels);
+    CHECK((*r)[0].nano->grid<float>()->voxelSize()[0] == doctest::Approx(0.5));
+
+    auto frustum = sphereGrid();
+    frustum->setTransform(openvdb::math::Transform::createFrustumTransform(
+        openvdb::BBoxd(openvdb::Vec3d(0), openvdb::Vec3d(10)), 0.5, 2.0, 0.1));
+    writeVdb(d / "frustum.vdb", {frustum});
+    CHECK_FALSE(readVdbDirect(d / "frustum.vdb").has_value());
+}
+
+TEST_CASE("direct .vdb reader: 1 and N threads give identical buffers") {
+    initVdb();
+    Dir d;
+    writeFile(d / "t.vdb", {sphereGrid(), tiledGrid()}, openvdb::io::COMPRESS_ZIP | openvdb::io::COMPRESS_ACTIVE_MASK);
+    const auto one = readVdbDirect(d / "t.vdb", false);
+    const auto many = readVdbDirect(d / "t.vdb", true);
+    REQUIRE(one.has_value());
+    REQUIRE(many.has_value());
+    REQUIRE(one->size() == 2);
+    for (size_t i = 0; i < 2; ++i) {
+        const auto& a = *(*one)[i].nano;
+        const auto& b = *(*many)[i].nano;
+        REQUIRE(a.size() == b.size());
+        CHECK(std::memcmp(a.data(), b.data(), a.size()) == 0);
+    }
+}
+
+TEST_CASE("direct .vdb reader: truncated files are refused with the path named, never read past the end") {
+    initVdb();
+    Dir d;
+    for (uint32_t c : {uint32_t(openvdb::io::COMPRESS_ACTIVE_MASK), uint32_t(openvdb::io::COMPRESS_BLOSC)}) {
+        const fs::path p = d / "full.vdb";
+        writeFile(p, {vectorGrid(), sphereGrid()}, c);
+        const std::string full = readBytes(p);
+        for (size_t cut : {size_t(5), size_t(60), size_t(200), full.size() / 4, full.size() / 2, full.size() - 100,
+                           full.size() - 1}) {
+            CAPTURE(cut);
+            const fs::path q = d / "cut.vdb";
+            std::ofstream(q, std::ios::binary) << full.substr(0, cut);
+            CHECK_THROWS_WITH_AS(readVdbDirect(q), doctest::Contains("cut.vdb"), UserError);
+        }
+    }
+    CHECK_THROWS_AS(readVdbDirect(d / "missing.vdb"), UserError);
+}

@@ -1,0 +1,570 @@
+// vdb_direct.cpp: see vdb_direct.h. The format details mirror OpenVDB 10's
+// io/Archive (header, descriptors, per-grid compression), io/Compression.h
+// (readCompressedValues: per-node metadata byte, inactive values, selection
+// mask, zip/blosc chunks with a signed size prefix), tree/RootNode.h,
+// InternalNode.h, LeafNode.h (readTopology/readBuffers) and math/Maps.h.
+#include "vdb_direct.h"
+
+#include "core/errors.h"
+#include "vdb_file.h"
+
+#include <blosc.h>
+#include <nanovdb/NanoVDB.h>
+#include <nanovdb/util/GridStats.h>
+#include <openvdb/math/Maps.h>
+#include <openvdb/openvdb.h>
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+#include <zlib.h>
+
+#include <fcntl.h>
+#include <sys/mman.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cctype>
+#include <cstring>
+#include <sstream>
+
+namespace dmap {
+namespace {
+
+// Format constants of OpenVDB 10 (openvdb/version.h, io/Compression.h).
+constexpr int64_t kVdbMagic = 0x56444220;        // OPENVDB_MAGIC "VDB "
+constexpr uint32_t kFileVersion = 224;           // OPENVDB_FILE_VERSION (MULTIPASS_IO)
+constexpr uint32_t kZip = 0x1, kActiveMask = 0x2, kBlosc = 0x4; // io::COMPRESS_*
+constexpr int kUuidChars = 36;                   // ASCII UUID: 32 hex digits, 4 hyphens
+const std::string kHalfSuffix = "_HalfFloat";    // io::HALF_FLOAT_TYPENAME_SUFFIX
+const std::string kFloatTree = "Tree_float_5_4_3";
+// Per-node metadata byte of active-mask compression (io::NodeMetadata).
+enum : int8_t {
+    NO_MASK_OR_INACTIVE_VALS, NO_MASK_AND_MINUS_BG, NO_MASK_AND_ONE_INACTIVE_VAL,
+    MASK_AND_NO_INACTIVE_VALS, MASK_AND_ONE_INACTIVE_VAL, MASK_AND_TWO_INACTIVE_VALS,
+    NO_MASK_AND_ALL_VALS
+};
+
+using NGrid = nanovdb::NanoGrid<float>;
+using NTree = nanovdb::NanoTree<float>;
+using NRoot = nanovdb::NanoRoot<float>;
+using NUpper = nanovdb::NanoUpper<float>;
+using NLower = nanovdb::NanoLower<float>;
+using NLeaf = nanovdb::NanoLeaf<float>;
+
+/// Thrown inside the parser for layouts this reader does not handle: the caller
+/// returns std::nullopt.
+struct Unsupported {};
+
+/// Read-only mapping of a whole file.
+class MappedFile {
+public:
+    explicit MappedFile(const std::filesystem::path& p) {
+        std::error_code ec;
+        if (!std::filesystem::is_regular_file(p, ec)) throw UserError(p.string() + ": no such file");
+        fd_ = ::open(p.c_str(), O_RDONLY | O_CLOEXEC);
+        if (fd_ < 0) throw UserError(p.string() + ": cannot open the file");
+        struct stat st {};
+        if (::fstat(fd_, &st) != 0) { ::close(fd_); throw UserError(p.string() + ": cannot read the file size"); }
+        size_ = size_t(st.st_size);
+        if (size_ > 0) {
+            void* m = ::mmap(nullptr, size_, PROT_READ, MAP_PRIVATE | MAP_POPULATE, fd_, 0);
+            if (m == MAP_FAILED) { ::close(fd_); throw UserError(p.string() + ": cannot map the file"); }
+            data_ = static_cast<const uint8_t*>(m);
+        }
+    }
+    ~MappedFile() {
+        if (data_) ::munmap(const_cast<uint8_t*>(data_), size_);
+        if (fd_ >= 0) ::close(fd_);
+    }
+    MappedFile(const MappedFile&) = delete;
+    MappedFile& operator=(const MappedFile&) = delete;
+    const uint8_t* data() const { return data_; }
+    size_t size() const { return size_; }
+
+private:
+    int fd_ = -1;
+    const uint8_t* data_ = nullptr;
+    size_t size_ = 0;
+};
+
+/// Bounded cursor over the mapped file: every read checks the end first.
+class Cursor {
+public:
+    Cursor(const MappedFile& f, const std::filesystem::path& p) : base_(f.data()), size_(f.size()), path_(p) {}
+    size_t pos() const { return pos_; }
+    size_t size() const { return size_; }
+    void seek(size_t p) {
+        if (p > size_) truncated(p - pos_);
+        pos_ = p;
+    }
+    const uint8_t* take(size_t n) {
+        if (n > size_ - pos_) truncated(n);
+        const uint8_t* p = base_ + pos_;
+        pos_ += n;
+        return p;
+    }
+    template <class T> T get() {
+        T v;
+        std::memcpy(&v, take(sizeof(T)), sizeof(T));
+        return v;
+    }
+    std::string str() {
+        const uint32_t n = get<uint32_t>();
+        const auto* p = take(n);
+        return std::string(reinterpret_cast<const char*>(p), n);
+    }
+    [[noreturn]] void truncated(size_t wanted) const {
+        throw UserError(path_.string() + ": the file ends early (truncated or damaged): " + std::to_string(wanted) +
+                        " more bytes needed at byte " + std::to_string(pos_) + " of " + std::to_string(size_) +
+                        "; a complete OpenVDB file was expected");
+    }
+    [[noreturn]] void damaged(const std::string& what) const {
+        throw UserError(path_.string() + ": damaged OpenVDB file (" + what + " near byte " + std::to_string(pos_) +
+                        "); rewrite it with dmap convert or vdb_tool");
+    }
+    const std::filesystem::path& path() const { return path_; }
+
+private:
+    const uint8_t* base_;
+    size_t size_;
+    size_t pos_ = 0;
+    const std::filesystem::path& path_;
+};
+
+uint32_t popcount(const uint64_t* w, size_t words) {
+    uint32_t n = 0;
+    for (size_t i = 0; i < words; ++i) n += uint32_t(__builtin_popcountll(w[i]));
+    return n;
+}
+bool bitOn(const uint8_t* mask, uint32_t i) { return (mask[i >> 3] >> (i & 7)) & 1u; }
+
+/// One compressed value array (io::readCompressedValues), located by the serial
+/// scan and decoded later (possibly in parallel).
+struct ValueRecord {
+    int8_t meta = NO_MASK_AND_ALL_VALS;
+    float inactive0 = 0.f, inactive1 = 0.f; // file values, if stored
+    const uint8_t* selection = nullptr;     // selection mask (count/8 bytes), if stored
+    const uint8_t* data = nullptr;          // values: raw, or a zip/blosc chunk
+    size_t dataBytes = 0;                   // bytes at data (chunk without its size prefix)
+    bool compressedChunk = false;           // data is zip/blosc compressed (else raw)
+    uint32_t storedCount = 0;               // values stored (active ones when mask-compressed)
+};
+
+/// Parses the layout of one value array of `count` values with value mask
+/// `valueMask` (count/8 bytes), leaving the cursor after it.
+ValueRecord scanValues(Cursor& c, uint32_t count, const uint8_t* valueMask, uint32_t compression, bool half) {
+    ValueRecord r;
+    const bool maskCompressed = compression & kActiveMask;
+    r.meta = c.get<int8_t>();
+    if (r.meta < NO_MASK_OR_INACTIVE_VALS || r.meta > NO_MASK_AND_ALL_VALS) c.damaged("unknown node metadata " + std::to_string(r.meta));
+    if (r.meta == NO_MASK_AND_ONE_INACTIVE_VAL || r.meta == MASK_AND_ONE_INACTIVE_VAL || r.meta == MASK_AND_TWO_INACTIVE_VALS) {
+        r.inactive0 = c.get<float>(); // inactive values are stored as full floats, also with half storage
+        if (r.meta == MASK_AND_TWO_INACTIVE_VALS) r.inactive1 = c.get<float>();
+    }
+    if (r.meta == MASK_AND_NO_INACTIVE_VALS || r.meta == MASK_AND_ONE_INACTIVE_VAL || r.meta == MASK_AND_TWO_INACTIVE_VALS)
+        r.selection = c.take(count / 8);
+    r.storedCount = count;
+    if (maskCompressed && r.meta != NO_MASK_AND_ALL_VALS)
+        r.storedCount = popcount(reinterpret_cast<const uint64_t*>(valueMask), count / 64);
+    const size_t rawBytes = size_t(r.storedCount) * (half ? 2 : 4);
+    if (half && r.storedCount == 0) {
+        // HalfReader/HalfWriter store nothing at all (not even a chunk size) for no values.
+    } else if (compression & (kZip | kBlosc)) {
+        const int64_t n = c.get<int64_t>();
+        if (n <= 0) {
+            if (uint64_t(-n) != rawBytes) c.damaged("chunk of " + std::to_string(-n) + " bytes, " + std::to_string(rawBytes) + " expected");
+            r.dataBytes = rawBytes;
+        } else {
+            r.dataBytes = size_t(n);
+            r.compressedChunk = true;
+        }
+    } else {
+        r.dataBytes = rawBytes;
+    }
+    r.data = c.take(r.dataBytes);
+    return r;
+}
+
+/// Decodes a value array into dst[count] exactly as io::readCompressedValues.
+/// `mask` is the node's value mask; `background` the tree's.
+void decodeValues(const ValueRecord& r, float* dst, uint32_t count, const uint8_t* mask, uint32_t compression,
+                  bool half, float background, const Cursor& c) {
+    // Stored values land in `tmp` first when they are fewer than count (or half).
+    thread_local std::vector<uint8_t> scratch;
+    const size_t rawBytes = size_t(r.storedCount) * (half ? 2 : 4);
+    const bool direct = !half && r.storedCount == count;
+    if (scratch.size() < rawBytes) scratch.resize(rawBytes);
+    uint8_t* raw = direct ? reinterpret_cast<uint8_t*>(dst) : scratch.data();
+    if (!r.compressedChunk) {
+        std::memcpy(raw, r.data, rawBytes);
+    } else if (compression & kBlosc) {
+        size_t nbytes = 0, cbytes = 0, blocksize = 0;
+        if (r.dataBytes < BLOSC_MIN_HEADER_LENGTH) c.damaged("blosc chunk too short");
+        blosc_cbuffer_sizes(r.data, &nbytes, &cbytes, &blocksize);
+        if (nbytes != rawBytes || cbytes > r.dataBytes) c.damaged("blosc chunk sizes do not match");
+        if (blosc_decompress_ctx(r.data, raw, rawBytes, 1) != int(rawBytes)) c.damaged("blosc chunk does not decompress");
+    } else {
+        uLongf n = uLongf(rawBytes);
+        if (uncompress(raw, &n, r.data, uLong(r.dataBytes)) != Z_OK || n != rawBytes) c.damaged("zip chunk does not decompress");
+    }
+    float* vals = reinterpret_cast<float*>(raw);
+    if (half) {
+        // Widen in place from the back when direct, else into a float scratch.
+        thread_local std::vector<float> wide;
+        if (wide.size() < r.storedCount) wide.resize(r.storedCount);
+        const auto* h = reinterpret_cast<const uint16_t*>(raw);
+        float* out = r.storedCount == count ? dst : wide.data();
+        for (uint32_t i = 0; i < r.storedCount; ++i) {
+            openvdb::math::half v;
+            v.setBits(h[i]);
+            out[i] = float(v);
+        }
+        vals = out;
+    }
+    if (r.storedCount == count) {
+        if (vals != dst) std::memcpy(dst, vals, size_t(count) * 4);
+        return;
+    }
+    const float in1 = r.meta == MASK_AND_TWO_INACTIVE_VALS ? r.inactive1 : background;
+    float in0 = r.meta == NO_MASK_OR_INACTIVE_VALS ? background : -background;
+    if (r.meta == NO_MASK_AND_ONE_INACTIVE_VAL || r.meta == MASK_AND_ONE_INACTIVE_VAL || r.meta == MASK_AND_TWO_INACTIVE_VALS)
+        in0 = r.inactive0;
+    for (uint32_t i = 0, t = 0; i < count; ++i) {
+        if (bitOn(mask, i)) dst[i] = vals[t++];
+        else dst[i] = (r.selection && bitOn(r.selection, i)) ? in1 : in0;
+    }
+}
+
+/// Skips a MetaMap (count, then name, type name, size-prefixed value), keeping
+/// the "name" and "class" strings.
+void readMeta(Cursor& c, std::string* name, std::string* cls) {
+    const uint32_t n = c.get<uint32_t>();
+    for (uint32_t i = 0; i < n; ++i) {
+        const std::string key = c.str();
+        const std::string type = c.str();
+        const uint32_t bytes = c.get<uint32_t>();
+        const auto* p = c.take(bytes);
+        if (type == "string") {
+            if (name && key == "name") *name = std::string(reinterpret_cast<const char*>(p), bytes);
+            if (cls && key == "class") *cls = std::string(reinterpret_cast<const char*>(p), bytes);
+        }
+    }
+}
+
+/// Bytes each linear map's read() consumes (math/Maps.h: Vec3d = 24, Mat4d = 128).
+size_t mapBytes(const std::string& type) {
+    if (type == "AffineMap") return 128;                                 // mMatrix
+    if (type == "ScaleMap" || type == "UniformScaleMap") return 5 * 24;  // scale, voxel size, 3 inverses
+    if (type == "ScaleTranslateMap" || type == "UniformScaleTranslateMap") return 6 * 24; // + translation
+    if (type == "TranslationMap") return 24;
+    return 0;
+}
+
+struct LeafRef {
+    openvdb::Coord origin;
+    ValueRecord values;
+    const uint8_t* mask = nullptr; // 64 bytes, from the buffer section (as io::Stream reads it)
+};
+struct LowerRef {
+    openvdb::Coord origin;
+    const uint8_t* childMask = nullptr;
+    const uint8_t* valueMask = nullptr;
+    std::vector<float> tiles; // 4096 decoded tile values
+    uint32_t firstLeaf = 0;
+};
+struct UpperRef {
+    openvdb::Coord origin;
+    const uint8_t* childMask = nullptr;
+    const uint8_t* valueMask = nullptr;
+    std::vector<float> tiles; // 32768
+    uint32_t firstLower = 0;
+};
+struct RootEntry {
+    openvdb::Coord key;
+    bool child = false;
+    bool active = false;
+    float value = 0.f;
+    uint32_t upper = 0; // index into uppers when child
+};
+
+template <class NodeRef>
+void readInternal(Cursor& c, NodeRef& n, uint32_t dim3, uint32_t compression, bool half, float background) {
+    n.childMask = c.take(dim3 / 8);
+    n.valueMask = c.take(dim3 / 8);
+    const ValueRecord r = scanValues(c, dim3, n.valueMask, compression, half);
+    n.tiles.resize(dim3);
+    decodeValues(r, n.tiles.data(), dim3, n.valueMask, compression, half, background, c);
+}
+
+/// Global origin of child `i` of a node at `origin` (InternalNode::offsetToGlobalCoord).
+openvdb::Coord childOrigin(const openvdb::Coord& origin, uint32_t i, int log2, int childTotal) {
+    const int dim = 1 << log2;
+    const int x = int(i >> (2 * log2)), y = int((i >> log2) & (dim - 1)), z = int(i & (dim - 1));
+    return origin + openvdb::Coord(x << childTotal, y << childTotal, z << childTotal);
+}
+
+NanoHandle readFloatGrid(Cursor& c, uint32_t compression, bool half, const std::string& name, const std::string& cls,
+                         const openvdb::math::MapBase& map, bool threaded) {
+    if (c.get<int32_t>() != 1) throw Unsupported{}; // buffer count: always 1 since OpenVDB 3
+    const float background = c.get<float>();
+    const uint32_t numTiles = c.get<uint32_t>(), numChildren = c.get<uint32_t>();
+    std::vector<RootEntry> root;
+    for (uint32_t i = 0; i < numTiles; ++i) {
+        RootEntry e;
+        int32_t v[3];
+        std::memcpy(v, c.take(12), 12);
+        e.key = openvdb::Coord(v[0], v[1], v[2]);
+        e.value = c.get<float>();
+        e.active = c.get<uint8_t>() != 0;
+        root.push_back(e);
+    }
+    std::vector<UpperRef> uppers;
+    std::vector<LowerRef> lowers;
+    std::vector<LeafRef> leaves;
+    constexpr uint32_t upperDim3 = 1u << 15, lowerDim3 = 1u << 12;
+    for (uint32_t i = 0; i < numChildren; ++i) {
+        RootEntry e;
+        int32_t v[3];
+        std::memcpy(v, c.take(12), 12);
+        e.key = openvdb::Coord(v[0], v[1], v[2]);
+        // Unaligned child keys or children out of order would make OpenVDB's
+        // map order differ from the file order: not handled here.
+        if ((v[0] & 4095) || (v[1] & 4095) || (v[2] & 4095)) throw Unsupported{};
+        if (!uppers.empty() && !(uppers.back().origin < e.key)) throw Unsupported{};
+        e.child = true;
+        e.upper = uint32_t(uppers.size());
+        root.push_back(e);
+        uppers.emplace_back();
+        UpperRef& u = uppers.back();
+        u.origin = e.key;
+        u.firstLower = uint32_t(lowers.size());
+        readInternal(c, u, upperDim3, compression, half, background);
+        for (uint32_t j = 0; j < upperDim3; ++j) {
+            if (!bitOn(u.childMask, j)) continue;
+            lowers.emplace_back();
+            LowerRef& l = lowers.back();
+            l.origin = childOrigin(u.origin, j, 5, 7);
+            l.firstLeaf = uint32_t(leaves.size());
+            readInternal(c, l, lowerDim3, compression, half, background);
+            for (uint32_t k = 0; k < lowerDim3; ++k) {
+                if (!bitOn(l.childMask, k)) continue;
+                LeafRef lf;
+                lf.origin = childOrigin(l.origin, k, 4, 3);
+                lf.mask = c.take(64); // topology mask (the buffer section repeats it)
+                leaves.push_back(lf);
+            }
+        }
+    }
+    // Buffers: every leaf again, depth first: value mask, then its values.
+    for (auto& lf : leaves) {
+        lf.mask = c.take(64);
+        lf.values = scanValues(c, 512, lf.mask, compression, half);
+    }
+    // Root table in OpenVDB's std::map order; a repeated key is not handled.
+    std::stable_sort(root.begin(), root.end(), [](const RootEntry& a, const RootEntry& b) { return a.key < b.key; });
+    for (size_t i = 1; i < root.size(); ++i)
+        if (root[i].key == root[i - 1].key) throw Unsupported{};
+
+    // Layout as OpenToNanoVDB::initHandle.
+    const uint64_t oTree = NGrid::memUsage();
+    const uint64_t oRoot = oTree + NTree::memUsage();
+    const uint64_t oUpper = oRoot + NRoot::memUsage(uint32_t(root.size()));
+    const uint64_t oLower = oUpper + uppers.size() * NUpper::memUsage();
+    const uint64_t oLeaf = oLower + lowers.size() * NLower::memUsage();
+    const uint64_t total = oLeaf + leaves.size() * sizeof(NLeaf);
+    checkMemoryBudget(double(total), c.path().string() + ": NanoVDB grid \"" + name + "\" of " + formatBytes(double(total)),
+                      "render a smaller grid or raise DMAP_MEMORY_LIMIT_MB");
+    auto buffer = nanovdb::HostBuffer::create(total);
+    uint8_t* base = buffer.data();
+    auto* grid = reinterpret_cast<NGrid*>(base);
+    auto* tree = reinterpret_cast<NTree*>(base + oTree);
+    auto* rootNode = reinterpret_cast<NRoot*>(base + oRoot);
+    auto upperAt = [&](size_t i) { return reinterpret_cast<NUpper*>(base + oUpper + i * NUpper::memUsage()); };
+    auto lowerAt = [&](size_t i) { return reinterpret_cast<NLower*>(base + oLower + i * NLower::memUsage()); };
+    auto leafAt = [&](size_t i) { return reinterpret_cast<NLeaf*>(base + oLeaf + i * sizeof(NLeaf)); };
+
+    // Leaves (processLeafs): all 512 values, decoded in parallel.
+    auto leafRange = [&](size_t b, size_t e) {
+        for (size_t i = b; i < e; ++i) {
+            const LeafRef& lf = leaves[i];
+            auto* d = leafAt(i)->data();
+            d->mBBoxMin = nanovdb::Coord(lf.origin[0], lf.origin[1], lf.origin[2]);
+            d->mFlags = d->mBBoxDif[2] = d->mBBoxDif[1] = d->mBBoxDif[0] = 0u;
+            d->mMaximum = d->mMinimum = 0.f;
+            d->mStdDevi = d->mAverage = 0.f;
+            std::memcpy(static_cast<void*>(&d->mValueMask), lf.mask, 64);
+            decodeValues(lf.values, d->mValues, 512, lf.mask, compression, half, background, c);
+        }
+    };
+    // Internal nodes (processNodes): zeroed (the tile union then has no stray
+    // bytes), origin, masks, tile values, child offsets.
+    auto fillInternal = [](auto* node, const auto& ref, auto childAt, uint32_t firstChild, uint32_t dim3) {
+        auto* d = node->data();
+        std::memset(static_cast<void*>(d), 0, std::remove_pointer_t<decltype(node)>::memUsage());
+        d->mBBox[0] = nanovdb::Coord(ref.origin[0], ref.origin[1], ref.origin[2]);
+        std::memcpy(static_cast<void*>(&d->mValueMask), ref.valueMask, dim3 / 8);
+        std::memcpy(static_cast<void*>(&d->mChildMask), ref.childMask, dim3 / 8);
+        uint32_t child = firstChild;
+        for (uint32_t n = 0; n < dim3; ++n) {
+            if (bitOn(ref.childMask, n)) d->setChild(n, childAt(child++));
+            else d->setValue(n, ref.tiles[n]);
+        }
+    };
+    auto run = [&] {
+        constexpr size_t kLeafGrain = 64; // leaves per task: ~140 KB of output each
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, leaves.size(), kLeafGrain),
+                          [&](const tbb::blocked_range<size_t>& r) { leafRange(r.begin(), r.end()); });
+        tbb::parallel_for(size_t(0), lowers.size(), [&](size_t i) {
+            fillInternal(lowerAt(i), lowers[i], leafAt, lowers[i].firstLeaf, lowerDim3);
+        });
+        tbb::parallel_for(size_t(0), uppers.size(), [&](size_t i) {
+            fillInternal(upperAt(i), uppers[i], lowerAt, uppers[i].firstLower, upperDim3);
+        });
+
+        // Root (processRoot; the float root has padding, so it is zeroed first).
+        auto* rd = rootNode->data();
+        std::memset(static_cast<void*>(rd), 0, NRoot::memUsage(uint32_t(root.size())));
+        rd->mBackground = background;
+        rd->mMinimum = rd->mMaximum = background;
+        rd->mBBox.min() = nanovdb::Coord::max();
+        rd->mBBox.max() = nanovdb::Coord::min();
+        uint32_t activeRootTiles = 0;
+        for (const auto& e : root) {
+            auto* t = rd->tile(rd->mTableSize++);
+            const nanovdb::Coord k(e.key[0], e.key[1], e.key[2]);
+            if (e.child) {
+                t->setChild(k, upperAt(e.upper), rd);
+            } else {
+                t->setValue(k, e.active, e.value);
+                activeRootTiles += e.active ? 1u : 0u;
+            }
+        }
+
+        // Tree (processTree).
+        auto* td = tree->data();
+        std::memset(static_cast<void*>(td), 0, NTree::memUsage());
+        td->setRoot(rootNode);
+        td->setFirstNode(uppers.empty() ? nullptr : upperAt(0));
+        td->setFirstNode(lowers.empty() ? nullptr : lowerAt(0));
+        td->setFirstNode(leaves.empty() ? nullptr : leafAt(0));
+        td->mNodeCount[0] = uint32_t(leaves.size());
+        td->mNodeCount[1] = uint32_t(lowers.size());
+        td->mNodeCount[2] = uint32_t(uppers.size());
+        uint32_t lowerTiles = 0, upperTiles = 0;
+        for (const auto& l : lowers) lowerTiles += popcount(reinterpret_cast<const uint64_t*>(l.valueMask), lowerDim3 / 64);
+        for (const auto& u : uppers) upperTiles += popcount(reinterpret_cast<const uint64_t*>(u.valueMask), upperDim3 / 64);
+        uint64_t voxels = 0;
+        for (const auto& lf : leaves) voxels += popcount(reinterpret_cast<const uint64_t*>(lf.mask), 8);
+        td->mTileCount[0] = lowerTiles;
+        td->mTileCount[1] = upperTiles;
+        td->mTileCount[2] = activeRootTiles;
+        td->mVoxelCount = voxels + uint64_t(lowerTiles) * NLeaf::NUM_VALUES + uint64_t(upperTiles) * NLower::NUM_VALUES +
+                          uint64_t(activeRootTiles) * NUpper::NUM_VALUES;
+
+        // Grid (processGrid).
+        auto* gd = grid->data();
+        std::memset(static_cast<void*>(gd), 0, NGrid::memUsage());
+        gd->mMagic = NANOVDB_MAGIC_NUMBER;
+        gd->mChecksum = ~uint64_t(0); // updateChecksum(ChecksumMode::Disable): GridChecksum::EMPTY
+        gd->mVersion = nanovdb::Version();
+        gd->mFlags = static_cast<uint32_t>(nanovdb::GridFlags::IsBreadthFirst);
+        gd->mGridIndex = 0;
+        gd->mGridCount = 1;
+        gd->mGridSize = total;
+        std::strncpy(gd->mGridName, name.c_str(), nanovdb::GridData::MaxNameSize - 1);
+        gd->mWorldBBox = nanovdb::BBox<nanovdb::Vec3R>();
+        switch (openvdb::GridBase::stringToGridClass(cls)) {
+        case openvdb::GRID_LEVEL_SET: gd->mGridClass = nanovdb::GridClass::LevelSet; break;
+        case openvdb::GRID_FOG_VOLUME: gd->mGridClass = nanovdb::GridClass::FogVolume; break;
+        case openvdb::GRID_STAGGERED: gd->mGridClass = nanovdb::GridClass::Staggered; break;
+        default: gd->mGridClass = nanovdb::GridClass::Unknown;
+        }
+        gd->mGridType = nanovdb::GridType::Float;
+        const auto affine = map.getAffineMap();
+        if (map.hasUniformScale()) gd->mVoxelSize = nanovdb::Vec3R(affine->voxelSize()[0]);
+        else gd->mVoxelSize = affine->voxelSize();
+        const auto mat = affine->getMat4();
+        gd->mMap.set(mat, mat.inverse(), 1.0);
+
+        nanovdb::gridStats(*grid, nanovdb::StatsMode::BBox);
+    };
+    if (threaded) {
+        run();
+    } else {
+        tbb::task_arena one(1);
+        one.execute(run);
+    }
+    return NanoHandle(std::move(buffer));
+}
+
+std::vector<DirectGrid> parse(const MappedFile& file, const std::filesystem::path& path, bool threaded) {
+    Cursor c(file, path);
+    if (c.get<int64_t>() != kVdbMagic) throw Unsupported{}; // not a VDB file: readVdb says so
+    if (c.get<uint32_t>() != kFileVersion) throw Unsupported{};
+    c.get<uint32_t>(); // library major version
+    c.get<uint32_t>(); // library minor version
+    const bool hasOffsets = c.get<uint8_t>() != 0;
+    const auto* uuid = c.take(kUuidChars);
+    for (int i = 0; i < kUuidChars; ++i)
+        if (!std::isxdigit(uuid[i]) && uuid[i] != '-') throw Unsupported{};
+    readMeta(c, nullptr, nullptr); // file metadata
+    const int32_t count = c.get<int32_t>();
+    if (count < 0) c.damaged("negative grid count");
+    std::vector<DirectGrid> out;
+    for (int32_t g = 0; g < count; ++g) {
+        c.str(); // unique name (the grid name comes from its metadata, as io::Stream)
+        std::string type = c.str();
+        const std::string parent = c.str();
+        if (!parent.empty()) throw Unsupported{}; // instanced grid
+        bool half = false;
+        if (type.size() > kHalfSuffix.size() && type.compare(type.size() - kHalfSuffix.size(), kHalfSuffix.size(), kHalfSuffix) == 0) {
+            half = true;
+            type.resize(type.size() - kHalfSuffix.size());
+        }
+        c.get<int64_t>(); // grid position
+        c.get<int64_t>(); // block position
+        const int64_t endPos = c.get<int64_t>();
+        if (hasOffsets && (endPos < int64_t(c.pos()) || uint64_t(endPos) > c.size()))
+            c.truncated(endPos < int64_t(c.pos()) ? 0 : size_t(endPos) - c.size());
+        if (!openvdb::GridBase::isRegistered(type)) throw Unsupported{};
+        DirectGrid dg;
+        dg.valueType = openvdb::GridBase::createGrid(type)->valueType();
+        const uint32_t compression = c.get<uint32_t>();
+        if (compression & ~(kZip | kActiveMask | kBlosc)) throw Unsupported{};
+        std::string cls;
+        readMeta(c, &dg.name, &cls);
+        if (dg.name.size() >= size_t(nanovdb::GridData::MaxNameSize)) throw Unsupported{}; // long names: blind data
+        dg.gridClass = openvdb::GridBase::gridClassToString(openvdb::GridBase::stringToGridClass(cls));
+        if (type != kFloatTree) {
+            if (!hasOffsets) throw Unsupported{}; // cannot skip a grid we do not parse
+            c.seek(size_t(endPos));
+            out.push_back(std::move(dg));
+            continue;
+        }
+        const std::string mapType = c.str();
+        const size_t mb = mapBytes(mapType);
+        if (mb == 0) throw Unsupported{};
+        std::istringstream ms(std::string(reinterpret_cast<const char*>(c.take(mb)), mb));
+        auto map = openvdb::math::MapRegistry::createMap(mapType);
+        map->read(ms);
+        dg.uniformVoxels = map->hasUniformScale();
+        dg.nano = readFloatGrid(c, compression, half, dg.name, cls, *map, threaded);
+        if (hasOffsets && c.pos() != size_t(endPos)) c.damaged("grid ends at byte " + std::to_string(c.pos()) + ", its descriptor says " + std::to_string(endPos));
+        out.push_back(std::move(dg));
+    }
+    return out;
+}
+
+} // namespace
+
+std::optional<std::vector<DirectGrid>> readVdbDirect(const std::filesystem::path& path, bool threaded) {
+    initVdb();
+    MappedFile file(path);
+    try {
+        return parse(file, path, threaded);
+    } catch (const Unsupported&) {
+        return std::nullopt;
+    }
+}
+
+} // namespace dmap

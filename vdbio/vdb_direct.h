@@ -1,0 +1,56 @@
+// vdb_direct.h: a direct, parallel .vdb -> NanoVDB reader for the renderer.
+//
+// Why hand-written: OpenVDB's reader (io::Stream / io::File) is serial and builds a
+// full OpenVDB tree that the renderer would only copy into a NanoVDB buffer
+// (openToNanoVDB); on this VM fresh memory costs ~2.5 ms per MiB on first touch,
+// so two full copies of the grid dominate `dmap render s.vdb`. This reader maps the
+// file (its pages are in the page cache: no zeroing), parses the small serial parts
+// (header, metadata, transform, root/internal topology) with a bounded cursor and
+// decodes every leaf in parallel straight into one NanoVDB buffer. No library does
+// this: OpenVDB 10 and NanoVDB 10 offer only the two-copy path.
+//
+// The result equals toNano(grid, Encoding::Float, NanoUse::Render) of the grid
+// OpenVDB reads: same topology, all 512 values of every leaf (inactive ones too),
+// masks, tile values, index/world/node bounding boxes, active voxel count, name,
+// class, map and voxel size; no checksum (as NanoUse::Render). The byte layout
+// follows nanovdb/util/OpenToNanoVDB.h and the node bounding boxes come from
+// nanovdb::gridStats(StatsMode::BBox), as there.
+//
+// Handled: file format version 224 (what OpenVDB 6-10's io::File/io::Stream,
+// vdb_tool and dmap's writeVdb write), grid compression none / zip / active mask /
+// blosc and their combinations, half-float storage, file and grid metadata (skipped
+// by their size prefix; "name" and "class" are read), the linear maps AffineMap,
+// ScaleMap, UniformScaleMap, ScaleTranslateMap, UniformScaleTranslateMap and
+// TranslationMap. Anything else (older versions, instanced grids, other maps,
+// unknown compression bits, grid types OpenVDB has not registered, grid names of
+// 256 characters or more) returns std::nullopt so the caller can use readVdb().
+#pragma once
+
+#include "core/nano.h"
+
+#include <filesystem>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace dmap {
+
+/// One grid of a .vdb file as the direct reader sees it.
+struct DirectGrid {
+    std::string name;      ///< grid name (the "name" metadata, as GridBase::getName())
+    std::string valueType; ///< as GridBase::valueType(), e.g. "float", "vec3s"
+    std::string gridClass; ///< as GridBase::gridClassToString(), e.g. "level set"
+    bool uniformVoxels = true;       ///< the map has a uniform scale (float grids)
+    std::optional<NanoHandle> nano;  ///< NanoVDB float grid; only for FloatGrids
+};
+
+/// Reads every grid of a .vdb file; FloatGrids (Tree_float_5_4_3, also with
+/// half-float storage) are decoded into NanoVDB float grids, leaves in parallel
+/// when `threaded` (1 and N threads give identical buffers). Returns std::nullopt
+/// for files it does not handle (see the header comment). Throws UserError naming
+/// the path for missing, truncated or damaged files; never reads past the end of
+/// the file. Refuses (ResourceError) grids whose buffer would exceed the memory
+/// budget, before allocating.
+std::optional<std::vector<DirectGrid>> readVdbDirect(const std::filesystem::path& path, bool threaded = true);
+
+} // namespace dmap
