@@ -43,6 +43,7 @@
 #include <algorithm>
 #include <cstdint>
 #include <stdexcept>
+#include <type_traits>
 #include <vector>
 #include <cmath>
 #include <limits>
@@ -524,6 +525,50 @@ public:
     template <int N>
     void gather(const nanovdb::Coord& base, double* out) const {
         static_assert(N >= 1 && N <= 8, "a block spans at most 2 leaves per axis");
+        if constexpr (std::is_same_v<BuildT, float>) {
+            // Float leaves are plain arrays: per block slot a pointer and an index mask
+            // (511 for a leaf; 0 for a tile, whose one value sits in tileValue), per axis
+            // a table of slot bits and offsets, then one branch-free read per value.
+            const float* ptr[8];
+            uint32_t msk[8];
+            float tileValue[8];
+            const nanovdb::Coord lo = base & ~int(LeafT::MASK);
+            const nanovdb::Coord last = base.offsetBy(N - 1, N - 1, N - 1);
+            const int nx = (last[0] & ~int(LeafT::MASK)) != lo[0], ny = (last[1] & ~int(LeafT::MASK)) != lo[1],
+                      nz = (last[2] & ~int(LeafT::MASK)) != lo[2];
+            for (int i = 0; i <= nx; ++i)
+                for (int j = 0; j <= ny; ++j)
+                    for (int k = 0; k <= nz; ++k) {
+                        const int sl = (i << 2) | (j << 1) | k;
+                        const nanovdb::Coord q = lo.offsetBy(8 * i, 8 * j, 8 * k);
+                        const LeafT* l = mAcc.probeLeaf(q);
+                        if (l) {
+                            ptr[sl] = l->data()->mValues;
+                            msk[sl] = 511u;
+                        } else {
+                            tileValue[sl] = mAcc.getValue(q);
+                            ptr[sl] = &tileValue[sl];
+                            msk[sl] = 0u;
+                        }
+                    }
+            uint32_t sx[N], sy[N], sz[N], ox[N], oy[N], oz[N];
+            for (int e = 0; e < N; ++e) {
+                const int gx = base[0] + e, gy = base[1] + e, gz = base[2] + e;
+                sx[e] = uint32_t((gx & ~int(LeafT::MASK)) != lo[0]) << 2;
+                sy[e] = uint32_t((gy & ~int(LeafT::MASK)) != lo[1]) << 1;
+                sz[e] = uint32_t((gz & ~int(LeafT::MASK)) != lo[2]);
+                ox[e] = uint32_t(gx & 7) << 6;
+                oy[e] = uint32_t(gy & 7) << 3;
+                oz[e] = uint32_t(gz & 7);
+            }
+            for (int x = 0; x < N; ++x)
+                for (int y = 0; y < N; ++y)
+                    for (int z = 0; z < N; ++z) {
+                        const uint32_t sl = sx[x] | sy[y] | sz[z];
+                        out[(x * N + y) * N + z] = double(ptr[sl][(ox[x] + oy[y] + oz[z]) & msk[sl]]) * mInvVs;
+                    }
+            return;
+        }
         const LeafT* leaves[2][2][2];
         double tiles[2][2][2];
         const nanovdb::Coord lo = base & ~int(LeafT::MASK);
@@ -548,6 +593,68 @@ public:
                         l ? double(l->getValue(uint32_t(((gx & 7) << 6) | ((gy & 7) << 3) | (gz & 7)))) * mInvVs : tiles[i][j][k];
                 }
             }
+        }
+    }
+
+    /// The 32 lattice values the 7-sample stencil at cell c reads: the 4x4x4 block from
+    /// c - 1 with at most one coordinate on the block's rim, into out[16 x + 4 y + z]
+    /// (the 2x2 core columns along z, then the x and y rims).
+    void gatherStencil(const nanovdb::Coord& c, double* out) const {
+        const nanovdb::Coord base = c.offsetBy(-1, -1, -1);
+        auto each = [](auto&& put) {
+            for (int x = 1; x < 3; ++x)
+                for (int y = 1; y < 3; ++y)
+                    for (int z = 0; z < 4; ++z) put(x, y, z);
+            for (int x = 0; x < 4; x += 3)
+                for (int y = 1; y < 3; ++y)
+                    for (int z = 1; z < 3; ++z) put(x, y, z);
+            for (int x = 1; x < 3; ++x)
+                for (int y = 0; y < 4; y += 3)
+                    for (int z = 1; z < 3; ++z) put(x, y, z);
+        };
+        const bool oneLeaf = unsigned((c[0] & 7) - 1) <= 4u && unsigned((c[1] & 7) - 1) <= 4u && unsigned((c[2] & 7) - 1) <= 4u;
+        const LeafT* leaf = oneLeaf ? mAcc.probeLeaf(c) : nullptr;
+        if (leaf) { // the block lies in one leaf: direct reads
+            const uint32_t o = LeafT::CoordToOffset(base);
+            each([&](int x, int y, int z) { out[16 * x + 4 * y + z] = double(leaf->getValue(o + uint32_t(x * 64 + y * 8 + z))) * mInvVs; });
+            return;
+        }
+        if constexpr (std::is_same_v<BuildT, float>) {
+            const float* ptr[8];
+            uint32_t msk[8];
+            float tileValue[8];
+            const nanovdb::Coord lo = base & ~int(LeafT::MASK);
+            uint32_t sx[4], sy[4], sz[4], ox[4], oy[4], oz[4];
+            for (int e = 0; e < 4; ++e) {
+                const uint32_t gx = uint32_t(base[0] & 7) + uint32_t(e), gy = uint32_t(base[1] & 7) + uint32_t(e),
+                               gz = uint32_t(base[2] & 7) + uint32_t(e);
+                sx[e] = (gx >> 3) << 2;
+                sy[e] = (gy >> 3) << 1;
+                sz[e] = gz >> 3;
+                ox[e] = (gx & 7) << 6;
+                oy[e] = (gy & 7) << 3;
+                oz[e] = gz & 7;
+            }
+            for (int b = 0; b < 8; ++b) {
+                const int i = (b >> 2) & 1, j = (b >> 1) & 1, k = b & 1;
+                if ((i && !sx[3]) || (j && !sy[3]) || (k && !sz[3])) continue; // block not reached
+                const nanovdb::Coord q = lo.offsetBy(8 * i, 8 * j, 8 * k);
+                const LeafT* l = mAcc.probeLeaf(q);
+                if (l) {
+                    ptr[b] = l->data()->mValues;
+                    msk[b] = 511u;
+                } else {
+                    tileValue[b] = mAcc.getValue(q);
+                    ptr[b] = &tileValue[b];
+                    msk[b] = 0u;
+                }
+            }
+            each([&](int x, int y, int z) {
+                const uint32_t b = sx[x] | sy[y] | sz[z];
+                out[16 * x + 4 * y + z] = double(ptr[b][(ox[x] + oy[y] + oz[z]) & msk[b]]) * mInvVs;
+            });
+        } else {
+            gather<4>(base, out);
         }
     }
 
@@ -617,28 +724,26 @@ public:
     void stencil(const Vec3d& p, double& f0, double fm[3], double fp[3]) const {
         const double fx = ifloor(p[0]), fy = ifloor(p[1]), fz = ifloor(p[2]);
         const nanovdb::Coord c{int(fx), int(fy), int(fz)};
-        double V[4][4][4]; // [x + 1][y + 1][z + 1] relative to c
-        const LeafT* leaf = unsigned((c[0] & 7) - 1) <= 4u && unsigned((c[1] & 7) - 1) <= 4u && unsigned((c[2] & 7) - 1) <= 4u
-                                ? mAcc.probeLeaf(c)
-                                : nullptr;
-        if (leaf) { // the block lies in one leaf: direct reads
-            const uint32_t o = LeafT::CoordToOffset(c.offsetBy(-1, -1, -1));
-            for (uint32_t x = 0; x < 4; ++x)
-                for (uint32_t y = 0; y < 4; ++y)
-                    for (uint32_t z = 0; z < 4; ++z) V[x][y][z] = double(leaf->getValue(o + x * 64 + y * 8 + z)) * mInvVs;
-        } else {
-            gather<4>(c.offsetBy(-1, -1, -1), &V[0][0][0]);
-        }
+        double V[4][4][4]; // [x + 1][y + 1][z + 1] relative to c; only the 32 the stencil reads are set
+        gatherStencil(c, &V[0][0][0]);
         const double ax = p[0] - fx, ay = p[1] - fy, az = p[2] - fz;
-        auto tri = [&](int ox, int oy, int oz) {
-            double cc[8];
-            for (int i = 0; i < 8; ++i) cc[i] = V[ox + 1 + ((i >> 2) & 1)][oy + 1 + ((i >> 1) & 1)][oz + 1 + (i & 1)];
-            return trilinear(cc, ax, ay, az);
+        // The 7 samples share the trilinear weights of the 8 corners; each is the
+        // weighted sum over the corner block shifted by one voxel along an axis.
+        const double wx[2] = {1.0 - ax, ax}, wy[2] = {1.0 - ay, ay}, wz[2] = {1.0 - az, az};
+        double w[8];
+        for (int i = 0; i < 8; ++i) w[i] = wx[(i >> 2) & 1] * wy[(i >> 1) & 1] * wz[i & 1];
+        const double* v = &V[0][0][0];
+        constexpr int kCorner[8] = {0, 1, 4, 5, 16, 17, 20, 21}; // (dx, dy, dz) -> 16 dx + 4 dy + dz
+        auto tri = [&](int shift) {
+            const double* b = v + 21 + shift; // the cell at c: V[1][1][1]
+            double sum = 0.0;
+            for (int i = 0; i < 8; ++i) sum += w[i] * b[kCorner[i]];
+            return sum;
         };
-        f0 = tri(0, 0, 0);
-        fm[0] = tri(-1, 0, 0); fp[0] = tri(1, 0, 0);
-        fm[1] = tri(0, -1, 0); fp[1] = tri(0, 1, 0);
-        fm[2] = tri(0, 0, -1); fp[2] = tri(0, 0, 1);
+        f0 = tri(0);
+        fm[0] = tri(-16); fp[0] = tri(16);
+        fm[1] = tri(-4); fp[1] = tri(4);
+        fm[2] = tri(-1); fp[2] = tri(1);
     }
 
 private:
