@@ -9,6 +9,7 @@
 #include "render/renderer.h"
 #include "vdbio/exr_io.h"
 #include "vdbio/png_io.h"
+#include "vdbio/vdb_direct.h"
 #include "vdbio/vdb_file.h"
 
 #include <tbb/global_control.h>
@@ -21,6 +22,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <iostream>
+#include <optional>
 #include <sstream>
 
 namespace dmap::cli {
@@ -99,7 +101,27 @@ std::vector<RenderObject> loadGridFile(const RenderArgs& a, const SceneObject& p
     auto note = [&](const std::string& n, const std::string& type, const std::string& cls) {
         names += (names.empty() ? "" : ", ") + n + " (" + type + ", " + cls + ")";
     };
-    if (gridFileKind(a.input) == GridFileKind::Vdb) {
+    Encoding vdbEncoding = a.build.encoding ? *a.build.encoding : Encoding::Float;
+    if (vdbEncoding == Encoding::Half) vdbEncoding = Encoding::Float;
+    // Float .vdb (the default): decoded straight into NanoVDB by the direct reader
+    // (vdbio/vdb_direct.h), so "read" holds it all and "to_nano" is 0. fp16/fp8 and
+    // files the direct reader does not handle take OpenVDB's reader + toNano.
+    std::optional<std::vector<DirectGrid>> direct;
+    if (gridFileKind(a.input) == GridFileKind::Vdb && vdbEncoding == Encoding::Float) direct = readVdbDirect(a.input);
+    if (direct) {
+        for (auto& g : *direct) {
+            note(g.name, g.valueType, g.gridClass);
+            if (!g.nano) continue;
+            if (a.grid.empty() ? g.gridClass != openvdb::GridBase::gridClassToString(openvdb::GRID_LEVEL_SET)
+                               : g.name != a.grid)
+                continue;
+            if (!g.uniformVoxels)
+                throw UserError(a.input.string() + ": grid \"" + g.name + "\" has non-uniform voxels; dmap renders uniform voxels only");
+            SceneObject so = proto;
+            so.name = g.name;
+            out.push_back(prepareObject(std::move(*g.nano), so));
+        }
+    } else if (gridFileKind(a.input) == GridFileKind::Vdb) {
         for (const auto& g : readVdb(a.input)) {
             auto fg = openvdb::gridPtrCast<openvdb::FloatGrid>(g);
             note(g->getName(), g->valueType(), openvdb::GridBase::gridClassToString(g->getGridClass()));
