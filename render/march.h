@@ -67,6 +67,9 @@ constexpr double kMinLeapValueVoxels = 2.0;
 /// Upper bound on loop iterations per ray and object (a ray crossing a 4096^3 grid
 /// diagonally visits about 7000 cells); protects against a malformed grid.
 constexpr long kMaxMarchIterations = 50'000'000;
+/// Cells (or distance steps) the near-surface walk takes before the full march with
+/// its node and block leaps takes over (a ray grazing along the band).
+constexpr int kNearCells = 24;
 
 struct MarchHit {
     double t = 0.0;       ///< world distance along the ray
@@ -667,6 +670,11 @@ public:
         const double nudge = kFaceNudgeVoxels * r.perVoxel;
         const auto& root = mGrid.tree().root();
         double t = t0;
+        switch (marchNear(r, t, t1, nudge, hit)) {
+        case Near::Hit: return true;
+        case Near::Miss: return false;
+        case Near::Continue: break;
+        }
         while (t <= t1 && r.iterations < kMaxMarchIterations) {
             ++r.iterations;
             const Vec3d p = o + d * t;
@@ -807,6 +815,76 @@ private:
             return true;
         }
         return false;
+    }
+
+    enum class Near { Hit, Miss, Continue };
+
+    /// The walk next to the surface (a start-depth raster puts most rays there):
+    /// distance steps while the stored distance allows (see marchBlock), then one 3D
+    /// DDA over cells across leaves (a leaf lookup only where the DDA changes leaf),
+    /// solving the cells whose bit is set, with none of the node and block set-up of
+    /// the full march. Continue (t updated): a tile or kNearCells cells reached
+    /// without a hit; the full march goes on from t.
+    Near marchNear(RayState& r, double& t, double t1, double nudge, MarchHit& hit) const {
+        Vec3d p = r.o + r.d * t;
+        nanovdb::Coord c(ifloor(p[0]), ifloor(p[1]), ifloor(p[2]));
+        const LeafT* leaf = mAcc.probeLeaf(c);
+        if (!leaf) return Near::Continue;
+        for (int k = 0; k < kNearCells; ++k) { // distance steps
+            const nanovdb::Coord org = c & ~int(LeafT::MASK);
+            auto near = [&](int a) { return std::max(org[a], std::min(org[a] + 7, ifloor(p[a] + 0.5))); };
+            const nanovdb::Coord v(near(0), near(1), near(2));
+            const double dv = double(leaf->getValue(v)) * mInvVs;
+            const double a = signOf(dv) == r.s0 ? std::abs(dv) - 2.0 * mQuant : -1.0;
+            if (!(a > 0.0 && a * a > 0.75 + 1e-12)) break;
+            const Vec3d pv = p - Vec3d(v[0], v[1], v[2]);
+            const double st = std::sqrt(a * a - 0.75) - pv.length() - kStepMarginVoxels;
+            if (st < kMinSphereStepVoxels) break;
+            if (r.log) *r.log << "  near step t=" << t << " voxel " << v[0] << "," << v[1] << "," << v[2] << " d=" << dv
+                              << " vox -> +" << st << " vox\n";
+            t += st * r.perVoxel;
+            if (t > t1) return Near::Miss;
+            p = r.o + r.d * t;
+            const nanovdb::Coord cn(ifloor(p[0]), ifloor(p[1]), ifloor(p[2]));
+            if ((cn & ~int(LeafT::MASK)) != org) {
+                leaf = mAcc.probeLeaf(cn);
+                if (!leaf) return Near::Continue;
+            }
+            c = cn;
+        }
+        int step[3];
+        double tMax[3];
+        for (int a = 0; a < 3; ++a) {
+            step[a] = r.d[a] > 0.0 ? 1 : (r.d[a] < 0.0 ? -1 : 0);
+            tMax[a] = step[a] ? (c[a] + (step[a] > 0) - r.o[a]) * r.id.inv[a] : std::numeric_limits<double>::infinity();
+        }
+        const uint64_t* mask = mAccel.cells(leaf, r.s0);
+        for (int k = 0; k < kNearCells; ++k) {
+            int a;
+            if (tMax[0] < tMax[1]) a = tMax[0] < tMax[2] ? 0 : 2;
+            else a = tMax[1] < tMax[2] ? 1 : 2;
+            const double te = std::max(tMax[a], t);
+            const uint32_t n = LeafT::CoordToOffset(c);
+            if ((mask[n >> 6] >> (n & 63)) & 1) {
+                if (solveCell(c, leaf, r, t, te, hit)) return Near::Hit;
+            } else if (r.log) {
+                *r.log << "  near cell " << c[0] << "," << c[1] << "," << c[2] << " clear -> t=" << te << "\n";
+            }
+            t = te;
+            if (t > t1) return Near::Miss;
+            c[a] += step[a];
+            tMax[a] = (c[a] + (step[a] > 0) - r.o[a]) * r.id.inv[a];
+            if ((c[a] & int(LeafT::MASK)) == (step[a] > 0 ? 0 : int(LeafT::MASK))) { // into the next leaf
+                leaf = mAcc.probeLeaf(c);
+                if (!leaf) {
+                    t += nudge;
+                    return Near::Continue;
+                }
+                mask = mAccel.cells(leaf, r.s0);
+            }
+        }
+        t += nudge;
+        return Near::Continue;
     }
 
     /// 3D DDA over the 16^3 child slots (8^3 voxels each) of one lower node from t:
