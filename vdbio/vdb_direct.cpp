@@ -37,6 +37,7 @@ constexpr uint32_t kZip = 0x1, kActiveMask = 0x2, kBlosc = 0x4; // io::COMPRESS_
 constexpr int kUuidChars = 36;                   // ASCII UUID: 32 hex digits, 4 hyphens
 const std::string kHalfSuffix = "_HalfFloat";    // io::HALF_FLOAT_TYPENAME_SUFFIX
 const std::string kFloatTree = "Tree_float_5_4_3";
+constexpr uintptr_t kHugePage = uintptr_t(2) << 20; // x86-64 transparent huge page (bytes)
 // Per-node metadata byte of active-mask compression (io::NodeMetadata).
 enum : int8_t {
     NO_MASK_OR_INACTIVE_VALS, NO_MASK_AND_MINUS_BG, NO_MASK_AND_ONE_INACTIVE_VAL,
@@ -91,6 +92,7 @@ private:
 class Cursor {
 public:
     Cursor(const MappedFile& f, const std::filesystem::path& p) : base_(f.data()), size_(f.size()), path_(p) {}
+    Cursor(const Cursor& other, size_t pos) : base_(other.base_), size_(other.size_), pos_(pos), path_(other.path_) {}
     size_t pos() const { return pos_; }
     size_t size() const { return size_; }
     void seek(size_t p) {
@@ -262,21 +264,20 @@ size_t mapBytes(const std::string& type) {
 
 struct LeafRef {
     openvdb::Coord origin;
-    ValueRecord values;
-    const uint8_t* mask = nullptr; // 64 bytes, from the buffer section (as io::Stream reads it)
+    uint64_t record = 0; // file offset of its buffer (mask, then values); parsed again when decoding
 };
 struct LowerRef {
     openvdb::Coord origin;
     const uint8_t* childMask = nullptr;
     const uint8_t* valueMask = nullptr;
-    std::vector<float> tiles; // 4096 decoded tile values
+    ValueRecord tiles; // 4096 tile values, decoded straight into the NanoVDB node
     uint32_t firstLeaf = 0;
 };
 struct UpperRef {
     openvdb::Coord origin;
     const uint8_t* childMask = nullptr;
     const uint8_t* valueMask = nullptr;
-    std::vector<float> tiles; // 32768
+    ValueRecord tiles; // 32768 tile values
     uint32_t firstLower = 0;
 };
 struct RootEntry {
@@ -288,12 +289,10 @@ struct RootEntry {
 };
 
 template <class NodeRef>
-void readInternal(Cursor& c, NodeRef& n, uint32_t dim3, uint32_t compression, bool half, float background) {
+void readInternal(Cursor& c, NodeRef& n, uint32_t dim3, uint32_t compression, bool half) {
     n.childMask = c.take(dim3 / 8);
     n.valueMask = c.take(dim3 / 8);
-    const ValueRecord r = scanValues(c, dim3, n.valueMask, compression, half);
-    n.tiles.resize(dim3);
-    decodeValues(r, n.tiles.data(), dim3, n.valueMask, compression, half, background, c);
+    n.tiles = scanValues(c, dim3, n.valueMask, compression, half);
 }
 
 /// Global origin of child `i` of a node at `origin` (InternalNode::offsetToGlobalCoord).
@@ -321,6 +320,10 @@ NanoHandle readFloatGrid(Cursor& c, uint32_t compression, bool half, const std::
     std::vector<UpperRef> uppers;
     std::vector<LowerRef> lowers;
     std::vector<LeafRef> leaves;
+    // Each leaf takes at least 129 bytes of the file (two masks and a metadata
+    // byte): reserving that bound never reallocates, and the pages a large
+    // reservation does not use are never touched (so they cost nothing).
+    leaves.reserve((c.size() - c.pos()) / 129 + 1);
     constexpr uint32_t upperDim3 = 1u << 15, lowerDim3 = 1u << 12;
     for (uint32_t i = 0; i < numChildren; ++i) {
         RootEntry e;
@@ -338,27 +341,27 @@ NanoHandle readFloatGrid(Cursor& c, uint32_t compression, bool half, const std::
         UpperRef& u = uppers.back();
         u.origin = e.key;
         u.firstLower = uint32_t(lowers.size());
-        readInternal(c, u, upperDim3, compression, half, background);
+        readInternal(c, u, upperDim3, compression, half);
         for (uint32_t j = 0; j < upperDim3; ++j) {
             if (!bitOn(u.childMask, j)) continue;
             lowers.emplace_back();
             LowerRef& l = lowers.back();
             l.origin = childOrigin(u.origin, j, 5, 7);
             l.firstLeaf = uint32_t(leaves.size());
-            readInternal(c, l, lowerDim3, compression, half, background);
+            readInternal(c, l, lowerDim3, compression, half);
             for (uint32_t k = 0; k < lowerDim3; ++k) {
                 if (!bitOn(l.childMask, k)) continue;
                 LeafRef lf;
                 lf.origin = childOrigin(l.origin, k, 4, 3);
-                lf.mask = c.take(64); // topology mask (the buffer section repeats it)
+                c.take(64); // topology mask (the buffer section repeats it; io::Stream uses that one)
                 leaves.push_back(lf);
             }
         }
     }
     // Buffers: every leaf again, depth first: value mask, then its values.
     for (auto& lf : leaves) {
-        lf.mask = c.take(64);
-        lf.values = scanValues(c, 512, lf.mask, compression, half);
+        lf.record = c.pos();
+        scanValues(c, 512, c.take(64), compression, half);
     }
     // Root table in OpenVDB's std::map order; a repeated key is not handled.
     std::stable_sort(root.begin(), root.end(), [](const RootEntry& a, const RootEntry& b) { return a.key < b.key; });
@@ -375,6 +378,15 @@ NanoHandle readFloatGrid(Cursor& c, uint32_t compression, bool half, const std::
     checkMemoryBudget(double(total), c.path().string() + ": NanoVDB grid \"" + name + "\" of " + formatBytes(double(total)),
                       "render a smaller grid or raise DMAP_MEMORY_LIMIT_MB");
     auto buffer = nanovdb::HostBuffer::create(total);
+    {
+        // First touch of fresh pages dominates the decode on this VM (~2.5 ms/MiB with
+        // 4 KiB pages); asking for transparent huge pages (THP is in madvise mode on
+        // Debian 12) cut the leaf stage of the 57 MiB sphere grid from ~55-100 ms to
+        // ~25-45 ms. Only a hint: without THP the pages are simply 4 KiB.
+        const uintptr_t b = (uintptr_t(buffer.data()) + kHugePage - 1) & ~(kHugePage - 1);
+        const uintptr_t e = (uintptr_t(buffer.data()) + total) & ~(kHugePage - 1);
+        if (e > b) ::madvise(reinterpret_cast<void*>(b), e - b, MADV_HUGEPAGE);
+    }
     uint8_t* base = buffer.data();
     auto* grid = reinterpret_cast<NGrid*>(base);
     auto* tree = reinterpret_cast<NTree*>(base + oTree);
@@ -387,18 +399,24 @@ NanoHandle readFloatGrid(Cursor& c, uint32_t compression, bool half, const std::
     auto leafRange = [&](size_t b, size_t e) {
         for (size_t i = b; i < e; ++i) {
             const LeafRef& lf = leaves[i];
+            Cursor lc(c, lf.record); // a bounded cursor of its own (bounds checked by the scan)
+            const uint8_t* mask = lc.take(64);
+            const ValueRecord values = scanValues(lc, 512, mask, compression, half);
             auto* d = leafAt(i)->data();
             d->mBBoxMin = nanovdb::Coord(lf.origin[0], lf.origin[1], lf.origin[2]);
             d->mFlags = d->mBBoxDif[2] = d->mBBoxDif[1] = d->mBBoxDif[0] = 0u;
             d->mMaximum = d->mMinimum = 0.f;
             d->mStdDevi = d->mAverage = 0.f;
-            std::memcpy(static_cast<void*>(&d->mValueMask), lf.mask, 64);
-            decodeValues(lf.values, d->mValues, 512, lf.mask, compression, half, background, c);
+            std::memcpy(static_cast<void*>(&d->mValueMask), mask, 64);
+            decodeValues(values, d->mValues, 512, mask, compression, half, background, c);
         }
     };
     // Internal nodes (processNodes): zeroed (the tile union then has no stray
     // bytes), origin, masks, tile values, child offsets.
-    auto fillInternal = [](auto* node, const auto& ref, auto childAt, uint32_t firstChild, uint32_t dim3) {
+    auto fillInternal = [&](auto* node, const auto& ref, auto childAt, uint32_t firstChild, uint32_t dim3) {
+        thread_local std::vector<float> tiles;
+        tiles.resize(dim3);
+        decodeValues(ref.tiles, tiles.data(), dim3, ref.valueMask, compression, half, background, c);
         auto* d = node->data();
         std::memset(static_cast<void*>(d), 0, std::remove_pointer_t<decltype(node)>::memUsage());
         d->mBBox[0] = nanovdb::Coord(ref.origin[0], ref.origin[1], ref.origin[2]);
@@ -407,7 +425,7 @@ NanoHandle readFloatGrid(Cursor& c, uint32_t compression, bool half, const std::
         uint32_t child = firstChild;
         for (uint32_t n = 0; n < dim3; ++n) {
             if (bitOn(ref.childMask, n)) d->setChild(n, childAt(child++));
-            else d->setValue(n, ref.tiles[n]);
+            else d->setValue(n, tiles[n]);
         }
     };
     auto run = [&] {
@@ -454,7 +472,7 @@ NanoHandle readFloatGrid(Cursor& c, uint32_t compression, bool half, const std::
         for (const auto& l : lowers) lowerTiles += popcount(reinterpret_cast<const uint64_t*>(l.valueMask), lowerDim3 / 64);
         for (const auto& u : uppers) upperTiles += popcount(reinterpret_cast<const uint64_t*>(u.valueMask), upperDim3 / 64);
         uint64_t voxels = 0;
-        for (const auto& lf : leaves) voxels += popcount(reinterpret_cast<const uint64_t*>(lf.mask), 8);
+        for (size_t i = 0; i < leaves.size(); ++i) voxels += leafAt(i)->data()->mValueMask.countOn();
         td->mTileCount[0] = lowerTiles;
         td->mTileCount[1] = upperTiles;
         td->mTileCount[2] = activeRootTiles;
