@@ -509,11 +509,20 @@ public:
 
     const GridT& grid() const { return mGrid; }
 
+    /// The leaf holding ijk, or null: a one-entry cache in front of the accessor
+    /// (which checks its own levels in an out-of-line call).
+    const LeafT* leafAt(const nanovdb::Coord& ijk) const {
+        const nanovdb::Coord org = ijk & ~int(LeafT::MASK);
+        if (org == mLastLeafOrigin) return mLastLeaf;
+        mLastLeafOrigin = org;
+        return mLastLeaf = mAcc.probeLeaf(ijk);
+    }
+
     /// Stored distance at a voxel, in voxels.
     double value(const nanovdb::Coord& c) const { return double(mAcc.getValue(c)) * mInvVs; }
 
     /// The 8 cell corners from c to c + (1,1,1), in voxels.
-    void fetchCell(const nanovdb::Coord& c, double v[8]) const { fetchCell(c, mAcc.probeLeaf(c), v); }
+    void fetchCell(const nanovdb::Coord& c, double v[8]) const { fetchCell(c, leafAt(c), v); }
 
     /// Trilinearly interpolated distance (voxels) at an index-space point.
     double sample(const Vec3d& p) const {
@@ -544,7 +553,7 @@ public:
                     for (int k = 0; k <= nz; ++k) {
                         const int sl = (i << 2) | (j << 1) | k;
                         const nanovdb::Coord q = lo.offsetBy(8 * i, 8 * j, 8 * k);
-                        const LeafT* l = mAcc.probeLeaf(q);
+                        const LeafT* l = leafAt(q);
                         if (l) {
                             ptr[sl] = l->data()->mValues;
                             msk[sl] = 511u;
@@ -582,7 +591,7 @@ public:
             for (int j = 0; j <= ny; ++j)
                 for (int k = 0; k <= nz; ++k) {
                     const nanovdb::Coord q = lo.offsetBy(8 * i, 8 * j, 8 * k);
-                    leaves[i][j][k] = mAcc.probeLeaf(q);
+                    leaves[i][j][k] = leafAt(q);
                     tiles[i][j][k] = leaves[i][j][k] ? 0.0 : double(mAcc.getValue(q)) * mInvVs;
                 }
         for (int x = 0; x < N; ++x) {
@@ -616,7 +625,7 @@ public:
                     for (int z = 1; z < 3; ++z) put(x, y, z);
         };
         const bool oneLeaf = unsigned((c[0] & 7) - 1) <= 4u && unsigned((c[1] & 7) - 1) <= 4u && unsigned((c[2] & 7) - 1) <= 4u;
-        const LeafT* leaf = oneLeaf ? mAcc.probeLeaf(c) : nullptr;
+        const LeafT* leaf = oneLeaf ? leafAt(c) : nullptr;
         if (leaf) { // the block lies in one leaf: direct reads
             const uint32_t o = LeafT::CoordToOffset(base);
             each([&](int x, int y, int z) { out[16 * x + 4 * y + z] = double(leaf->getValue(o + uint32_t(x * 64 + y * 8 + z))) * mInvVs; });
@@ -642,7 +651,7 @@ public:
                 const int i = (b >> 2) & 1, j = (b >> 1) & 1, k = b & 1;
                 if ((i && !sx[3]) || (j && !sy[3]) || (k && !sz[3])) continue; // block not reached
                 const nanovdb::Coord q = lo.offsetBy(8 * i, 8 * j, 8 * k);
-                const LeafT* l = mAcc.probeLeaf(q);
+                const LeafT* l = leafAt(q);
                 if (l) {
                     ptr[b] = l->data()->mValues;
                     msk[b] = 511u;
@@ -828,7 +837,7 @@ private:
     Near marchNear(RayState& r, double& t, double t1, double nudge, MarchHit& hit) const {
         Vec3d p = r.o + r.d * t;
         nanovdb::Coord c(ifloor(p[0]), ifloor(p[1]), ifloor(p[2]));
-        const LeafT* leaf = mAcc.probeLeaf(c);
+        const LeafT* leaf = leafAt(c);
         if (!leaf) return Near::Continue;
         for (int k = 0; k < kNearCells; ++k) { // distance steps
             const nanovdb::Coord org = c & ~int(LeafT::MASK);
@@ -847,7 +856,7 @@ private:
             p = r.o + r.d * t;
             const nanovdb::Coord cn(ifloor(p[0]), ifloor(p[1]), ifloor(p[2]));
             if ((cn & ~int(LeafT::MASK)) != org) {
-                leaf = mAcc.probeLeaf(cn);
+                leaf = leafAt(cn);
                 if (!leaf) return Near::Continue;
             }
             c = cn;
@@ -875,7 +884,7 @@ private:
             c[a] += step[a];
             tMax[a] = (c[a] + (step[a] > 0) - r.o[a]) * r.id.inv[a];
             if ((c[a] & int(LeafT::MASK)) == (step[a] > 0 ? 0 : int(LeafT::MASK))) { // into the next leaf
-                leaf = mAcc.probeLeaf(c);
+                leaf = leafAt(c);
                 if (!leaf) {
                     t += nudge;
                     return Near::Continue;
@@ -1069,6 +1078,9 @@ private:
     const GridT& mGrid;
     const MarchAccel<BuildT>& mAccel;
     AccT mAcc;
+    /// The leaf (or null) of the last leafAt() (one Marcher per thread and task).
+    mutable const LeafT* mLastLeaf = nullptr;
+    mutable nanovdb::Coord mLastLeafOrigin{std::numeric_limits<int>::min()};
     /// The lower node the last lookup went through (one Marcher per thread and task).
     mutable const LowerT* mLastLower = nullptr;
     mutable nanovdb::Coord mLastLowerOrigin{std::numeric_limits<int>::min()};

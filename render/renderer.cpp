@@ -243,7 +243,8 @@ Vec3d shade(const Material& m, const Vec3d& n, const Vec3d& view, const std::vec
 }
 
 /// Traces one camera ray through every object, compositing front to back.
-/// starts: per object the start-depth raster (null: none), read at `pixel`.
+/// starts: per object the start-depth raster (null: none), read at `pixel`
+/// (startRasterIndex of the sample's pixel).
 std::array<double, 4> traceSample(const Context& ctx, const std::vector<std::unique_ptr<Tracer>>& tracers,
                                   std::vector<ObjRay>& st, std::vector<ObjAcc>* acc, const Ray& ray, SampleInfo& info,
                                   std::ostream* log, const float* const* starts = nullptr, size_t pixel = 0) {
@@ -421,9 +422,9 @@ RenderResult render(const std::vector<RenderObject>& objects, const Camera& came
     bool anyExact = false;
     for (const auto& o : objects) anyExact |= bool(o.exact);
     // Image buffers, the writer's copy, and per-hit errors for the p95 of analytic objects.
-    // Plus one float per pixel and object for the start-depth rasters.
+    // Plus the start-depth rasters (one float per 2x2 pixels and object).
     const double bytes = pixels * channels * 4.0 * 2.0 + (anyExact ? pixels * s.samples * 4.0 : 0.0) +
-                         pixels * 4.0 * double(objects.size());
+                         pixels * double(objects.size());
     checkMemoryBudget(bytes, "a " + std::to_string(W) + "x" + std::to_string(H) + " render with " +
                                  std::to_string(s.samples) + " samples per pixel",
                       "use a smaller --res or fewer --samples");
@@ -477,7 +478,7 @@ RenderResult render(const std::vector<RenderObject>& objects, const Camera& came
                         }
                         SampleInfo info;
                         const auto c = traceSample(ctx, tracers, st, &acc, camera.ray(px, py, tanHalf), info, nullptr,
-                                                   anyStart ? starts.data() : nullptr, size_t(y) * W + x);
+                                                   anyStart ? starts.data() : nullptr, startRasterIndex(W, x, y));
                         for (int i = 0; i < 4; ++i) sum[i] += c[i];
                         if (k == 0) first = info;
                     }
@@ -549,7 +550,7 @@ std::array<float, 4> debugPixel(const std::vector<RenderObject>& objects, const 
         if (s.startRaster && accels[k]->startDepths(camera, s.threaded, startRaster[k])) starts[k] = startRaster[k].data();
     std::vector<ObjRay> st(objects.size());
     const Ray ray = camera.ray(x + 0.5, y + 0.5);
-    const size_t pixel = size_t(y) * camera.width + x;
+    const size_t pixel = startRasterIndex(camera.width, x, y);
     log << "pixel " << x << "," << y << " ray origin " << ray.origin << " direction " << ray.dir << "\n";
     for (size_t k = 0; k < objects.size(); ++k)
         log << "object " << objects[k].name << " start depth "

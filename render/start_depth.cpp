@@ -122,23 +122,26 @@ bool startDepths(const Camera& cam, size_t n, const std::function<IndexBoxD(size
         for (size_t i = 0; i < n; ++i) work += project(i);
     if (work > kMaxStartRasterPerPixel * double(W) * double(H)) return false;
 
-    out.assign(size_t(W) * size_t(H), std::numeric_limits<float>::infinity());
-    auto fill = [&](int r0, int r1) {
+    constexpr int C = kStartRasterCell;
+    const int RW = (W + C - 1) / C, RH = (H + C - 1) / C;
+    out.assign(size_t(RW) * size_t(RH), std::numeric_limits<float>::infinity());
+    auto fill = [&](int r0, int r1) { // raster rows [r0, r1)
         for (const Footprint& f : fp) {
-            const int ya = std::max(f.y0, r0), yb = std::min(f.y1, r1 - 1);
+            const int ya = std::max(f.y0 / C, r0), yb = std::min(f.y1 / C, r1 - 1);
+            const int xa = f.x0 / C, xb = f.x1 / C;
             for (int y = ya; y <= yb; ++y) {
-                float* row = &out[size_t(y) * W];
-                for (int x = f.x0; x <= f.x1; ++x) row[x] = std::min(row[x], f.t);
+                float* row = &out[size_t(y) * RW];
+                for (int x = xa; x <= xb; ++x) row[x] = std::min(row[x], f.t);
             }
         }
     };
-    const int bands = (H + kRasterRows - 1) / kRasterRows;
+    const int bands = (RH + kRasterRows - 1) / kRasterRows;
     if (threaded)
         tbb::parallel_for(tbb::blocked_range<int>(0, bands, 1), [&](const tbb::blocked_range<int>& r) {
-            for (int b = r.begin(); b != r.end(); ++b) fill(b * kRasterRows, std::min(H, (b + 1) * kRasterRows));
+            for (int b = r.begin(); b != r.end(); ++b) fill(b * kRasterRows, std::min(RH, (b + 1) * kRasterRows));
         });
     else
-        fill(0, H);
+        fill(0, RH);
     return true;
 }
 

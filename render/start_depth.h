@@ -34,6 +34,15 @@ struct IndexBoxD {
 /// camera in the middle of the band): startDepths then returns false.
 constexpr double kMaxStartRasterPerPixel = 24.0;
 
+/// Pixels per raster cell side: each raster value covers a 2x2 pixel block (the
+/// smallest bound over it), a quarter of the memory and of the fill work.
+constexpr int kStartRasterCell = 2;
+
+/// Index of pixel (x, y) of a W-wide image in the raster.
+inline size_t startRasterIndex(int W, int x, int y) {
+    return size_t(y / kStartRasterCell) * size_t((W + kStartRasterCell - 1) / kStartRasterCell) + size_t(x / kStartRasterCell);
+}
+
 /// The index-to-world map of a grid: world = origin + x * axis[0] + y * axis[1] + z * axis[2].
 struct AffineMap {
     Vec3d origin{0.0};

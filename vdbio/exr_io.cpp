@@ -25,12 +25,14 @@ namespace {
 /// zlib level for ZIP/ZIPS: 1 writes a 1920x1080 half RGBA render in about 0.8x
 /// the time of OpenEXR's default 4 for a 1.4x larger file (1.19 vs 0.83 MB).
 constexpr int kZipLevel = 1;
+/// Lines converted to half and handed to OpenEXR per call: 8 of its 16-line ZIP
+/// blocks, enough for its threads, 2 MB of buffers for a 1920-wide RGBA image.
+constexpr int kExrChunkLines = 128;
 } // namespace
 
 void writeExr(const std::filesystem::path& path, const ExrImage& im, int threads) {
     if (im.width < 1 || im.height < 1) throw UserError(path.string() + ": cannot write an empty image");
     AtomicFile file(path);
-    const size_t n = size_t(im.width) * im.height;
     try {
         if (threads <= 0) threads = int(std::max(1u, std::thread::hardware_concurrency()));
         if (Imf::globalThreadCount() != threads) Imf::setGlobalThreadCount(threads);
@@ -46,36 +48,44 @@ void writeExr(const std::filesystem::path& path, const ExrImage& im, int threads
         for (const auto& [k, v] : im.strings) header.insert(k, Imf::StringAttribute(v));
         for (const auto& [k, v] : im.floats) header.insert(k, Imf::FloatAttribute(v));
         for (const auto& [k, v] : im.ints) header.insert(k, Imf::IntAttribute(v));
-        // Half channels are converted once into their own buffers; float channels are
-        // written in place through their stride.
+        for (const auto& c : im.channels) header.channels().insert(c.name, Imf::Channel(c.half ? Imf::HALF : Imf::FLOAT));
+        // Float channels are written in place through their stride. Half channels are
+        // converted kExrChunkLines lines at a time into one small buffer per channel
+        // (the frame buffer's base moved so those lines land in it), not into a half
+        // copy of the whole image: less fresh memory, and OpenEXR still compresses
+        // each chunk's line blocks in its threads.
+        const int chunk = std::min(im.height, kExrChunkLines);
         std::vector<std::vector<Imath::half>> halves;
-        halves.reserve(im.channels.size());
-        Imf::FrameBuffer fb;
-        for (const auto& c : im.channels) {
-            if (c.half) {
-                header.channels().insert(c.name, Imf::Channel(Imf::HALF));
-                halves.emplace_back(n);
-                auto& h = halves.back();
+        for (const auto& c : im.channels)
+            if (c.half) halves.emplace_back(size_t(chunk) * size_t(im.width));
+        const size_t rowHalf = sizeof(Imath::half) * size_t(im.width);
+        Imf::OutputFile out(file.tempPath().c_str(), header);
+        for (int y0 = 0; y0 < im.height; y0 += chunk) {
+            const int lines = std::min(chunk, im.height - y0);
+            Imf::FrameBuffer fb;
+            size_t hi = 0;
+            for (const auto& c : im.channels) {
+                if (!c.half) {
+                    fb.insert(c.name, Imf::Slice(Imf::FLOAT, reinterpret_cast<char*>(const_cast<float*>(c.data)),
+                                                 sizeof(float) * c.stride, sizeof(float) * c.stride * im.width));
+                    continue;
+                }
+                auto& h = halves[hi++];
+                const size_t first = size_t(y0) * size_t(im.width), count = size_t(lines) * size_t(im.width);
                 auto convert = [&](size_t a, size_t b) {
-                    for (size_t i = a; i < b; ++i) h[i] = Imath::half(c.data[i * c.stride]);
+                    for (size_t i = a; i < b; ++i) h[i] = Imath::half(c.data[(first + i) * c.stride]);
                 };
                 if (threads > 1)
-                    tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 1 << 16),
+                    tbb::parallel_for(tbb::blocked_range<size_t>(0, count, 1 << 15),
                                       [&](const tbb::blocked_range<size_t>& r) { convert(r.begin(), r.end()); });
                 else
-                    convert(0, n);
-                fb.insert(c.name, Imf::Slice(Imf::HALF, reinterpret_cast<char*>(h.data()), sizeof(Imath::half),
-                                             sizeof(Imath::half) * im.width));
-            } else {
-                header.channels().insert(c.name, Imf::Channel(Imf::FLOAT));
-                fb.insert(c.name, Imf::Slice(Imf::FLOAT, reinterpret_cast<char*>(const_cast<float*>(c.data)),
-                                             sizeof(float) * c.stride, sizeof(float) * c.stride * im.width));
+                    convert(0, count);
+                // Line y of the image is at base + y * rowHalf: base points y0 lines before the buffer.
+                char* base = reinterpret_cast<char*>(h.data()) - ptrdiff_t(y0) * ptrdiff_t(rowHalf);
+                fb.insert(c.name, Imf::Slice(Imf::HALF, base, sizeof(Imath::half), rowHalf));
             }
-        }
-        {
-            Imf::OutputFile out(file.tempPath().c_str(), header);
             out.setFrameBuffer(fb);
-            out.writePixels(im.height);
+            out.writePixels(lines);
         }
     } catch (const UserError&) {
         throw;
