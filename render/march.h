@@ -509,14 +509,8 @@ public:
 
     const GridT& grid() const { return mGrid; }
 
-    /// The leaf holding ijk, or null: a one-entry cache in front of the accessor
-    /// (which checks its own levels in an out-of-line call).
-    const LeafT* leafAt(const nanovdb::Coord& ijk) const {
-        const nanovdb::Coord org = ijk & ~int(LeafT::MASK);
-        if (org == mLastLeafOrigin) return mLastLeaf;
-        mLastLeafOrigin = org;
-        return mLastLeaf = mAcc.probeLeaf(ijk);
-    }
+    /// The leaf holding ijk, or null (the accessor caches each tree level).
+    const LeafT* leafAt(const nanovdb::Coord& ijk) const { return mAcc.probeLeaf(ijk); }
 
     /// Stored distance at a voxel, in voxels.
     double value(const nanovdb::Coord& c) const { return double(mAcc.getValue(c)) * mInvVs; }
@@ -1078,9 +1072,6 @@ private:
     const GridT& mGrid;
     const MarchAccel<BuildT>& mAccel;
     AccT mAcc;
-    /// The leaf (or null) of the last leafAt() (one Marcher per thread and task).
-    mutable const LeafT* mLastLeaf = nullptr;
-    mutable nanovdb::Coord mLastLeafOrigin{std::numeric_limits<int>::min()};
     /// The lower node the last lookup went through (one Marcher per thread and task).
     mutable const LowerT* mLastLower = nullptr;
     mutable nanovdb::Coord mLastLowerOrigin{std::numeric_limits<int>::min()};

@@ -12,6 +12,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <mutex>
 
 namespace dmap {
@@ -251,9 +252,11 @@ std::array<double, 4> traceSample(const Context& ctx, const std::vector<std::uni
     const size_t n = tracers.size();
     for (size_t k = 0; k < n; ++k) {
         ObjRay& s = st[k];
-        s.active = tracers[k]->clip(ray, s.o, s.d, s.from, s.to);
         s.sign = 0;
         s.haveHit = false;
+        // No start depth at this pixel: the ray crosses nothing of this object.
+        const bool none = starts && starts[k] && !(starts[k][pixel] < std::numeric_limits<float>::infinity());
+        s.active = !none && tracers[k]->clip(ray, s.o, s.d, s.from, s.to);
         if (log) *log << "object " << ctx.objects[k].name << (s.active ? " box t=[" + std::to_string(s.from) + ", " + std::to_string(s.to) + "]" : " missed by the ray") << "\n";
     }
     double r = 0.0, g = 0.0, b = 0.0, A = 0.0;
