@@ -309,3 +309,52 @@ TEST_CASE("direct .vdb reader: truncated files are refused with the path named, 
     }
     CHECK_THROWS_AS(readVdbDirect(d / "missing.vdb"), UserError);
 }
+
+TEST_CASE("direct .vdb reader: other file versions, instanced grids and long names fall back; damage is refused") {
+    initVdb();
+    Dir d;
+    writeFile(d / "v.vdb", {sphereGrid()}, openvdb::io::COMPRESS_ZIP | openvdb::io::COMPRESS_ACTIVE_MASK);
+    std::string bytes = readBytes(d / "v.vdb");
+    REQUIRE(readVdbDirect(d / "v.vdb").has_value());
+    // File format version (uint32 after the 8-byte magic): 223 is older than what OpenVDB 10 writes.
+    std::string older = bytes;
+    const uint32_t v223 = 223;
+    std::memcpy(&older[8], &v223, 4);
+    std::ofstream(d / "old.vdb", std::ios::binary) << older;
+    CHECK_FALSE(readVdbDirect(d / "old.vdb").has_value());
+    // Not a VDB file at all: readVdb gives the message.
+    std::ofstream(d / "text.vdb", std::ios::binary) << "this is not a VDB file at all";
+    CHECK_FALSE(readVdbDirect(d / "text.vdb").has_value());
+    // Two grids sharing one tree: io::File writes the second as an instance.
+    auto a = sphereGrid();
+    auto b = openvdb::gridPtrCast<openvdb::FloatGrid>(a->copyGrid());
+    b->setName("instance");
+    writeFile(d / "inst.vdb", {a, b}, openvdb::io::COMPRESS_ACTIVE_MASK);
+    CHECK_FALSE(readVdbDirect(d / "inst.vdb").has_value());
+    // A 300-character name needs NanoVDB blind data: fallback.
+    auto longName = sphereGrid();
+    longName->setName(std::string(300, 'n'));
+    writeVdb(d / "long.vdb", {longName});
+    CHECK_FALSE(readVdbDirect(d / "long.vdb").has_value());
+    // Damage (bytes overwritten inside the leaf data): UserError naming the file or,
+    // where it lands in raw (uncompressible, stored) values, OpenVDB's reading; never a crash.
+    int refused = 0;
+    for (size_t at : {bytes.size() / 3, bytes.size() / 2, bytes.size() * 3 / 4}) {
+        CAPTURE(at);
+        std::string bad = bytes;
+        for (size_t i = at; i < at + 64 && i < bad.size(); ++i) bad[i] = char(0xA5);
+        std::ofstream(d / "bad.vdb", std::ios::binary) << bad;
+        bool threw = false;
+        try {
+            (void)readVdbDirect(d / "bad.vdb");
+        } catch (const UserError& e) {
+            CHECK(std::string(e.what()).find("bad.vdb") != std::string::npos);
+            threw = true;
+            ++refused;
+        }
+        // Damage the format cannot detect (raw chunks have no checksum) must read as
+        // OpenVDB reads it: the same grid, voxel for voxel.
+        if (!threw) CHECK(checkFile(d / "bad.vdb") == 1);
+    }
+    CHECK(refused >= 1); // at least the overwrite inside a compressed chunk is refused
+}
