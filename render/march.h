@@ -669,11 +669,20 @@ public:
     bool march(const Vec3d& o, const Vec3d& d, double t0, double t1, int startSign, MarchHit& hit,
                std::ostream* log = nullptr) const {
         RayState r{o, d, InvDir(d), 1.0 / d.length(), 0, 0, log};
-        r.s0 = startSign != 0 ? startSign : signOf(sample(o + d * t0));
+        const Vec3d p0 = o + d * t0;
+        const nanovdb::Coord c0(ifloor(p0[0]), ifloor(p0[1]), ifloor(p0[2]));
+        const LeafT* leaf0 = leafAt(c0);
+        if (startSign != 0) {
+            r.s0 = startSign;
+        } else {
+            double v[8];
+            fetchCell(c0, leaf0, v);
+            r.s0 = signOf(trilinear(v, p0[0] - c0[0], p0[1] - c0[1], p0[2] - c0[2]));
+        }
         const double nudge = kFaceNudgeVoxels * r.perVoxel;
         const auto& root = mGrid.tree().root();
         double t = t0;
-        switch (marchNear(r, t, t1, nudge, hit)) {
+        switch (marchNear(r, t, t1, nudge, hit, c0, leaf0)) {
         case Near::Hit: return true;
         case Near::Miss: return false;
         case Near::Continue: break;
@@ -783,11 +792,14 @@ private:
     }
 
     /// Sign test, then the zero of the cubic, in the cell at c entered at t and left at te.
-    bool solveCell(const nanovdb::Coord& c, const LeafT* leaf, RayState& r, double t, double te, MarchHit& hit) const {
+    /// masked: the cell's bit in its leaf's mask is set, so a corner has the other sign.
+    bool solveCell(const nanovdb::Coord& c, const LeafT* leaf, RayState& r, double t, double te, MarchHit& hit,
+                   bool masked = false) const {
         double v[8];
         fetchCell(c, leaf, v);
-        bool mixed = false;
-        for (int i = 0; i < 8; ++i) mixed |= signOf(v[i]) != r.s0;
+        bool mixed = masked;
+        if (!masked)
+            for (int i = 0; i < 8; ++i) mixed |= signOf(v[i]) != r.s0;
         if (r.log) *r.log << "  cell  t=" << t << " " << c[0] << "," << c[1] << "," << c[2]
                           << (mixed ? " sign change" : " one sign") << " -> t=" << te << "\n";
         if (!mixed) return false;
@@ -828,10 +840,9 @@ private:
     /// solving the cells whose bit is set, with none of the node and block set-up of
     /// the full march. Continue (t updated): a tile or kNearCells cells reached
     /// without a hit; the full march goes on from t.
-    Near marchNear(RayState& r, double& t, double t1, double nudge, MarchHit& hit) const {
+    /// c, leaf: the cell at t and its leaf (null: a tile).
+    Near marchNear(RayState& r, double& t, double t1, double nudge, MarchHit& hit, nanovdb::Coord c, const LeafT* leaf) const {
         Vec3d p = r.o + r.d * t;
-        nanovdb::Coord c(ifloor(p[0]), ifloor(p[1]), ifloor(p[2]));
-        const LeafT* leaf = leafAt(c);
         if (!leaf) return Near::Continue;
         for (int k = 0; k < kNearCells; ++k) { // distance steps
             const nanovdb::Coord org = c & ~int(LeafT::MASK);
@@ -869,7 +880,7 @@ private:
             const double te = std::max(tMax[a], t);
             const uint32_t n = LeafT::CoordToOffset(c);
             if ((mask[n >> 6] >> (n & 63)) & 1) {
-                if (solveCell(c, leaf, r, t, te, hit)) return Near::Hit;
+                if (solveCell(c, leaf, r, t, te, hit, true)) return Near::Hit;
             } else if (r.log) {
                 *r.log << "  near cell " << c[0] << "," << c[1] << "," << c[2] << " clear -> t=" << te << "\n";
             }
@@ -1022,7 +1033,7 @@ private:
             te = std::max(te, t);
             if (!mask || ((mask[cx] >> (cy * 8 + cz)) & 1)) {
                 r.iterations = it;
-                if (solveCell(org.offsetBy(cx, cy, cz), leaf, r, t, te, hit)) return true;
+                if (solveCell(org.offsetBy(cx, cy, cz), leaf, r, t, te, hit, mask != nullptr)) return true;
             }
             t = te;
             bool inside;
