@@ -1,6 +1,7 @@
 // The direct .vdb -> NanoVDB reader against OpenVDB's reader + toNano: every
 // compression, half storage, tiles at every level, several grids, linear maps;
 // truncated files refused; unsupported layouts fall back (nullopt).
+#include "cli_util.h"
 #include "core/errors.h"
 #include "core/nano.h"
 #include "core/narrowband.h"
@@ -357,4 +358,40 @@ TEST_CASE("direct .vdb reader: other file versions, instanced grids and long nam
         if (!threw) CHECK(checkFile(d / "bad.vdb") == 1);
     }
     CHECK(refused >= 1); // at least the overwrite inside a compressed chunk is refused
+}
+
+TEST_CASE("dmap render reads float .vdb files directly (to_nano 0), fp8 through OpenVDB; the same image either way") {
+    initVdb();
+    Dir d;
+    writeFile(d / "s.vdb", {vectorGrid(), sphereGrid()}, openvdb::io::COMPRESS_BLOSC | openvdb::io::COMPRESS_ACTIVE_MASK);
+    const std::string view = " --eye 0,0,60 --look-at 0,0,0 --res 40x30 --quiet";
+    const std::string s = (d / "s.vdb").string();
+    const auto direct = dmap::test::runDmap("render " + s + " -o " + (d / "a.exr").string() + " --png " +
+                                            (d / "a.png").string() + view + " --report " + (d / "a.json").string());
+    REQUIRE(direct.status == 0);
+    const auto rep = dmap::test::readJson((d / "a.json").string());
+    CHECK(rep["stages"]["to_nano"].get<double>() == 0.0);
+    CHECK(rep["stages"]["read"].get<double>() > 0.0);
+    const auto fp8 = dmap::test::runDmap("render " + s + " -o " + (d / "b.exr").string() + view + " --encoding fp8 --report " +
+                                         (d / "b.json").string());
+    REQUIRE(fp8.status == 0);
+    CHECK(dmap::test::readJson((d / "b.json").string())["stages"]["to_nano"].get<double>() > 0.0);
+    // The OpenVDB path for the same float grid: a file the direct reader leaves to it
+    // (an io::Stream file with a vector grid first) gives the identical image.
+    {
+        std::ofstream os(d / "t.vdb", std::ios::binary);
+        openvdb::io::Stream(os).write(openvdb::GridPtrVec{vectorGrid(), sphereGrid()});
+    }
+    REQUIRE_FALSE(readVdbDirect(d / "t.vdb").has_value());
+    const auto viaOpenVdb = dmap::test::runDmap("render " + (d / "t.vdb").string() + " -o " + (d / "c.exr").string() + " --png " +
+                                                (d / "c.png").string() + view);
+    REQUIRE(viaOpenVdb.status == 0);
+    CHECK(readBytes(d / "a.png") == readBytes(d / "c.png"));
+    // A truncated file: exit 1 naming it, no output written.
+    const std::string full = readBytes(d / "s.vdb");
+    std::ofstream(d / "cut.vdb", std::ios::binary) << full.substr(0, full.size() / 2);
+    const auto cut = dmap::test::runDmap("render " + (d / "cut.vdb").string() + " -o " + (d / "cut.exr").string() + view);
+    CHECK(cut.status == 1);
+    CHECK(cut.output.find("cut.vdb") != std::string::npos);
+    CHECK_FALSE(fs::exists(d / "cut.exr"));
 }
