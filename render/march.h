@@ -44,6 +44,9 @@
 #include <cstdint>
 #include <stdexcept>
 #include <type_traits>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 #include <vector>
 #include <cmath>
 #include <limits>
@@ -327,6 +330,14 @@ struct MarchAccel {
             for (int y = 0; y < 8; ++y) {
                 uint16_t r = 0;
                 if (leaf) {
+#if defined(__SSE2__)
+                    if constexpr (std::is_same_v<BuildT, float>) { // 8 compares and two sign masks
+                        const float* q = leaf->data()->mValues + (x * 64 + y * 8);
+                        const __m128 zero = _mm_setzero_ps();
+                        r = uint16_t(_mm_movemask_ps(_mm_cmplt_ps(_mm_loadu_ps(q), zero)) |
+                                     (_mm_movemask_ps(_mm_cmplt_ps(_mm_loadu_ps(q + 4), zero)) << 4));
+                    } else
+#endif
                     for (int z = 0; z < 8; ++z) r |= uint16_t(leaf->getValue(uint32_t(x * 64 + y * 8 + z)) < 0.0f) << z;
                 } else if (tile < 0.0f) {
                     r = 0xFF;
