@@ -542,8 +542,9 @@ std::vector<DirectGrid> parse(const MappedFile& file, const std::filesystem::pat
         c.get<int64_t>(); // grid position
         c.get<int64_t>(); // block position
         const int64_t endPos = c.get<int64_t>();
-        if (hasOffsets && (endPos < int64_t(c.pos()) || uint64_t(endPos) > c.size()))
-            c.truncated(endPos < int64_t(c.pos()) ? 0 : size_t(endPos) - c.size());
+        // Every grid must end inside the file before anything of it is decoded.
+        if (hasOffsets && endPos < int64_t(c.pos())) c.damaged("grid descriptor ends at byte " + std::to_string(endPos));
+        if (hasOffsets && uint64_t(endPos) > c.size()) c.truncated(size_t(endPos) - c.pos());
         if (!openvdb::GridBase::isRegistered(type)) throw Unsupported{};
         DirectGrid dg;
         dg.valueType = openvdb::GridBase::createGrid(type)->valueType();
