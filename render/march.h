@@ -14,21 +14,27 @@
 //     encodings need no margin here;
 //   - per lower node, two 4096-bit masks of the 8^3 child slots (leaf or tile) with
 //     no such cell: "clear" for a ray of that sign.
-// The march:
+//   - boxes holding every cell with corners of both signs (startBoxes), from
+//     which the renderer rasterises per pixel a start depth (start_depth.h).
+// The march, from the start depth:
+//  0. next to the surface (marchNear): distance steps, then one cell DDA across
+//     leaves found with the accessor, solving the cells whose bit is set; after
+//     kNearCells cells without a hit, or in a tile, the full march below;
 //  1. above the lower nodes (root and upper tiles): a tile value at least
 //     kMinLeapValueVoxels from zero with the ray's sign is leapt to the exit of
 //     the tile's box (its corners within sqrt(3) voxels keep that sign);
 //  2. in a lower node: a 3D DDA over its 16^3 slots tests one bit per 8^3 block;
-//  3. in a slot that is not clear: on entry, steps by the stored distance: the
-//     distance dv at the nearest voxel centre v is a true distance, so the
-//     trilinear field (a convex combination of corner values that are each
-//     >= |dv| - |corner - v|) cannot reach zero within a ball of radius
-//     sqrt(dv^2 - 3/4) - |p - v| (sum of corner weights times squared corner
-//     offsets <= 3/4); the ray jumps by that much (less the encoding's error);
-//     then a 3D DDA over the block's 8^3 cells tests one bit per cell;
-//  4. a cell whose bit is set gets its 8 corners fetched, the sign test, and the
-//     exact cubic of the trilinear field along the ray, split at its extrema,
-//     first bracket refined by Illinois regula falsi to kRootToleranceVoxels.
+//     a slot at slot distance k leaps the clear box of slots around it;
+//  3. in a slot that is not clear: distance steps, then a 3D DDA over the block's
+//     8^3 cells testing one bit per cell. A distance step (safeStep): the stored
+//     dv at a lattice point v is a true distance, so the trilinear field (a convex
+//     combination of corner values each >= |dv| - |corner - v|) keeps its sign in
+//     the ball of radius sqrt(dv^2 - 3/4) around v; the ray advances to where it
+//     leaves that ball (less the encoding's error);
+//  4. a cell whose bit is set gets its 8 corners fetched and the exact cubic of
+//     the trilinear field along the ray; a Lipschitz bound rejects cells the
+//     field cannot cross; otherwise the cubic is split at its extrema and the
+//     first bracket refined by safeguarded Newton to kRootToleranceVoxels.
 // Thin features (a 1-voxel plate) cannot be stepped over: every cell with a
 // corner of the other sign that the ray passes through is solved.
 #pragma once
@@ -843,6 +849,23 @@ private:
         return false;
     }
 
+    /// Distance step (voxels) from p along the ray, given the stored distance dv at a
+    /// lattice point v with pv = p - v: the trilinear field keeps the ray's sign in the
+    /// open ball around v of radius R = sqrt(|dv|^2 - 3/4) (each corner value is a true
+    /// distance, >= |dv| - |corner - v|, and the corner weights' squared offsets sum to
+    /// at most 3/4 more than |q - v|^2), so the ray may advance to where it leaves that
+    /// ball: the chord -b + sqrt(b^2 + R^2 - |pv|^2), b = pv . u (one square root;
+    /// longer than R - |pv|). Less the encoding error and kStepMarginVoxels; <= 0 if
+    /// dv has the other sign or p is outside the ball.
+    double safeStep(const RayState& r, double dv, const Vec3d& pv) const {
+        const double a = signOf(dv) == r.s0 ? std::abs(dv) - 2.0 * mQuant : -1.0;
+        if (!(a > 0.0)) return -1.0;
+        const double inside = a * a - 0.75 - pv.lengthSqr(); // R^2 - |pv|^2
+        if (!(inside > 0.0)) return -1.0;
+        const double b = pv.dot(r.d) * r.perVoxel;           // u = d / |d| (index space)
+        return std::sqrt(b * b + inside) - b - kStepMarginVoxels;
+    }
+
     enum class Near { Hit, Miss, Continue };
 
     /// The walk next to the surface (a start-depth raster puts most rays there):
@@ -860,10 +883,7 @@ private:
             auto near = [&](int a) { return std::max(org[a], std::min(org[a] + 7, ifloor(p[a] + 0.5))); };
             const nanovdb::Coord v(near(0), near(1), near(2));
             const double dv = double(leaf->getValue(v)) * mInvVs;
-            const double a = signOf(dv) == r.s0 ? std::abs(dv) - 2.0 * mQuant : -1.0;
-            if (!(a > 0.0 && a * a > 0.75 + 1e-12)) break;
-            const Vec3d pv = p - Vec3d(v[0], v[1], v[2]);
-            const double st = std::sqrt(a * a - 0.75) - pv.length() - kStepMarginVoxels;
+            const double st = safeStep(r, dv, p - Vec3d(v[0], v[1], v[2]));
             if (st < kMinSphereStepVoxels) break;
             if (r.log) *r.log << "  near step t=" << t << " voxel " << v[0] << "," << v[1] << "," << v[2] << " d=" << dv
                               << " vox -> +" << st << " vox\n";
@@ -1008,10 +1028,7 @@ private:
                 auto near = [&](int a) { return std::max(org[a], std::min(org[a] + 7, ifloor(p[a] + 0.5))); };
                 const nanovdb::Coord v(near(0), near(1), near(2));
                 const double dv = double(leaf->getValue(v)) * mInvVs;
-                const double a = signOf(dv) == r.s0 ? std::abs(dv) - 2.0 * mQuant : -1.0;
-                if (!(a > 0.0 && a * a > 0.75 + 1e-12)) break;
-                const Vec3d pv = p - Vec3d(v[0], v[1], v[2]);
-                const double st = std::sqrt(a * a - 0.75) - pv.length() - kStepMarginVoxels;
+                const double st = safeStep(r, dv, p - Vec3d(v[0], v[1], v[2]));
                 if (st < kMinSphereStepVoxels) break;
                 if (r.log) *r.log << "  step  t=" << t << " voxel " << v[0] << "," << v[1] << "," << v[2] << " d=" << dv
                                   << " vox -> +" << st << " vox\n";
