@@ -89,12 +89,30 @@ struct TracerT final : Tracer {
     bool clip(const Ray& ray, Vec3d& o, Vec3d& d, double& t0, double& t1) const override {
         if (empty) return false;
         const auto& g = m.grid();
-        const auto oi = g.worldToIndex(nanovdb::Vec3d(ray.origin[0], ray.origin[1], ray.origin[2]));
+        if (!(ray.origin == lastWorldOrigin)) { // perspective: every ray starts at the eye
+            const auto oi = g.worldToIndex(nanovdb::Vec3d(ray.origin[0], ray.origin[1], ray.origin[2]));
+            lastWorldOrigin = ray.origin;
+            lastIndexOrigin = Vec3d(oi[0], oi[1], oi[2]);
+        }
         const auto di = g.worldToIndexDir(nanovdb::Vec3d(ray.dir[0], ray.dir[1], ray.dir[2]));
-        o = Vec3d(oi[0], oi[1], oi[2]);
+        o = lastIndexOrigin;
         d = Vec3d(di[0], di[1], di[2]);
-        return detail::clipBox(o, d, lo, hi, t0, t1);
+        t0 = 0.0;
+        t1 = std::numeric_limits<double>::infinity();
+        for (int a = 0; a < 3; ++a) { // slabs, one division per axis (+-0 components never divide)
+            if (d[a] == 0.0) {
+                if (o[a] < lo[a] || o[a] > hi[a]) return false;
+                continue;
+            }
+            const double inv = 1.0 / d[a];
+            double ta = (lo[a] - o[a]) * inv, tb = (hi[a] - o[a]) * inv;
+            if (ta > tb) std::swap(ta, tb);
+            t0 = std::max(t0, ta);
+            t1 = std::min(t1, tb);
+        }
+        return t0 <= t1;
     }
+    mutable Vec3d lastWorldOrigin{std::numeric_limits<double>::quiet_NaN()}, lastIndexOrigin{0.0};
     bool march(const Vec3d& o, const Vec3d& d, double t0, double t1, int sign, detail::MarchHit& hit,
                std::ostream* log) const override {
         return m.march(o, d, t0, t1, sign, hit, log);
