@@ -37,7 +37,7 @@ Ray Camera::ray(double px, double py, double k) const {
     } else {
         r.origin = eye;
         Vec3d d = forward + right * (sx * k) + up * (sy * k);
-        r.dir = d / d.length();
+        r.dir = d * (1.0 / d.length());
     }
     return r;
 }

@@ -311,7 +311,7 @@ std::array<double, 4> traceSample(const Context& ctx, const std::vector<std::uni
         const Vec3d gi = estimateGradient(*tracers[best], obj, s.hit.ijk, ctx.settings.irregularFallback, irregular, log);
         Vec3d nw = tracers[best]->gradientToWorld(gi);
         const double len = nw.length();
-        nw = len > 0.0 ? nw / len : -ray.dir;
+        nw = len > 0.0 ? nw * (1.0 / len) : -ray.dir;
         const Vec3d xw = ray(s.hit.t);
         double err = 0.0;
         if (acc) {
@@ -480,6 +480,7 @@ RenderResult render(const std::vector<RenderObject>& objects, const Camera& came
             anyStart = true;
         }
     const double tanHalf = camera.tanHalfFov();
+    const double invSamples = 1.0 / s.samples;
     auto renderTiles = [&](int first, int last) {
         const auto tracers = makeTracers(objects, accels); // one accessor per object per task
         std::vector<ObjRay> st(objects.size());
@@ -504,7 +505,7 @@ RenderResult render(const std::vector<RenderObject>& objects, const Camera& came
                         if (k == 0) first = info;
                     }
                     const size_t p = size_t(y) * W + x;
-                    for (int i = 0; i < 4; ++i) img.rgba[4 * p + i] = float(sum[i] / s.samples);
+                    for (int i = 0; i < 4; ++i) img.rgba[4 * p + i] = float(sum[i] * invSamples);
                     if (s.aov.depth) img.depth[p] = first.hit ? float(first.depth) : 0.0f;
                     if (s.aov.normal)
                         for (int i = 0; i < 3; ++i) img.normal[3 * p + i] = float(first.normal[i]);
