@@ -51,7 +51,6 @@ constexpr int64_t kKeyOffset = int64_t(1) << 20;
 using Clock = std::chrono::steady_clock;
 double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
 
-
 uint64_t leafKey(int lx, int ly, int lz) {
     return (uint64_t(lx + kKeyOffset) << 42) | (uint64_t(ly + kKeyOffset) << 21) | uint64_t(lz + kKeyOffset);
 }
