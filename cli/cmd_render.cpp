@@ -14,7 +14,12 @@
 
 #include <tbb/global_control.h>
 
+#include <malloc.h>
+#include <sys/mman.h>
 #include <unistd.h>
+
+#include <climits>
+#include <cstdint>
 
 #include <algorithm>
 #include <chrono>
@@ -191,11 +196,43 @@ std::string fmt(const Vec3d& v) {
 constexpr const char* kMallocTunables =
     "glibc.malloc.hugetlb=1:glibc.malloc.mmap_threshold=33554432:glibc.malloc.trim_threshold=17179869184";
 
+/// Heap grown once, untouched, and marked for transparent huge pages by
+/// tuneMallocInProcess(): more than a 4K render's main-thread buffers need.
+constexpr size_t kHugeHeapBytes = size_t(1) << 30;
+
+/// kMallocTunables without restarting (a restart costs 60-100 ms of dynamic
+/// linking here): blocks up to 32 MiB from the heap, no trimming, and the main
+/// heap grown by kHugeHeapBytes of untouched memory marked for transparent huge
+/// pages, which the main thread's later allocations (image, rasters) reuse.
+bool tuneMallocInProcess() {
+    constexpr size_t kChunk = size_t(31) << 20; // below the mmap threshold: from the heap
+    if (mallopt(M_MMAP_THRESHOLD, 32 << 20) != 1 || mallopt(M_TRIM_THRESHOLD, INT_MAX) != 1) return false;
+    std::vector<void*> chunks;
+    const uintptr_t lo = reinterpret_cast<uintptr_t>(sbrk(0));
+    for (size_t n = 0; n < kHugeHeapBytes / kChunk; ++n) {
+        void* p = std::malloc(kChunk);
+        if (!p) break;
+        chunks.push_back(p);
+    }
+    const uintptr_t hi = reinterpret_cast<uintptr_t>(sbrk(0));
+    for (void* p : chunks) std::free(p);
+    constexpr uintptr_t kHuge = uintptr_t(2) << 20;
+    const uintptr_t a = (lo + kHuge - 1) & ~(kHuge - 1), b = hi & ~(kHuge - 1);
+    return b > a && madvise(reinterpret_cast<void*>(a), b - a, MADV_HUGEPAGE) == 0;
+}
+
 void reexecWithHugePages(int argc, char** argv) {
     if (std::getenv("GLIBC_TUNABLES")) return; // the user's choice, or already restarted
     bool heavy = false;
     for (int i = 1; i < argc; ++i) heavy |= std::strcmp(argv[i], "render") == 0 || std::strcmp(argv[i], "convert") == 0;
     if (!heavy) return;
+    // render allocates its big buffers in the main thread (the NanoVDB buffer asks
+    // for huge pages itself): tuning in place saves the restart (hyperfine: 788 vs
+    // 834 ms on the benchmark sphere). convert's mesh and mask engines allocate in
+    // worker threads, whose arenas only the tunables reach: restart.
+    bool render = false;
+    for (int i = 1; i < argc; ++i) render |= std::strcmp(argv[i], "render") == 0;
+    if (render && tuneMallocInProcess()) return;
     if (setenv("GLIBC_TUNABLES", kMallocTunables, 1) != 0) return;
     execv("/proc/self/exe", argv); // returns only on failure: carry on without
     unsetenv("GLIBC_TUNABLES");

@@ -49,10 +49,11 @@ struct RenderArgs {
 
 int runConvert(const ConvertArgs& args);
 int runRender(const RenderArgs& args);
-/// For `render` and `convert`: restarts the process once with glibc's malloc asked for
-/// transparent huge pages, heap-served blocks up to 32 MiB and no trimming
-/// (GLIBC_TUNABLES, kMallocTunables in cmd_render.cpp) unless the
-/// variable is already set; returns if the restart is not possible. The grid,
+/// For `render` and `convert`, unless GLIBC_TUNABLES is set: glibc's malloc with
+/// transparent huge pages, heap-served blocks up to 32 MiB and no trimming. render
+/// tunes it in place (mallopt, a pre-grown heap marked MADV_HUGEPAGE); convert
+/// restarts the process once with GLIBC_TUNABLES (kMallocTunables in
+/// cmd_render.cpp); returns if neither is possible. The grid,
 /// NanoVDB buffer and image take ~43k page faults otherwise, a 1M-triangle mesh
 /// conversion 171k (8.5k with huge pages; docs/performance.md).
 void reexecWithHugePages(int argc, char** argv);

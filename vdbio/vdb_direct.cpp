@@ -133,9 +133,14 @@ private:
     const std::filesystem::path& path_;
 };
 
-uint32_t popcount(const uint64_t* w, size_t words) {
+/// Set bits of `words` 64-bit mask words at p (file bytes: any alignment).
+uint32_t popcount(const void* p, size_t words) {
     uint32_t n = 0;
-    for (size_t i = 0; i < words; ++i) n += uint32_t(__builtin_popcountll(w[i]));
+    for (size_t i = 0; i < words; ++i) {
+        uint64_t w;
+        std::memcpy(&w, static_cast<const uint8_t*>(p) + 8 * i, sizeof w);
+        n += uint32_t(__builtin_popcountll(w));
+    }
     return n;
 }
 bool bitOn(const uint8_t* mask, uint32_t i) { return (mask[i >> 3] >> (i & 7)) & 1u; }
@@ -167,7 +172,7 @@ ValueRecord scanValues(Cursor& c, uint32_t count, const uint8_t* valueMask, uint
         r.selection = c.take(count / 8);
     r.storedCount = count;
     if (maskCompressed && r.meta != NO_MASK_AND_ALL_VALS)
-        r.storedCount = popcount(reinterpret_cast<const uint64_t*>(valueMask), count / 64);
+        r.storedCount = popcount(valueMask, count / 64);
     const size_t rawBytes = size_t(r.storedCount) * (half ? 2 : 4);
     if (half && r.storedCount == 0) {
         // HalfReader/HalfWriter store nothing at all (not even a chunk size) for no values.
@@ -469,8 +474,8 @@ NanoHandle readFloatGrid(Cursor& c, uint32_t compression, bool half, const std::
         td->mNodeCount[1] = uint32_t(lowers.size());
         td->mNodeCount[2] = uint32_t(uppers.size());
         uint32_t lowerTiles = 0, upperTiles = 0;
-        for (const auto& l : lowers) lowerTiles += popcount(reinterpret_cast<const uint64_t*>(l.valueMask), lowerDim3 / 64);
-        for (const auto& u : uppers) upperTiles += popcount(reinterpret_cast<const uint64_t*>(u.valueMask), upperDim3 / 64);
+        for (const auto& l : lowers) lowerTiles += popcount(l.valueMask, lowerDim3 / 64);
+        for (const auto& u : uppers) upperTiles += popcount(u.valueMask, upperDim3 / 64);
         uint64_t voxels = 0;
         for (size_t i = 0; i < leaves.size(); ++i) voxels += leafAt(i)->data()->mValueMask.countOn();
         td->mTileCount[0] = lowerTiles;
