@@ -329,7 +329,19 @@ struct MarchAccel {
 
     /// Signs (bit set = negative) of the 9^3 lattice values from org to org + 8:
     /// rows[x][y] bit z. The block is a leaf or, if leaf is null, a tile of value tile.
-    static void blockSigns(const AccT& acc, const nanovdb::Coord& org, const LeafT* leaf, float tile, uint16_t rows[9][9]) {
+    /// A leaf's neighbour block on its + sides: a leaf (index) or a tile (value).
+    struct Neighbour {
+        int32_t leaf = -1; ///< index from firstLeaf, or -1 for a tile
+        float tile = 0.0f; ///< the tile's value (stored units) when leaf < 0
+    };
+    /// [leaf][b], b = (dx << 2) | (dy << 1) | dz in {0,1}^3 (entry 0 unused): the 7
+    /// neighbours whose values the leaf's + face cells read.
+    std::vector<Neighbour> leafNeighbours;
+    const Neighbour* neighbours(const LeafT* leaf) const { return &leafNeighbours[size_t(leaf - firstLeaf) * 8]; }
+
+    /// nbOut: if not null, the 7 neighbours found (indices from firstLeaf).
+    static void blockSigns(const AccT& acc, const nanovdb::Coord& org, const LeafT* leaf, float tile, uint16_t rows[9][9],
+                           const LeafT* firstLeafPtr = nullptr, Neighbour* nbOut = nullptr) {
         for (int x = 0; x < 9; ++x)
             for (int y = 0; y < 9; ++y) rows[x][y] = 0;
         for (int x = 0; x < 8; ++x)
@@ -356,7 +368,9 @@ struct MarchAccel {
         for (int b = 1; b < 8; ++b) {
             const nanovdb::Coord q = org.offsetBy(8 * ((b >> 2) & 1), 8 * ((b >> 1) & 1), 8 * (b & 1));
             nl[b] = acc.probeLeaf(q);
-            nneg[b] = !nl[b] && acc.getValue(q) < 0.0f;
+            const float tv = nl[b] ? 0.0f : float(acc.getValue(q));
+            nneg[b] = !nl[b] && tv < 0.0f;
+            if (nbOut) nbOut[b] = nl[b] ? Neighbour{int32_t(nl[b] - firstLeafPtr), 0.0f} : Neighbour{-1, tv};
         }
         auto neg = [&](int b, uint32_t x, uint32_t y, uint32_t z) {
             return nl[b] ? nl[b]->getValue((x << 6) | (y << 3) | z) < 0.0f : nneg[b];
@@ -402,6 +416,7 @@ struct MarchAccel {
         if (leafCount) firstLeaf = tree.getFirstLeaf();
         if (lowerCount) firstLower = tree.getFirstLower();
         leafCells.assign(leafCount * 16, 0);
+        leafNeighbours.assign(leafCount * 8, Neighbour{});
         lowerDist.assign(lowerCount * 2 * LowerT::SIZE, 0);
         std::vector<std::vector<CellBox>> lowerBoxes(lowerCount); // per lower node: its leaves' and tiles' boxes
         auto leaves = [&](const tbb::blocked_range<size_t>& r) {
@@ -409,7 +424,7 @@ struct MarchAccel {
             uint16_t rows[9][9];
             for (size_t i = r.begin(); i != r.end(); ++i) {
                 const LeafT* leaf = firstLeaf + i;
-                blockSigns(acc, leaf->origin(), leaf, 0.0f, rows);
+                blockSigns(acc, leaf->origin(), leaf, 0.0f, rows, firstLeaf, &leafNeighbours[i * 8]);
                 cellMasks(rows, &leafCells[i * 16]);
             }
         };
@@ -803,6 +818,21 @@ private:
             constexpr uint32_t X = 64, Y = 8, Z = 1;
             const uint32_t off[8] = {o, o + Z, o + Y, o + Y + Z, o + X, o + X + Z, o + X + Y, o + X + Y + Z};
             for (int i = 0; i < 8; ++i) v[i] = double(leaf->getValue(off[i])) * mInvVs;
+            return;
+        }
+        if (leaf) { // a cell on the leaf's + faces: corners in the neighbours MarchAccel found
+            const auto* nb = mAccel.neighbours(leaf);
+            const uint32_t lx = uint32_t(c[0] & 7), ly = uint32_t(c[1] & 7), lz = uint32_t(c[2] & 7);
+            for (int i = 0; i < 8; ++i) {
+                const uint32_t x = lx + uint32_t((i >> 2) & 1), y = ly + uint32_t((i >> 1) & 1), z = lz + uint32_t(i & 1);
+                const uint32_t b = ((x >> 3) << 2) | ((y >> 3) << 1) | (z >> 3);
+                const uint32_t off = ((x & 7) << 6) | ((y & 7) << 3) | (z & 7);
+                float f;
+                if (b == 0) f = float(leaf->getValue(off));
+                else if (nb[b].leaf >= 0) f = float(mAccel.firstLeaf[nb[b].leaf].getValue(off));
+                else f = nb[b].tile;
+                v[i] = double(f) * mInvVs;
+            }
             return;
         }
         gather<2>(c, v); // same corner order: (dx << 2) | (dy << 1) | dz
