@@ -46,6 +46,7 @@ struct Accel {
     virtual ~Accel() = default;
     /// The object's start-depth raster (start_depth.h); false if there is none.
     virtual bool startDepths(const Camera& cam, bool threaded, std::vector<float>& out) const = 0;
+    virtual size_t startBoxCount() const = 0;
 };
 
 template <typename BuildT>
@@ -53,6 +54,7 @@ struct AccelT final : Accel {
     const nanovdb::NanoGrid<BuildT>& grid;
     detail::MarchAccel<BuildT> a;
     AccelT(const nanovdb::NanoGrid<BuildT>& g, bool threaded) : grid(g), a(g, threaded) {}
+    size_t startBoxCount() const override { return a.startBoxes.size(); }
     bool startDepths(const Camera& cam, bool threaded, std::vector<float>& out) const override {
         if (!a.startBoxesValid) return false;
         auto box = [&](size_t i) {
@@ -576,7 +578,8 @@ std::array<float, 4> debugPixel(const std::vector<RenderObject>& objects, const 
     log << "pixel " << x << "," << y << " ray origin " << ray.origin << " direction " << ray.dir << "\n";
     for (size_t k = 0; k < objects.size(); ++k)
         log << "object " << objects[k].name << " start depth "
-            << (starts[k] ? std::to_string(starts[k][pixel]) : std::string("(no prepass)")) << "\n";
+            << (starts[k] ? std::to_string(starts[k][pixel]) : std::string("(no prepass)")) << " ("
+            << accels[k]->startBoxCount() << " start boxes)\n";
     SampleInfo info;
     const auto c = traceSample(ctx, tracers, st, nullptr, ray, info, &log, starts.data(), pixel);
     log << "rgba " << c[0] << " " << c[1] << " " << c[2] << " " << c[3] << "\n";
