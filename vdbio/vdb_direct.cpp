@@ -202,7 +202,9 @@ void decodeValues(const ValueRecord& r, float* dst, uint32_t count, const uint8_
     const bool direct = !half && r.storedCount == count;
     if (scratch.size() < rawBytes) scratch.resize(rawBytes);
     uint8_t* raw = direct ? reinterpret_cast<uint8_t*>(dst) : scratch.data();
-    if (!r.compressedChunk) {
+    if (rawBytes == 0) {
+        // Nothing stored (every value inactive): the metadata's inactive values fill it below.
+    } else if (!r.compressedChunk) {
         std::memcpy(raw, r.data, rawBytes);
     } else if (compression & kBlosc) {
         size_t nbytes = 0, cbytes = 0, blocksize = 0;
