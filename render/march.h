@@ -342,9 +342,7 @@ struct MarchAccel {
     /// nbOut: if not null, the 7 neighbours found (indices from firstLeaf).
     static void blockSigns(const AccT& acc, const nanovdb::Coord& org, const LeafT* leaf, float tile, uint16_t rows[9][9],
                            const LeafT* firstLeafPtr = nullptr, Neighbour* nbOut = nullptr) {
-        for (int x = 0; x < 9; ++x)
-            for (int y = 0; y < 9; ++y) rows[x][y] = 0;
-        for (int x = 0; x < 8; ++x)
+        for (int x = 0; x < 8; ++x) // every one of the 81 rows is assigned once below
             for (int y = 0; y < 8; ++y) {
                 uint16_t r = 0;
                 if (leaf) {
@@ -541,21 +539,22 @@ public:
 
     const GridT& grid() const { return mGrid; }
 
-    /// The leaf holding ijk, or null (the accessor caches each tree level).
-    const LeafT* leafAt(const nanovdb::Coord& ijk) const { return mAcc.probeLeaf(ijk); }
-
     /// Stored distance at a voxel, in voxels.
     double value(const nanovdb::Coord& c) const { return double(mAcc.getValue(c)) * mInvVs; }
 
     /// The 8 cell corners from c to c + (1,1,1), in voxels.
-    void fetchCell(const nanovdb::Coord& c, double v[8]) const { fetchCell(c, leafAt(c), v); }
+    void fetchCell(const nanovdb::Coord& c, double v[8]) const { fetchCell(c, mAcc.probeLeaf(c), v); }
 
     /// Trilinearly interpolated distance (voxels) at an index-space point.
     double sample(const Vec3d& p) const {
-        const double fx = ifloor(p[0]), fy = ifloor(p[1]), fz = ifloor(p[2]);
-        double c[8];
-        fetchCell(nanovdb::Coord(int(fx), int(fy), int(fz)), c);
-        return trilinear(c, p[0] - fx, p[1] - fy, p[2] - fz);
+        const nanovdb::Coord c(ifloor(p[0]), ifloor(p[1]), ifloor(p[2]));
+        return sample(p, c, mAcc.probeLeaf(c));
+    }
+    /// The same with p's cell c and its leaf (or null) already known.
+    double sample(const Vec3d& p, const nanovdb::Coord& c, const LeafT* leaf) const {
+        double v[8];
+        fetchCell(c, leaf, v);
+        return trilinear(v, p[0] - c[0], p[1] - c[1], p[2] - c[2]);
     }
 
     /// The N^3 lattice values from base to base + (N-1), in voxels, out[(x * N + y) * N + z]:
@@ -563,50 +562,6 @@ public:
     template <int N>
     void gather(const nanovdb::Coord& base, double* out) const {
         static_assert(N >= 1 && N <= 8, "a block spans at most 2 leaves per axis");
-        if constexpr (std::is_same_v<BuildT, float>) {
-            // Float leaves are plain arrays: per block slot a pointer and an index mask
-            // (511 for a leaf; 0 for a tile, whose one value sits in tileValue), per axis
-            // a table of slot bits and offsets, then one branch-free read per value.
-            const float* ptr[8];
-            uint32_t msk[8];
-            float tileValue[8];
-            const nanovdb::Coord lo = base & ~int(LeafT::MASK);
-            const nanovdb::Coord last = base.offsetBy(N - 1, N - 1, N - 1);
-            const int nx = (last[0] & ~int(LeafT::MASK)) != lo[0], ny = (last[1] & ~int(LeafT::MASK)) != lo[1],
-                      nz = (last[2] & ~int(LeafT::MASK)) != lo[2];
-            for (int i = 0; i <= nx; ++i)
-                for (int j = 0; j <= ny; ++j)
-                    for (int k = 0; k <= nz; ++k) {
-                        const int sl = (i << 2) | (j << 1) | k;
-                        const nanovdb::Coord q = lo.offsetBy(8 * i, 8 * j, 8 * k);
-                        const LeafT* l = leafAt(q);
-                        if (l) {
-                            ptr[sl] = l->data()->mValues;
-                            msk[sl] = 511u;
-                        } else {
-                            tileValue[sl] = mAcc.getValue(q);
-                            ptr[sl] = &tileValue[sl];
-                            msk[sl] = 0u;
-                        }
-                    }
-            uint32_t sx[N], sy[N], sz[N], ox[N], oy[N], oz[N];
-            for (int e = 0; e < N; ++e) {
-                const int gx = base[0] + e, gy = base[1] + e, gz = base[2] + e;
-                sx[e] = uint32_t((gx & ~int(LeafT::MASK)) != lo[0]) << 2;
-                sy[e] = uint32_t((gy & ~int(LeafT::MASK)) != lo[1]) << 1;
-                sz[e] = uint32_t((gz & ~int(LeafT::MASK)) != lo[2]);
-                ox[e] = uint32_t(gx & 7) << 6;
-                oy[e] = uint32_t(gy & 7) << 3;
-                oz[e] = uint32_t(gz & 7);
-            }
-            for (int x = 0; x < N; ++x)
-                for (int y = 0; y < N; ++y)
-                    for (int z = 0; z < N; ++z) {
-                        const uint32_t sl = sx[x] | sy[y] | sz[z];
-                        out[(x * N + y) * N + z] = double(ptr[sl][(ox[x] + oy[y] + oz[z]) & msk[sl]]) * mInvVs;
-                    }
-            return;
-        }
         const LeafT* leaves[2][2][2];
         double tiles[2][2][2];
         const nanovdb::Coord lo = base & ~int(LeafT::MASK);
@@ -617,7 +572,7 @@ public:
             for (int j = 0; j <= ny; ++j)
                 for (int k = 0; k <= nz; ++k) {
                     const nanovdb::Coord q = lo.offsetBy(8 * i, 8 * j, 8 * k);
-                    leaves[i][j][k] = leafAt(q);
+                    leaves[i][j][k] = mAcc.probeLeaf(q);
                     tiles[i][j][k] = leaves[i][j][k] ? 0.0 : double(mAcc.getValue(q)) * mInvVs;
                 }
         for (int x = 0; x < N; ++x) {
@@ -651,7 +606,7 @@ public:
                     for (int z = 1; z < 3; ++z) put(x, y, z);
         };
         const bool oneLeaf = unsigned((c[0] & 7) - 1) <= 4u && unsigned((c[1] & 7) - 1) <= 4u && unsigned((c[2] & 7) - 1) <= 4u;
-        const LeafT* leaf = oneLeaf ? leafAt(c) : nullptr;
+        const LeafT* leaf = oneLeaf ? mAcc.probeLeaf(c) : nullptr;
         if (leaf) { // the block lies in one leaf: direct reads
             const uint32_t o = LeafT::CoordToOffset(base);
             each([&](int x, int y, int z) { out[16 * x + 4 * y + z] = double(leaf->getValue(o + uint32_t(x * 64 + y * 8 + z))) * mInvVs; });
@@ -677,7 +632,7 @@ public:
                 const int i = (b >> 2) & 1, j = (b >> 1) & 1, k = b & 1;
                 if ((i && !sx[3]) || (j && !sy[3]) || (k && !sz[3])) continue; // block not reached
                 const nanovdb::Coord q = lo.offsetBy(8 * i, 8 * j, 8 * k);
-                const LeafT* l = leafAt(q);
+                const LeafT* l = mAcc.probeLeaf(q);
                 if (l) {
                     ptr[b] = l->data()->mValues;
                     msk[b] = 511u;
@@ -703,14 +658,8 @@ public:
         RayState r{o, d, InvDir(d), 1.0 / d.length(), 0, 0, log};
         const Vec3d p0 = o + d * t0;
         const nanovdb::Coord c0(ifloor(p0[0]), ifloor(p0[1]), ifloor(p0[2]));
-        const LeafT* leaf0 = leafAt(c0);
-        if (startSign != 0) {
-            r.s0 = startSign;
-        } else {
-            double v[8];
-            fetchCell(c0, leaf0, v);
-            r.s0 = signOf(trilinear(v, p0[0] - c0[0], p0[1] - c0[1], p0[2] - c0[2]));
-        }
+        const LeafT* leaf0 = mAcc.probeLeaf(c0);
+        r.s0 = startSign != 0 ? startSign : signOf(sample(p0, c0, leaf0));
         const double nudge = kFaceNudgeVoxels * r.perVoxel;
         const auto& root = mGrid.tree().root();
         double t = t0;
@@ -896,6 +845,21 @@ private:
         return std::sqrt(b * b + inside) - b - kStepMarginVoxels;
     }
 
+    /// safeStep() from the voxel of `leaf` (origin org) nearest p, clamped into the
+    /// leaf (any lattice point gives a valid bound; clamping keeps rays that enter
+    /// through a face stepping). Logs steps of at least kMinSphereStepVoxels.
+    double leafStep(const RayState& r, const LeafT* leaf, const nanovdb::Coord& org, const Vec3d& p, double t,
+                    const char* tag) const {
+        auto near = [&](int a) { return std::max(org[a], std::min(org[a] + 7, ifloor(p[a] + 0.5))); };
+        const nanovdb::Coord v(near(0), near(1), near(2));
+        const double dv = double(leaf->getValue(v)) * mInvVs;
+        const double st = safeStep(r, dv, p - Vec3d(v[0], v[1], v[2]));
+        if (r.log && st >= kMinSphereStepVoxels)
+            *r.log << "  " << tag << " t=" << t << " voxel " << v[0] << "," << v[1] << "," << v[2] << " d=" << dv
+                   << " vox -> +" << st << " vox\n";
+        return st;
+    }
+
     enum class Near { Hit, Miss, Continue };
 
     /// The walk next to the surface (a start-depth raster puts most rays there):
@@ -910,19 +874,14 @@ private:
         if (!leaf) return Near::Continue;
         for (int k = 0; k < kNearCells; ++k) { // distance steps
             const nanovdb::Coord org = c & ~int(LeafT::MASK);
-            auto near = [&](int a) { return std::max(org[a], std::min(org[a] + 7, ifloor(p[a] + 0.5))); };
-            const nanovdb::Coord v(near(0), near(1), near(2));
-            const double dv = double(leaf->getValue(v)) * mInvVs;
-            const double st = safeStep(r, dv, p - Vec3d(v[0], v[1], v[2]));
+            const double st = leafStep(r, leaf, org, p, t, "near step");
             if (st < kMinSphereStepVoxels) break;
-            if (r.log) *r.log << "  near step t=" << t << " voxel " << v[0] << "," << v[1] << "," << v[2] << " d=" << dv
-                              << " vox -> +" << st << " vox\n";
             t += st * r.perVoxel;
             if (t > t1) return Near::Miss;
             p = r.o + r.d * t;
             const nanovdb::Coord cn(ifloor(p[0]), ifloor(p[1]), ifloor(p[2]));
             if ((cn & ~int(LeafT::MASK)) != org) {
-                leaf = leafAt(cn);
+                leaf = mAcc.probeLeaf(cn);
                 if (!leaf) return Near::Continue;
             }
             c = cn;
@@ -950,7 +909,7 @@ private:
             c[a] += step[a];
             tMax[a] = (c[a] + (step[a] > 0) - r.o[a]) * r.id.inv[a];
             if ((c[a] & int(LeafT::MASK)) == (step[a] > 0 ? 0 : int(LeafT::MASK))) { // into the next leaf
-                leaf = leafAt(c);
+                leaf = mAcc.probeLeaf(c);
                 if (!leaf) {
                     t += nudge;
                     return Near::Continue;
@@ -1052,16 +1011,8 @@ private:
         if (leaf) {
             // Distance steps while the nearest voxel is in this leaf and far enough.
             for (;;) {
-                const Vec3d p = r.o + r.d * t;
-                // The nearest voxel of this leaf (any lattice point gives a valid bound;
-                // clamping keeps rays that enter through a face stepping).
-                auto near = [&](int a) { return std::max(org[a], std::min(org[a] + 7, ifloor(p[a] + 0.5))); };
-                const nanovdb::Coord v(near(0), near(1), near(2));
-                const double dv = double(leaf->getValue(v)) * mInvVs;
-                const double st = safeStep(r, dv, p - Vec3d(v[0], v[1], v[2]));
+                const double st = leafStep(r, leaf, org, r.o + r.d * t, t, "step ");
                 if (st < kMinSphereStepVoxels) break;
-                if (r.log) *r.log << "  step  t=" << t << " voxel " << v[0] << "," << v[1] << "," << v[2] << " d=" << dv
-                                  << " vox -> +" << st << " vox\n";
                 t += st * r.perVoxel;
                 if (t >= tB) return false;
             }
