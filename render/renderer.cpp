@@ -381,6 +381,28 @@ Accels makeAccels(const std::vector<RenderObject>& objects, bool threaded) {
     return a;
 }
 
+/// Per object the start-depth raster (start_depth.h), where the settings ask for it
+/// and its cost is within bounds.
+struct StartRasters {
+    std::vector<std::vector<float>> data;
+    std::vector<const float*> ptr; ///< per object: data, or null
+    bool any = false;
+    /// What traceSample() takes: null when no object has a raster.
+    const float* const* get() const { return any ? ptr.data() : nullptr; }
+};
+
+StartRasters makeStartRasters(const Accels& accels, const Camera& camera, const RenderSettings& s) {
+    StartRasters r;
+    r.data.resize(accels.size());
+    r.ptr.assign(accels.size(), nullptr);
+    for (size_t k = 0; k < accels.size(); ++k)
+        if (s.startRaster && accels[k]->startDepths(camera, s.threaded, r.data[k])) {
+            r.ptr[k] = r.data[k].data();
+            r.any = true;
+        }
+    return r;
+}
+
 std::vector<std::unique_ptr<Tracer>> makeTracers(const std::vector<RenderObject>& objects, const Accels& accels) {
     std::vector<std::unique_ptr<Tracer>> t;
     for (size_t k = 0; k < objects.size(); ++k) t.push_back(makeTracer(objects[k], *accels[k]));
@@ -473,14 +495,7 @@ RenderResult render(const std::vector<RenderObject>& objects, const Camera& came
     const int progressEvery = std::max(1, nTiles / 200);
 
     const Accels accels = makeAccels(objects, s.threaded);
-    std::vector<std::vector<float>> startRaster(objects.size());
-    std::vector<const float*> starts(objects.size(), nullptr);
-    bool anyStart = false;
-    for (size_t k = 0; k < objects.size(); ++k)
-        if (s.startRaster && accels[k]->startDepths(camera, s.threaded, startRaster[k])) {
-            starts[k] = startRaster[k].data();
-            anyStart = true;
-        }
+    const StartRasters starts = makeStartRasters(accels, camera, s);
     const double tanHalf = camera.tanHalfFov();
     const double invSamples = 1.0 / s.samples;
     auto renderTiles = [&](int first, int last) {
@@ -502,7 +517,7 @@ RenderResult render(const std::vector<RenderObject>& objects, const Camera& came
                         }
                         SampleInfo info;
                         const auto c = traceSample(ctx, tracers, st, &acc, camera.ray(px, py, tanHalf), info, nullptr,
-                                                   anyStart ? starts.data() : nullptr, startRasterIndex(W, x, y));
+                                                   starts.get(), startRasterIndex(W, x, y));
                         for (int i = 0; i < 4; ++i) sum[i] += c[i];
                         if (k == 0) first = info;
                     }
@@ -568,20 +583,17 @@ std::array<float, 4> debugPixel(const std::vector<RenderObject>& objects, const 
     Context ctx{objects, camera, s, s.lights.empty() ? defaultLights(camera) : s.lights};
     const Accels accels = makeAccels(objects, s.threaded);
     const auto tracers = makeTracers(objects, accels);
-    std::vector<std::vector<float>> startRaster(objects.size());
-    std::vector<const float*> starts(objects.size(), nullptr);
-    for (size_t k = 0; k < objects.size(); ++k)
-        if (s.startRaster && accels[k]->startDepths(camera, s.threaded, startRaster[k])) starts[k] = startRaster[k].data();
+    const StartRasters starts = makeStartRasters(accels, camera, s);
     std::vector<ObjRay> st(objects.size());
     const Ray ray = camera.ray(x + 0.5, y + 0.5);
     const size_t pixel = startRasterIndex(camera.width, x, y);
     log << "pixel " << x << "," << y << " ray origin " << ray.origin << " direction " << ray.dir << "\n";
     for (size_t k = 0; k < objects.size(); ++k)
         log << "object " << objects[k].name << " start depth "
-            << (starts[k] ? std::to_string(starts[k][pixel]) : std::string("(no prepass)")) << " ("
+            << (starts.ptr[k] ? std::to_string(starts.ptr[k][pixel]) : std::string("(no prepass)")) << " ("
             << accels[k]->startBoxCount() << " start boxes)\n";
     SampleInfo info;
-    const auto c = traceSample(ctx, tracers, st, nullptr, ray, info, &log, starts.data(), pixel);
+    const auto c = traceSample(ctx, tracers, st, nullptr, ray, info, &log, starts.get(), pixel);
     log << "rgba " << c[0] << " " << c[1] << " " << c[2] << " " << c[3] << "\n";
     return {float(c[0]), float(c[1]), float(c[2]), float(c[3])};
 }
