@@ -108,6 +108,17 @@ std::vector<RenderObject> loadGridFile(const RenderArgs& a, const SceneObject& p
     };
     Encoding vdbEncoding = a.build.encoding ? *a.build.encoding : Encoding::Float;
     if (vdbEncoding == Encoding::Half) vdbEncoding = Encoding::Float;
+    // Which grids are rendered: every level set, or the one --grid names.
+    auto wanted = [&](const std::string& name, bool levelSet) { return a.grid.empty() ? levelSet : name == a.grid; };
+    auto requireUniform = [&](bool uniform, const std::string& name) {
+        if (!uniform)
+            throw UserError(a.input.string() + ": grid \"" + name + "\" has non-uniform voxels; dmap renders uniform voxels only");
+    };
+    auto add = [&](NanoHandle h, const std::string& name) {
+        SceneObject so = proto;
+        so.name = name;
+        out.push_back(prepareObject(std::move(h), so));
+    };
     // Float .vdb (the default): decoded straight into NanoVDB by the direct reader
     // (vdbio/vdb_direct.h), so "read" holds it all and "to_nano" is 0. fp16/fp8 and
     // files the direct reader does not handle take OpenVDB's reader + toNano.
@@ -116,30 +127,19 @@ std::vector<RenderObject> loadGridFile(const RenderArgs& a, const SceneObject& p
     if (direct) {
         for (auto& g : *direct) {
             note(g.name, g.valueType, g.gridClass);
-            if (!g.nano) continue;
-            if (a.grid.empty() ? g.gridClass != openvdb::GridBase::gridClassToString(openvdb::GRID_LEVEL_SET)
-                               : g.name != a.grid)
+            if (!g.nano || !wanted(g.name, g.gridClass == openvdb::GridBase::gridClassToString(openvdb::GRID_LEVEL_SET)))
                 continue;
-            if (!g.uniformVoxels)
-                throw UserError(a.input.string() + ": grid \"" + g.name + "\" has non-uniform voxels; dmap renders uniform voxels only");
-            SceneObject so = proto;
-            so.name = g.name;
-            out.push_back(prepareObject(std::move(*g.nano), so));
+            requireUniform(g.uniformVoxels, g.name);
+            add(std::move(*g.nano), g.name);
         }
     } else if (gridFileKind(a.input) == GridFileKind::Vdb) {
         for (const auto& g : readVdb(a.input)) {
             auto fg = openvdb::gridPtrCast<openvdb::FloatGrid>(g);
             note(g->getName(), g->valueType(), openvdb::GridBase::gridClassToString(g->getGridClass()));
-            if (!fg) continue;
-            if (a.grid.empty() ? fg->getGridClass() != openvdb::GRID_LEVEL_SET : fg->getName() != a.grid) continue;
-            if (!fg->hasUniformVoxels())
-                throw UserError(a.input.string() + ": grid \"" + fg->getName() + "\" has non-uniform voxels; dmap renders uniform voxels only");
-            Encoding e = a.build.encoding ? *a.build.encoding : Encoding::Float;
-            if (e == Encoding::Half) e = Encoding::Float;
-            SceneObject so = proto;
-            so.name = fg->getName();
+            if (!fg || !wanted(fg->getName(), fg->getGridClass() == openvdb::GRID_LEVEL_SET)) continue;
+            requireUniform(fg->hasUniformVoxels(), fg->getName());
             const auto tc = Clock::now();
-            out.push_back(prepareObject(toNano(*fg, e, NanoUse::Render), so));
+            add(toNano(*fg, vdbEncoding, NanoUse::Render), fg->getName());
             convertSeconds += since(tc);
         }
     } else {
@@ -149,11 +149,8 @@ std::vector<RenderObject> loadGridFile(const RenderArgs& a, const SceneObject& p
             note(name, nanovdb::toStr(m->gridType()), nanovdb::toStr(m->gridClass()));
             const bool floaty = m->gridType() == nanovdb::GridType::Float || m->gridType() == nanovdb::GridType::Fp16 ||
                                 m->gridType() == nanovdb::GridType::Fp8;
-            if (!floaty) continue;
-            if (a.grid.empty() ? m->gridClass() != nanovdb::GridClass::LevelSet : name != a.grid) continue;
-            SceneObject so = proto;
-            so.name = name;
-            out.push_back(prepareObject(std::move(h), so));
+            if (!floaty || !wanted(name, m->gridClass() == nanovdb::GridClass::LevelSet)) continue;
+            add(std::move(h), name);
         }
     }
     stages.emplace_back("read", since(t0) - convertSeconds);
@@ -223,15 +220,16 @@ bool tuneMallocInProcess() {
 
 void reexecWithHugePages(int argc, char** argv) {
     if (std::getenv("GLIBC_TUNABLES")) return; // the user's choice, or already restarted
-    bool heavy = false;
-    for (int i = 1; i < argc; ++i) heavy |= std::strcmp(argv[i], "render") == 0 || std::strcmp(argv[i], "convert") == 0;
-    if (!heavy) return;
+    bool render = false, convert = false;
+    for (int i = 1; i < argc; ++i) {
+        render |= std::strcmp(argv[i], "render") == 0;
+        convert |= std::strcmp(argv[i], "convert") == 0;
+    }
+    if (!render && !convert) return;
     // render allocates its big buffers in the main thread (the NanoVDB buffer asks
     // for huge pages itself): tuning in place saves the restart (hyperfine: 788 vs
     // 834 ms on the benchmark sphere). convert's mesh and mask engines allocate in
     // worker threads, whose arenas only the tunables reach: restart.
-    bool render = false;
-    for (int i = 1; i < argc; ++i) render |= std::strcmp(argv[i], "render") == 0;
     if (render && tuneMallocInProcess()) return;
     if (setenv("GLIBC_TUNABLES", kMallocTunables, 1) != 0) return;
     execv("/proc/self/exe", argv); // returns only on failure: carry on without
