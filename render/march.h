@@ -557,10 +557,23 @@ public:
         return trilinear(v, p[0] - c[0], p[1] - c[1], p[2] - c[2]);
     }
 
-    /// The N^3 lattice values from base to base + (N-1), in voxels, out[(x * N + y) * N + z]:
-    /// one tree lookup per leaf the block touches (at most 8), then direct reads.
+    /// Sign of the trilinear field at p in cell c (leaf: its leaf, or null): in a
+    /// leaf cell whose corners share one sign (its bit clear in that sign's cell
+    /// mask) the lower corner's sign, without the 8-corner sample.
+    int signAt(const Vec3d& p, const nanovdb::Coord& c, const LeafT* leaf) const {
+        if (leaf) {
+            const uint32_t n = LeafT::CoordToOffset(c);
+            const int s = signOf(double(leaf->getValue(n)));
+            if (!((mAccel.cells(leaf, s)[n >> 6] >> (n & 63)) & 1)) return s;
+        }
+        return signOf(sample(p, c, leaf));
+    }
+
+    /// The N^3 lattice values from base to base + (N-1) times scale (mInvVs: voxels),
+    /// out[(x * N + y) * N + z]: one tree lookup per leaf the block touches (at most
+    /// 8), then direct reads.
     template <int N>
-    void gather(const nanovdb::Coord& base, double* out) const {
+    void gather(const nanovdb::Coord& base, double* out, double scale) const {
         static_assert(N >= 1 && N <= 8, "a block spans at most 2 leaves per axis");
         const LeafT* leaves[2][2][2];
         double tiles[2][2][2];
@@ -573,7 +586,7 @@ public:
                 for (int k = 0; k <= nz; ++k) {
                     const nanovdb::Coord q = lo.offsetBy(8 * i, 8 * j, 8 * k);
                     leaves[i][j][k] = mAcc.probeLeaf(q);
-                    tiles[i][j][k] = leaves[i][j][k] ? 0.0 : double(mAcc.getValue(q)) * mInvVs;
+                    tiles[i][j][k] = leaves[i][j][k] ? 0.0 : double(mAcc.getValue(q)) * scale;
                 }
         for (int x = 0; x < N; ++x) {
             const int gx = base[0] + x, i = (gx & ~int(LeafT::MASK)) != lo[0];
@@ -583,71 +596,62 @@ public:
                     const int gz = base[2] + z, k = (gz & ~int(LeafT::MASK)) != lo[2];
                     const LeafT* l = leaves[i][j][k];
                     out[(x * N + y) * N + z] =
-                        l ? double(l->getValue(uint32_t(((gx & 7) << 6) | ((gy & 7) << 3) | (gz & 7)))) * mInvVs : tiles[i][j][k];
+                        l ? double(l->getValue(uint32_t(((gx & 7) << 6) | ((gy & 7) << 3) | (gz & 7)))) * scale : tiles[i][j][k];
                 }
             }
         }
     }
 
-    /// The 32 lattice values the 7-sample stencil at cell c reads: the 4x4x4 block from
-    /// c - 1 with at most one coordinate on the block's rim, into out[16 x + 4 y + z]
-    /// (the 2x2 core columns along z, then the x and y rims).
+    /// The lattice values the 7-sample stencil at cell c reads, in stored units (not
+    /// voxels), into out[16 x + 4 y + z] for the 4x4x4 block from c - 1: the 12 rows
+    /// along z with (x, y) in the 2x2 core or on its x and y rims (the 32 values the
+    /// stencil reads, and the rows' other 16). The block lies in the leaf holding
+    /// c - 1 and that leaf's + side neighbours (MarchAccel::neighbours): one tree
+    /// lookup at most; float rows inside one leaf are 4-float loads.
     void gatherStencil(const nanovdb::Coord& c, double* out) const {
+        static constexpr int kRows[12][2] = {{1, 1}, {1, 2}, {2, 1}, {2, 2}, {0, 1}, {0, 2},
+                                             {3, 1}, {3, 2}, {1, 0}, {2, 0}, {1, 3}, {2, 3}};
         const nanovdb::Coord base = c.offsetBy(-1, -1, -1);
-        auto each = [](auto&& put) {
-            for (int x = 1; x < 3; ++x)
-                for (int y = 1; y < 3; ++y)
-                    for (int z = 0; z < 4; ++z) put(x, y, z);
-            for (int x = 0; x < 4; x += 3)
-                for (int y = 1; y < 3; ++y)
-                    for (int z = 1; z < 3; ++z) put(x, y, z);
-            for (int x = 1; x < 3; ++x)
-                for (int y = 0; y < 4; y += 3)
-                    for (int z = 1; z < 3; ++z) put(x, y, z);
-        };
-        const bool oneLeaf = unsigned((c[0] & 7) - 1) <= 4u && unsigned((c[1] & 7) - 1) <= 4u && unsigned((c[2] & 7) - 1) <= 4u;
-        const LeafT* leaf = oneLeaf ? mAcc.probeLeaf(c) : nullptr;
-        if (leaf) { // the block lies in one leaf: direct reads
-            const uint32_t o = LeafT::CoordToOffset(base);
-            each([&](int x, int y, int z) { out[16 * x + 4 * y + z] = double(leaf->getValue(o + uint32_t(x * 64 + y * 8 + z))) * mInvVs; });
+        const LeafT* leaf = mAcc.probeLeaf(base);
+        if (!leaf) { // c - 1 in a tile: a lookup per leaf the block touches
+            gather<4>(base, out, 1.0);
             return;
         }
-        if constexpr (std::is_same_v<BuildT, float>) {
-            const float* ptr[8];
-            uint32_t msk[8];
-            float tileValue[8];
-            const nanovdb::Coord lo = base & ~int(LeafT::MASK);
-            uint32_t sx[4], sy[4], sz[4], ox[4], oy[4], oz[4];
-            for (int e = 0; e < 4; ++e) {
-                const uint32_t gx = uint32_t(base[0] & 7) + uint32_t(e), gy = uint32_t(base[1] & 7) + uint32_t(e),
-                               gz = uint32_t(base[2] & 7) + uint32_t(e);
-                sx[e] = (gx >> 3) << 2;
-                sy[e] = (gy >> 3) << 1;
-                sz[e] = gz >> 3;
-                ox[e] = (gx & 7) << 6;
-                oy[e] = (gy & 7) << 3;
-                oz[e] = gz & 7;
+        const uint32_t bx = uint32_t(base[0] & 7), by = uint32_t(base[1] & 7), bz = uint32_t(base[2] & 7);
+        const LeafT* leaves[8] = {leaf};
+        float tiles[8][8]; // a tile neighbour's value, as a row any z offset can read
+        if (bx > 4u || by > 4u || bz > 4u) {
+            const auto* nb = mAccel.neighbours(leaf);
+            for (int b = 1; b < 8; ++b) {
+                leaves[b] = nb[b].leaf >= 0 ? mAccel.firstLeaf + nb[b].leaf : nullptr;
+                if (!leaves[b]) std::fill(tiles[b], tiles[b] + 8, nb[b].tile);
             }
-            for (int b = 0; b < 8; ++b) {
-                const int i = (b >> 2) & 1, j = (b >> 1) & 1, k = b & 1;
-                if ((i && !sx[3]) || (j && !sy[3]) || (k && !sz[3])) continue; // block not reached
-                const nanovdb::Coord q = lo.offsetBy(8 * i, 8 * j, 8 * k);
-                const LeafT* l = mAcc.probeLeaf(q);
-                if (l) {
-                    ptr[b] = l->data()->mValues;
-                    msk[b] = 511u;
-                } else {
-                    tileValue[b] = mAcc.getValue(q);
-                    ptr[b] = &tileValue[b];
-                    msk[b] = 0u;
+        }
+        for (const auto& xy : kRows) {
+            const uint32_t gx = bx + uint32_t(xy[0]), gy = by + uint32_t(xy[1]);
+            const uint32_t bxy = ((gx >> 3) << 2) | ((gy >> 3) << 1), oxy = ((gx & 7) << 6) | ((gy & 7) << 3);
+            double* o = out + 16 * xy[0] + 4 * xy[1];
+            if constexpr (std::is_same_v<BuildT, float>) {
+                auto row = [&](uint32_t b) { return leaves[b] ? leaves[b]->data()->mValues + oxy : tiles[b]; };
+                const float* q0 = row(bxy);
+                if (bz <= 4u) {
+#if defined(__SSE2__)
+                    const __m128 v = _mm_loadu_ps(q0 + bz);
+                    _mm_storeu_pd(o, _mm_cvtps_pd(v));
+                    _mm_storeu_pd(o + 2, _mm_cvtps_pd(_mm_movehl_ps(v, v)));
+#else
+                    for (uint32_t e = 0; e < 4; ++e) o[e] = double(q0[bz + e]);
+#endif
+                } else { // the row crosses into the +z neighbour
+                    const float* q1 = row(bxy | 1);
+                    for (uint32_t e = 0; e < 4; ++e) o[e] = double(bz + e < 8 ? q0[bz + e] : q1[bz + e - 8]);
+                }
+            } else {
+                for (uint32_t e = 0; e < 4; ++e) {
+                    const uint32_t z = bz + e, b = bxy | (z >> 3);
+                    o[e] = leaves[b] ? double(leaves[b]->getValue(oxy + (z & 7))) : double(tiles[b][0]);
                 }
             }
-            each([&](int x, int y, int z) {
-                const uint32_t b = sx[x] | sy[y] | sz[z];
-                out[16 * x + 4 * y + z] = double(ptr[b][(ox[x] + oy[y] + oz[z]) & msk[b]]) * mInvVs;
-            });
-        } else {
-            gather<4>(base, out);
         }
     }
 
@@ -659,7 +663,7 @@ public:
         const Vec3d p0 = o + d * t0;
         const nanovdb::Coord c0(ifloor(p0[0]), ifloor(p0[1]), ifloor(p0[2]));
         const LeafT* leaf0 = mAcc.probeLeaf(c0);
-        r.s0 = startSign != 0 ? startSign : signOf(sample(p0, c0, leaf0));
+        r.s0 = startSign != 0 ? startSign : signAt(p0, c0, leaf0);
         const double nudge = kFaceNudgeVoxels * r.perVoxel;
         const auto& root = mGrid.tree().root();
         double t = t0;
@@ -741,10 +745,10 @@ public:
             for (int i = 0; i < 8; ++i) sum += w[i] * b[kCorner[i]];
             return sum;
         };
-        f0 = tri(0);
-        fm[0] = tri(-16); fp[0] = tri(16);
-        fm[1] = tri(-4); fp[1] = tri(4);
-        fm[2] = tri(-1); fp[2] = tri(1);
+        f0 = tri(0) * mInvVs;
+        fm[0] = tri(-16) * mInvVs; fp[0] = tri(16) * mInvVs;
+        fm[1] = tri(-4) * mInvVs; fp[1] = tri(4) * mInvVs;
+        fm[2] = tri(-1) * mInvVs; fp[2] = tri(1) * mInvVs;
     }
 
 private:
@@ -784,7 +788,7 @@ private:
             }
             return;
         }
-        gather<2>(c, v); // same corner order: (dx << 2) | (dy << 1) | dz
+        gather<2>(c, v, mInvVs); // same corner order: (dx << 2) | (dy << 1) | dz
     }
 
     /// Sign test, then the zero of the cubic, in the cell at c entered at t and left at te.

@@ -96,9 +96,8 @@ struct TracerT final : Tracer {
             lastWorldOrigin = ray.origin;
             lastIndexOrigin = Vec3d(oi[0], oi[1], oi[2]);
         }
-        const auto di = g.worldToIndexDir(nanovdb::Vec3d(ray.dir[0], ray.dir[1], ray.dir[2]));
         o = lastIndexOrigin;
-        d = Vec3d(di[0], di[1], di[2]);
+        d = mul(ray.dir, false); // worldToIndexDir, without NanoVDB's fma() library calls
         t0 = 0.0;
         t1 = std::numeric_limits<double>::infinity();
         for (int a = 0; a < 3; ++a) { // slabs, one division per axis (+-0 components never divide)
@@ -120,9 +119,15 @@ struct TracerT final : Tracer {
         return m.march(o, d, t0, t1, sign, hit, log);
     }
     void stencil(const Vec3d& p, double& f0, double fm[3], double fp[3]) const override { m.stencil(p, f0, fm, fp); }
-    Vec3d gradientToWorld(const Vec3d& g) const override {
-        const auto w = m.grid().indexToWorldGrad(nanovdb::Vec3d(g[0], g[1], g[2]));
-        return Vec3d(w[0], w[1], w[2]);
+    Vec3d gradientToWorld(const Vec3d& g) const override { return mul(g, true); } // indexToWorldGrad
+    /// The grid's inverse map matrix (or its transpose) times v: NanoVDB's
+    /// worldToIndexDir / indexToWorldGrad with plain multiply-adds (its fma() is a
+    /// library call without -mfma).
+    Vec3d mul(const Vec3d& v, bool transpose) const {
+        const double* M = m.grid().map().mInvMatD;
+        const int r = transpose ? 1 : 3, c = transpose ? 3 : 1; // element (i, j) at M[i * r + j * c]
+        return Vec3d(v[0] * M[0] + v[1] * M[c] + v[2] * M[2 * c], v[0] * M[r] + v[1] * M[r + c] + v[2] * M[r + 2 * c],
+                     v[0] * M[2 * r] + v[1] * M[2 * r + c] + v[2] * M[2 * r + 2 * c]);
     }
 };
 
@@ -239,7 +244,7 @@ Vec3d estimateGradient(const Tracer& tr, const RenderObject& obj, const Vec3d& p
 /// x^e for 0 < x <= 1: binary powering for whole exponents up to 1024 (the usual
 /// Phong shininess; a few multiplications instead of pow), pow otherwise.
 double specularPower(double x, double e) {
-    if (e >= 0.0 && e <= 1024.0 && e == std::floor(e)) {
+    if (e >= 0.0 && e <= 1024.0 && double(unsigned(e)) == e) { // no std::floor call
         unsigned n = unsigned(e);
         double r = 1.0;
         for (double b = x; n; n >>= 1, b *= b)
