@@ -48,6 +48,7 @@
 
 #include <algorithm>
 #include <cstdint>
+#include <cstring>
 #include <stdexcept>
 #include <type_traits>
 #if defined(__SSE2__)
@@ -627,13 +628,23 @@ public:
                 if (!leaves[b]) std::fill(tiles[b], tiles[b] + 8, nb[b].tile);
             }
         }
-        for (const auto& xy : kRows) {
-            const uint32_t gx = bx + uint32_t(xy[0]), gy = by + uint32_t(xy[1]);
-            const uint32_t bxy = ((gx >> 3) << 2) | ((gy >> 3) << 1), oxy = ((gx & 7) << 6) | ((gy & 7) << 3);
-            double* o = out + 16 * xy[0] + 4 * xy[1];
+        // Per axis offset e = 0..3 of the block: the leaf bit and the offset in the leaf.
+        uint32_t sx[4], sy[4], ox[4], oy[4], sz[4], oz[4];
+        for (uint32_t e = 0; e < 4; ++e) {
+            sx[e] = ((bx + e) >> 3) << 2;
+            sy[e] = ((by + e) >> 3) << 1;
+            sz[e] = (bz + e) >> 3;
+            ox[e] = ((bx + e) & 7) << 6;
+            oy[e] = ((by + e) & 7) << 3;
+            oz[e] = (bz + e) & 7;
+        }
+#pragma GCC unroll 12
+        for (int r = 0; r < 12; ++r) {
+            const int x = kRows[r][0], y = kRows[r][1];
+            const uint32_t bxy = sx[x] | sy[y], oxy = ox[x] + oy[y];
+            double* o = out + 16 * x + 4 * y;
             if constexpr (std::is_same_v<BuildT, float>) {
-                auto row = [&](uint32_t b) { return leaves[b] ? leaves[b]->data()->mValues + oxy : tiles[b]; };
-                const float* q0 = row(bxy);
+                const float* q0 = leaves[bxy] ? leaves[bxy]->data()->mValues + oxy : tiles[bxy];
                 if (bz <= 4u) {
 #if defined(__SSE2__)
                     const __m128 v = _mm_loadu_ps(q0 + bz);
@@ -642,14 +653,18 @@ public:
 #else
                     for (uint32_t e = 0; e < 4; ++e) o[e] = double(q0[bz + e]);
 #endif
-                } else { // the row crosses into the +z neighbour
-                    const float* q1 = row(bxy | 1);
-                    for (uint32_t e = 0; e < 4; ++e) o[e] = double(bz + e < 8 ? q0[bz + e] : q1[bz + e - 8]);
+                } else { // the row crosses into the +z neighbour: z 4..7 here, 0..3 there
+                    const uint32_t b1 = bxy | 1;
+                    const float* q1 = leaves[b1] ? leaves[b1]->data()->mValues + oxy : tiles[b1];
+                    float w[8];
+                    std::memcpy(w, q0 + 4, 4 * sizeof(float));
+                    std::memcpy(w + 4, q1, 4 * sizeof(float));
+                    for (uint32_t e = 0; e < 4; ++e) o[e] = double(w[bz - 4 + e]);
                 }
             } else {
                 for (uint32_t e = 0; e < 4; ++e) {
-                    const uint32_t z = bz + e, b = bxy | (z >> 3);
-                    o[e] = leaves[b] ? double(leaves[b]->getValue(oxy + (z & 7))) : double(tiles[b][0]);
+                    const uint32_t b = bxy | sz[e];
+                    o[e] = leaves[b] ? double(leaves[b]->getValue(oxy + oz[e])) : double(tiles[b][0]);
                 }
             }
         }

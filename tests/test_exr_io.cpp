@@ -7,6 +7,8 @@
 #include <doctest/doctest.h>
 
 #include <cmath>
+#include <cstring>
+#include <vector>
 #include <filesystem>
 #include <unistd.h>
 
@@ -50,4 +52,33 @@ TEST_CASE("EXR: half and float channels round-trip through the chunked writer") 
         }
     }
     std::filesystem::remove_all(dir);
+}
+
+TEST_CASE("EXR: floatsToHalf rounds exactly as Imath::half, strided, every float class") {
+    // Every float whose top 19 bits vary (sign, exponent, the mantissa bits that
+    // decide half rounding, and both halves of the tie), plus specials.
+    std::vector<float> v;
+    for (uint32_t hi = 0; hi < (1u << 19); ++hi)
+        for (const uint32_t lo : {0u, 0xFFFu, 0x1000u, 0x1001u, 0x1FFFu}) {
+            const uint32_t bits = (hi << 13) | lo;
+            float f;
+            std::memcpy(&f, &bits, sizeof f);
+            if (!std::isnan(f)) v.push_back(f); // NaN payloads are not compared
+        }
+    for (const float f : {0.0f, -0.0f, 65504.0f, 65520.0f, -65520.0f, 5.96e-8f, 2.98e-8f, 1e-10f, INFINITY, -INFINITY})
+        v.push_back(f);
+    for (const size_t stride : {size_t(1), size_t(3), size_t(4)}) {
+        CAPTURE(stride);
+        const size_t n = v.size() / stride;
+        std::vector<uint16_t> got(n);
+        dmap::floatsToHalf(v.data(), stride, got.data(), n);
+        size_t bad = 0;
+        for (size_t i = 0; i < n; ++i) bad += got[i] != Imath::half(v[i * stride]).bits();
+        CHECK(bad == 0);
+    }
+    // Lengths that are not a multiple of 4: the tail.
+    std::vector<uint16_t> seven(7);
+    const float in[7] = {1.0f, -2.5f, 1e-5f, 70000.0f, 0.333333f, -0.0f, 3.14159f};
+    dmap::floatsToHalf(in, 1, seven.data(), 7);
+    for (int i = 0; i < 7; ++i) CHECK(seven[size_t(i)] == Imath::half(in[i]).bits());
 }

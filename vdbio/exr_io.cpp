@@ -18,7 +18,11 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
+#include <cstring>
 #include <thread>
+#if defined(__x86_64__)
+#include <immintrin.h>
+#endif
 
 namespace dmap {
 namespace {
@@ -28,7 +32,29 @@ constexpr int kZipLevel = 1;
 /// Lines converted to half and handed to OpenEXR per call: 8 of its 16-line ZIP
 /// blocks, enough for its threads, 2 MB of buffers for a 1920-wide RGBA image.
 constexpr int kExrChunkLines = 128;
+#if defined(__x86_64__)
+__attribute__((target("f16c"))) void floatsToHalfF16c(const float* s, size_t stride, uint16_t* d, size_t n) {
+    size_t i = 0;
+    for (; i + 4 <= n; i += 4, s += 4 * stride) {
+        const __m128 v = _mm_set_ps(s[3 * stride], s[2 * stride], s[stride], s[0]);
+        _mm_storel_epi64(reinterpret_cast<__m128i*>(d + i), _mm_cvtps_ph(v, _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC));
+    }
+    for (; i < n; ++i, s += stride) d[i] = _cvtss_sh(*s, _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC);
+}
+#endif
+
 } // namespace
+
+void floatsToHalf(const float* src, size_t stride, uint16_t* dst, size_t n) {
+#if defined(__x86_64__)
+    static const bool f16c = __builtin_cpu_supports("f16c");
+    if (f16c) {
+        floatsToHalfF16c(src, stride, dst, n);
+        return;
+    }
+#endif
+    for (size_t i = 0; i < n; ++i) dst[i] = Imath::half(src[i * stride]).bits();
+}
 
 void writeExr(const std::filesystem::path& path, const ExrImage& im, int threads) {
     if (im.width < 1 || im.height < 1) throw UserError(path.string() + ": cannot write an empty image");
@@ -72,8 +98,9 @@ void writeExr(const std::filesystem::path& path, const ExrImage& im, int threads
                 }
                 auto& h = halves[hi++];
                 const size_t first = size_t(y0) * size_t(im.width), count = size_t(lines) * size_t(im.width);
+                static_assert(sizeof(Imath::half) == sizeof(uint16_t), "half is 16 bits");
                 auto convert = [&](size_t a, size_t b) {
-                    for (size_t i = a; i < b; ++i) h[i] = Imath::half(c.data[(first + i) * c.stride]);
+                    floatsToHalf(c.data + (first + a) * c.stride, size_t(c.stride), reinterpret_cast<uint16_t*>(h.data() + a), b - a);
                 };
                 if (threads > 1)
                     tbb::parallel_for(tbb::blocked_range<size_t>(0, count, 1 << 15),
