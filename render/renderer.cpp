@@ -268,6 +268,78 @@ Vec3d shade(const Material& m, const Vec3d& n, const Vec3d& view, const std::vec
     return col;
 }
 
+/// A shaded surface crossing: world normal (unit, outward), point, colour and the
+/// normal's error against an analytic object's exact normal (0 if none).
+struct ShadedHit {
+    Vec3d colour, normal, point;
+    double errorDeg = 0.0;
+};
+
+/// The normal of object k's hit (estimateGradient), its statistics in acc (if not
+/// null), the first-hit record in info (AOVs), and its Phong colour.
+ShadedHit shadeHit(const Context& ctx, const Tracer& tr, size_t k, const Ray& ray, const detail::MarchHit& hit,
+                   std::vector<ObjAcc>* acc, SampleInfo& info, std::ostream* log) {
+    const RenderObject& obj = ctx.objects[k];
+    ShadedHit h;
+    bool irregular = false;
+    const Vec3d gi = estimateGradient(tr, obj, hit.ijk, ctx.settings.irregularFallback, irregular, log);
+    Vec3d nw = tr.gradientToWorld(gi);
+    const double len = nw.length();
+    h.normal = nw = len > 0.0 ? nw * (1.0 / len) : -ray.dir;
+    const Vec3d xw = h.point = ray(hit.t);
+    double& err = h.errorDeg;
+    if (acc) {
+        ObjAcc& a = (*acc)[k];
+        ++a.hits;
+        a.irregular += irregular;
+        if (obj.exact) {
+            err = angleDeg(nw, obj.exact->normal(xw));
+            const double he = std::abs(obj.exact->distance(xw)) / obj.voxelSize;
+            a.sumErr += err;
+            a.maxErr = std::max(a.maxErr, err);
+            a.sumHit += he;
+            a.maxHit = std::max(a.maxHit, he);
+            a.errors.push_back(float(err));
+        }
+    } else if (obj.exact) {
+        err = angleDeg(nw, obj.exact->normal(xw));
+    }
+    if (!info.hit) {
+        info.hit = true;
+        info.depth = hit.t;
+        info.normal = nw;
+        info.errorDeg = err;
+        info.irregular = irregular;
+    }
+    const Vec3d nf = nw.dot(ray.dir) > 0.0 ? -nw : nw; // face the viewer (back faces, camera inside)
+    h.colour = shade(obj.material, nf, -ray.dir, ctx.lights);
+    return h;
+}
+
+/// traceSample() for a scene of one opaque object: its first hit is the only layer,
+/// so there is no per-object state, layer loop or compositing; the same arithmetic
+/// (test "the one-opaque-object path changes no pixel"). start: the object's
+/// start-depth raster or null.
+std::array<double, 4> traceOpaque(const Context& ctx, const Tracer& tr, std::vector<ObjAcc>* acc, const Ray& ray,
+                                  SampleInfo& info, const float* start, size_t pixel) {
+    info = SampleInfo{};
+    const auto& bg = ctx.settings.background;
+    const std::array<double, 4> background{bg[0], bg[1], bg[2], bg[3]};
+    if (start && !(start[pixel] < std::numeric_limits<float>::infinity())) return background;
+    Vec3d o, d;
+    double from, to;
+    if (!tr.clip(ray, o, d, from, to)) return background;
+    if (start) {
+        const double ts = double(start[pixel]);
+        if (!(ts <= to)) return background;
+        from = std::max(from, ts);
+    }
+    detail::MarchHit hit;
+    if (!tr.march(o, d, from, to, 0, hit, nullptr)) return background;
+    const Vec3d c = shadeHit(ctx, tr, 0, ray, hit, acc, info, nullptr).colour;
+    return {c[0], c[1], c[2], 1.0}; // traceSample: weight 1, then + 0 * background
+}
+
 /// Traces one camera ray through every object, compositing front to back.
 /// starts: per object the start-depth raster (null: none), read at `pixel`
 /// (startRasterIndex of the sample's pixel).
@@ -314,38 +386,10 @@ std::array<double, 4> traceSample(const Context& ctx, const std::vector<std::uni
         if (best < 0) break;
         ObjRay& s = st[best];
         const RenderObject& obj = ctx.objects[best];
-        bool irregular = false;
-        const Vec3d gi = estimateGradient(*tracers[best], obj, s.hit.ijk, ctx.settings.irregularFallback, irregular, log);
-        Vec3d nw = tracers[best]->gradientToWorld(gi);
-        const double len = nw.length();
-        nw = len > 0.0 ? nw * (1.0 / len) : -ray.dir;
-        const Vec3d xw = ray(s.hit.t);
-        double err = 0.0;
-        if (acc) {
-            ObjAcc& a = (*acc)[best];
-            ++a.hits;
-            a.irregular += irregular;
-            if (obj.exact) {
-                err = angleDeg(nw, obj.exact->normal(xw));
-                const double he = std::abs(obj.exact->distance(xw)) / obj.voxelSize;
-                a.sumErr += err;
-                a.maxErr = std::max(a.maxErr, err);
-                a.sumHit += he;
-                a.maxHit = std::max(a.maxHit, he);
-                a.errors.push_back(float(err));
-            }
-        } else if (obj.exact) {
-            err = angleDeg(nw, obj.exact->normal(xw));
-        }
-        if (!info.hit) {
-            info.hit = true;
-            info.depth = s.hit.t;
-            info.normal = nw;
-            info.errorDeg = err;
-            info.irregular = irregular;
-        }
-        const Vec3d nf = nw.dot(ray.dir) > 0.0 ? -nw : nw; // face the viewer (back faces, camera inside)
-        const Vec3d c = shade(obj.material, nf, -ray.dir, ctx.lights);
+        const ShadedHit h = shadeHit(ctx, *tracers[best], size_t(best), ray, s.hit, acc, info, log);
+        const Vec3d& c = h.colour;
+        const Vec3d &nw = h.normal, &xw = h.point;
+        const double err = h.errorDeg;
         const double alpha = std::max(0.0, std::min(1.0, obj.material.opacity));
         const double w = (1.0 - A) * alpha;
         r += w * c[0];
@@ -502,6 +546,7 @@ RenderResult render(const std::vector<RenderObject>& objects, const Camera& came
     const Accels accels = makeAccels(objects, s.threaded);
     const StartRasters starts = makeStartRasters(accels, camera, s);
     const double tanHalf = camera.tanHalfFov();
+    const bool oneOpaque = s.oneObjectPath && objects.size() == 1 && objects[0].material.opacity >= 1.0;
     const double invSamples = 1.0 / s.samples;
     auto renderTiles = [&](int first, int last) {
         const auto tracers = makeTracers(objects, accels); // one accessor per object per task
@@ -521,8 +566,10 @@ RenderResult render(const std::vector<RenderObject>& objects, const Camera& came
                             py = y + ((k / nx) + jitter(x, y, k, 1)) / ny;
                         }
                         SampleInfo info;
-                        const auto c = traceSample(ctx, tracers, st, &acc, camera.ray(px, py, tanHalf), info, nullptr,
-                                                   starts.get(), startRasterIndex(W, x, y));
+                        const Ray ray = camera.ray(px, py, tanHalf);
+                        const size_t pixel = startRasterIndex(W, x, y);
+                        const auto c = oneOpaque ? traceOpaque(ctx, *tracers[0], &acc, ray, info, starts.get() ? starts.get()[0] : nullptr, pixel)
+                                                 : traceSample(ctx, tracers, st, &acc, ray, info, nullptr, starts.get(), pixel);
                         for (int i = 0; i < 4; ++i) sum[i] += c[i];
                         if (k == 0) first = info;
                     }

@@ -87,6 +87,7 @@ struct RenderSettings {
     double opacityCutoff = 0.99;           ///< early ray termination
     bool threaded = true;
     bool startRaster = true;               ///< start-depth prepass (start_depth.h); false: march from the grid's box
+    bool oneObjectPath = true;             ///< a scene of one opaque object skips the compositing loop (same image)
     std::function<void(double)> progress;  ///< fraction done, called from worker threads (serialised)
 };
 

@@ -382,3 +382,45 @@ TEST_CASE("the start-depth prepass changes no hit") {
         CHECK(maxRgba < 1e-4);
     }
 }
+
+TEST_CASE("the one-opaque-object path changes no pixel") {
+    // A scene of one opaque object skips traceSample()'s compositing loop; every
+    // buffer and statistic must be bit-identical to the general path: float and fp8
+    // grids, analytic errors, supersampling, a camera inside, orthographic, a grazing
+    // plate, a background colour.
+    struct Case {
+        RenderObject obj;
+        Camera cam;
+        int samples;
+    };
+    std::vector<Case> cases;
+    cases.push_back({makeObject(Sphere{Vec3d(0.3, -0.2, 0.1), 4.0}, 0.25), lookCamera(Vec3d(3, 4, 25), Vec3d(0), 96, 64, 40.0), 1});
+    cases.push_back({makeObject(Torus{Vec3d(6, 1, -2), 3.0, 0.8, Vec3d(0, 0.3, 1)}, 0.2, Encoding::Fp8),
+                     lookCamera(Vec3d(-20, 6, 10), Vec3d(6, 1, -2), 64, 48, 30.0), 4});
+    cases.push_back({makeObject(Sphere{Vec3d(0.3, -0.2, 0.1), 4.0}, 0.25), lookCamera(Vec3d(0.3, -0.2, 0.1), Vec3d(6, 1, -2), 64, 40, 100.0), 1});
+    cases.push_back({makeObject(Box{Vec3d(-5, 2, -6), Vec3d(8, 0.7, 6), Vec3d(10, 20, 5)}, 0.25),
+                     lookCamera(Vec3d(-5, 2.0, 40), Vec3d(-5, 2.0, -6), 64, 40, 30.0), 1});
+    cases.push_back({makeObject(Sphere{Vec3d(-3, -3, 2), 0.4}, 0.25), lookCamera(Vec3d(2, 30, 3), Vec3d(-3, -3, 2), 80, 80, 30, true, 3.0), 2});
+    for (size_t v = 0; v < cases.size(); ++v) {
+        CAPTURE(v);
+        std::vector<RenderObject> objs;
+        objs.push_back(std::move(cases[v].obj));
+        RenderSettings fast = withAovs(), general = withAovs();
+        fast.samples = general.samples = cases[v].samples;
+        fast.background = general.background = {0.1, 0.2, 0.3, 0.5};
+        general.oneObjectPath = false;
+        const auto a = render(objs, cases[v].cam, fast), b = render(objs, cases[v].cam, general);
+        REQUIRE(allFinite(a.image));
+        CHECK(a.stats.objects[0].hits > 50);
+        CHECK(a.stats.objects[0].hits == b.stats.objects[0].hits);
+        CHECK(a.stats.objects[0].irregular == b.stats.objects[0].irregular);
+        CHECK(a.stats.objects[0].normalErrorDeg.mean == b.stats.objects[0].normalErrorDeg.mean);
+        CHECK(a.stats.objects[0].normalErrorDeg.p95 == b.stats.objects[0].normalErrorDeg.p95);
+        CHECK(a.stats.objects[0].hitErrorMaxVoxels == b.stats.objects[0].hitErrorMaxVoxels);
+        CHECK(a.image.rgba == b.image.rgba);
+        CHECK(a.image.depth == b.image.depth);
+        CHECK(a.image.normal == b.image.normal);
+        CHECK(a.image.error == b.image.error);
+        CHECK(a.image.irregular == b.image.irregular);
+    }
+}
