@@ -26,19 +26,4 @@ NanoHandle toNano(const openvdb::FloatGrid& grid, Encoding e, NanoUse use) {
     throw UserError("encoding half exists only in .vdb files; for .nvdb use float, fp16 or fp8");
 }
 
-Encoding nanoEncoding(const NanoHandle& h) {
-    const auto* meta = h.gridMetaData();
-    if (meta) {
-        switch (meta->gridType()) {
-        case nanovdb::GridType::Float: return Encoding::Float;
-        case nanovdb::GridType::Fp16: return Encoding::Fp16;
-        case nanovdb::GridType::Fp8: return Encoding::Fp8;
-        default: break;
-        }
-    }
-    throw UserError(std::string("NanoVDB grid has value type ") +
-                    (meta ? nanovdb::toStr(meta->gridType()) : "unknown") +
-                    "; dmap reads float, Fp16 and Fp8 distance grids");
-}
-
 } // namespace dmap

@@ -6,14 +6,11 @@
 #pragma once
 
 #include "encoding.h"
+#include "nano_handle.h"
 
-#include <nanovdb/util/GridHandle.h>
-#include <nanovdb/util/HostBuffer.h>
 #include <openvdb/openvdb.h>
 
 namespace dmap {
-
-using NanoHandle = nanovdb::GridHandle<nanovdb::HostBuffer>;
 
 /// What a converted grid is for: a file (full statistics and checksum) or the
 /// renderer in memory (node bounding boxes only, no checksum: faster).
@@ -21,9 +18,5 @@ enum class NanoUse { File, Render };
 
 /// Converts a float grid; encoding must be Float, Fp16 or Fp8 (UserError otherwise).
 NanoHandle toNano(const openvdb::FloatGrid& grid, Encoding encoding, NanoUse use = NanoUse::File);
-
-/// Encoding of a NanoVDB float-family grid handle (Float, Fp16, Fp8); throws
-/// UserError for other value types.
-Encoding nanoEncoding(const NanoHandle& handle);
 
 } // namespace dmap

@@ -15,6 +15,8 @@
 
 #include <cstring>
 #include <filesystem>
+#include <set>
+#include <sstream>
 #include <fstream>
 #include <unistd.h>
 
@@ -181,6 +183,24 @@ void writeFile(const fs::path& p, const openvdb::GridPtrVec& grids, uint32_t com
     f.close();
 }
 
+/// An io::Stream file (no grid offsets to shift) of `grid`, whose map must be a
+/// UniformScaleMap, with that map replaced by map `type` serialized as `bytes`.
+void writeWithMap(const fs::path& p, const openvdb::FloatGrid::Ptr& grid, const std::string& type, const std::string& bytes) {
+    REQUIRE(grid->transform().mapType() == "UniformScaleMap");
+    std::ostringstream os;
+    openvdb::io::Stream(os).write(openvdb::GridPtrVec{grid});
+    std::string file = os.str();
+    auto prefixed = [](const std::string& s) {
+        const uint32_t n = uint32_t(s.size());
+        return std::string(reinterpret_cast<const char*>(&n), 4) + s;
+    };
+    const std::string from = prefixed("UniformScaleMap");
+    const size_t at = file.find(from);
+    REQUIRE(at != std::string::npos);
+    file.replace(at, from.size() + 5 * 24, prefixed(type) + bytes); // its read(): scale, voxel size, 3 inverses
+    std::ofstream(p, std::ios::binary) << file;
+}
+
 std::string readBytes(const fs::path& p) {
     std::ifstream in(p, std::ios::binary);
     return std::string(std::istreambuf_iterator<char>(in), {});
@@ -253,7 +273,7 @@ TEST_CASE("direct .vdb reader: linear maps incl. an affine map and non-uniform s
     scaled->setName("scaled");
     scaled->setTransform(openvdb::math::Transform::Ptr(
         new openvdb::math::Transform(openvdb::math::MapBase::Ptr(new openvdb::math::ScaleMap(openvdb::Vec3d(1, 2, 3))))));
-    auto shifted = sphereGrid();
+    auto shifted = sphereGrid(); // the Transform makes it a UniformScaleTranslateMap
     shifted->setName("shifted");
     shifted->setTransform(openvdb::math::Transform::Ptr(new openvdb::math::Transform(
         openvdb::math::MapBase::Ptr(new openvdb::math::TranslationMap(openvdb::Vec3d(-1, 0.5, 2))))));
@@ -261,12 +281,44 @@ TEST_CASE("direct .vdb reader: linear maps incl. an affine map and non-uniform s
     uniform->setName("uniform");
     uniform->setTransform(openvdb::math::Transform::createLinearTransform(0.25));
     uniform->transform().postTranslate(openvdb::Vec3d(4, 5, 6));
-    writeVdb(d / "maps.vdb", {affine, scaled, shifted, uniform});
-    CHECK(checkFile(d / "maps.vdb") == 4);
+    auto stretched = sphereGrid(); // non-uniform scale and a translation
+    stretched->setName("stretched");
+    stretched->setTransform(openvdb::math::Transform::Ptr(new openvdb::math::Transform(openvdb::math::MapBase::Ptr(
+        new openvdb::math::ScaleTranslateMap(openvdb::Vec3d(0.5, 0.25, 2), openvdb::Vec3d(7, -8, 9))))));
+    auto squashed = sphereGrid(); // an affine map with non-uniform scale
+    squashed->setName("squashed");
+    openvdb::math::Mat4d ms = m;
+    ms.preScale(openvdb::Vec3d(1, 3, 1));
+    squashed->setTransform(openvdb::math::Transform::createLinearTransform(ms));
+    const openvdb::GridPtrVec grids{affine, scaled, shifted, uniform, stretched, squashed, sphereGrid()};
+    writeVdb(d / "maps.vdb", grids);
+    CHECK(checkFile(d / "maps.vdb") == 7); // matrix, voxel size, uniformVoxels against OpenVDB
     const auto r = readVdbDirect(d / "maps.vdb");
     REQUIRE(r.has_value());
+    std::set<std::string> types;
+    for (const auto& g : grids) types.insert(g->transform().mapType());
+    CHECK(types == std::set<std::string>{"AffineMap", "ScaleMap", "ScaleTranslateMap", "UniformScaleMap", "UniformScaleTranslateMap"});
+    // A Transform simplifies a TranslationMap or UnitaryMap to one of those, but
+    // files may hold them: written into a stream file in place of the map.
+    const openvdb::Vec3d t(-1, 0.5, 2);
+    writeWithMap(d / "translation.vdb", sphereGrid(), "TranslationMap", std::string(reinterpret_cast<const char*>(t.asPointer()), 24));
+    openvdb::math::Mat4d rot = openvdb::math::Mat4d::identity();
+    rot.preRotate(openvdb::math::Y_AXIS, 0.7);
+    writeWithMap(d / "unitary.vdb", sphereGrid(), "UnitaryMap", std::string(reinterpret_cast<const char*>(rot.asPointer()), 128));
+    for (const char* type : {"TranslationMap", "UnitaryMap"}) {
+        CAPTURE(type);
+        const fs::path p = d / (std::string(type) == "UnitaryMap" ? "unitary.vdb" : "translation.vdb");
+        REQUIRE(readVdb(p)[0]->transform().mapType() == type);
+        CHECK(checkFile(p) == 1);
+        CHECK(readVdbDirect(p)->front().uniformVoxels);
+    }
+    // A singular matrix, which OpenVDB's AffineMap refuses: declined.
+    writeWithMap(d / "singular.vdb", sphereGrid(), "AffineMap", std::string(128, '\0'));
+    CHECK_FALSE(readVdbDirect(d / "singular.vdb").has_value());
     CHECK((*r)[0].uniformVoxels);
     CHECK_FALSE((*r)[1].uniformVoxels);
+    CHECK_FALSE((*r)[4].uniformVoxels);
+    CHECK_FALSE((*r)[5].uniformVoxels);
     CHECK((*r)[0].nano->grid<float>()->voxelSize()[0] == doctest::Approx(0.5));
 
     auto frustum = sphereGrid();
@@ -274,6 +326,39 @@ TEST_CASE("direct .vdb reader: linear maps incl. an affine map and non-uniform s
         openvdb::BBoxd(openvdb::Vec3d(0), openvdb::Vec3d(10)), 0.5, 2.0, 0.1));
     writeVdb(d / "frustum.vdb", {frustum});
     CHECK_FALSE(readVdbDirect(d / "frustum.vdb").has_value());
+}
+
+TEST_CASE("direct .vdb reader: grid types, grid classes and half floats as OpenVDB's library has them") {
+    initVdb();
+    // Every grid type openvdb::initialize() registers, and only those.
+    std::set<std::string> registered;
+    openvdb::GridTypes::foreach([&](auto grid) {
+        using GridT = std::remove_pointer_t<decltype(grid)>;
+        const std::string type = GridT::gridType();
+        registered.insert(type);
+        CAPTURE(type);
+        REQUIRE(vdbformat::registeredValueType(type) != nullptr);
+        CHECK(std::string(vdbformat::registeredValueType(type)) == openvdb::GridBase::createGrid(type)->valueType());
+    });
+    CHECK(registered.size() == 11);
+    for (const char* t : {"Tree_float_5_4_3_HalfFloat", "Tree_float_6_5_4", "Tree_string_5_4_3", "", "Tree_vec3s_5_4_3 "}) {
+        CAPTURE(t);
+        CHECK(openvdb::GridBase::isRegistered(t) == (vdbformat::registeredValueType(t) != nullptr));
+    }
+    for (const char* c : {"level set", "Level Set", " fog volume\t", "STAGGERED", "unknown", "", "levelset", "level  set", "\n"}) {
+        CAPTURE(c);
+        CHECK(vdbformat::gridClassName(c) == openvdb::GridBase::gridClassToString(openvdb::GridBase::stringToGridClass(c)));
+    }
+    CHECK(openvdb::GridBase::gridClassToString(openvdb::GRID_LEVEL_SET) == kLevelSetClass);
+    // Every half bit pattern (NaN payloads too) widens to the same float bits.
+    int bad = 0;
+    for (uint32_t b = 0; b < 65536; ++b) {
+        openvdb::math::half h;
+        h.setBits(uint16_t(b));
+        const float ref = float(h), mine = vdbformat::halfToFloat(uint16_t(b));
+        bad += !sameBits(&ref, &mine, sizeof ref);
+    }
+    CHECK(bad == 0);
 }
 
 TEST_CASE("direct .vdb reader: 1 and N threads give identical buffers") {

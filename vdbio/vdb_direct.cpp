@@ -6,13 +6,13 @@
 #include "vdb_direct.h"
 
 #include "core/errors.h"
-#include "vdb_file.h"
 
 #include <blosc.h>
 #include <nanovdb/NanoVDB.h>
 #include <nanovdb/util/GridStats.h>
-#include <openvdb/math/Maps.h>
-#include <openvdb/openvdb.h>
+#include <openvdb/math/Coord.h>
+#include <openvdb/math/Mat3.h>
+#include <openvdb/math/Mat4.h>
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
 #include <zlib.h>
@@ -24,8 +24,8 @@
 
 #include <algorithm>
 #include <cctype>
+#include <cmath>
 #include <cstring>
-#include <sstream>
 
 namespace dmap {
 namespace {
@@ -223,11 +223,7 @@ void decodeValues(const ValueRecord& r, float* dst, uint32_t count, const uint8_
         if (wide.size() < r.storedCount) wide.resize(r.storedCount);
         const auto* h = reinterpret_cast<const uint16_t*>(raw);
         float* out = r.storedCount == count ? dst : wide.data();
-        for (uint32_t i = 0; i < r.storedCount; ++i) {
-            openvdb::math::half v;
-            v.setBits(h[i]);
-            out[i] = float(v);
-        }
+        for (uint32_t i = 0; i < r.storedCount; ++i) out[i] = vdbformat::halfToFloat(h[i]);
         vals = out;
     }
     if (r.storedCount == count) {
@@ -260,35 +256,99 @@ void readMeta(Cursor& c, std::string* name, std::string* cls) {
     }
 }
 
-/// Bytes each linear map's read() consumes (math/Maps.h: Vec3d = 24, Mat4d = 128).
-size_t mapBytes(const std::string& type) {
-    if (type == "AffineMap") return 128;                                 // mMatrix
-    if (type == "ScaleMap" || type == "UniformScaleMap") return 5 * 24;  // scale, voxel size, 3 inverses
-    if (type == "ScaleTranslateMap" || type == "UniformScaleTranslateMap") return 6 * 24; // + translation
-    if (type == "TranslationMap") return 24;
-    return 0;
+using Coord = openvdb::math::Coord;
+using Mat4d = openvdb::math::Mat4d;
+using Vec3d = openvdb::math::Vec3d;
+
+/// A linear map as the NanoVDB grid needs it: the matrix OpenVDB's
+/// MapBase::getAffineMap()->getMat4() gives (index to world, row vectors) and
+/// MapBase::hasUniformScale().
+struct LinearMap {
+    Mat4d matrix;
+    bool uniformScale = true;
+};
+
+/// Parses the map of `type` as its read() in math/Maps.h consumes it (Vec3d = 24
+/// bytes, Mat4d = 128) and builds what its getAffineMap() builds, with the same
+/// header-only math, so the matrix is bit-identical. Other maps (the frustum,
+/// nonlinear ones) and (nearly) singular matrices, which OpenVDB's AffineMap
+/// refuses, are not handled.
+LinearMap readMap(Cursor& c, const std::string& type) {
+    auto vec = [&] {
+        double v[3];
+        std::memcpy(v, c.take(sizeof v), sizeof v);
+        return Vec3d(v[0], v[1], v[2]);
+    };
+    // ScaleMap::hasUniformScale (also for the derived maps: it is final there).
+    auto uniformScale = [](const Vec3d& s) {
+        return openvdb::math::isApproxEqual(std::abs(s.x()), std::abs(s.y()), 5e-7) &&
+               openvdb::math::isApproxEqual(std::abs(s.x()), std::abs(s.z()), 5e-7);
+    };
+    constexpr size_t kDerived = 4 * 3 * sizeof(double); // voxel size and three inverses, recomputed by OpenVDB too
+    LinearMap m;
+    if (type == "AffineMap" || type == "UnitaryMap") {
+        // UnitaryMap holds an AffineMap and reads only it; it always has uniform scale.
+        std::memcpy(m.matrix.asPointer(), c.take(16 * sizeof(double)), 16 * sizeof(double));
+        if (type == "AffineMap") { // AffineMap::hasUniformScale
+            openvdb::math::Mat3d a = m.matrix.getMat3();
+            const double det = a.det();
+            if (openvdb::math::isApproxEqual(det, 0.0)) {
+                m.uniformScale = false;
+            } else {
+                a *= 1.0 / std::pow(std::abs(det), 1.0 / 3.0);
+                m.uniformScale = openvdb::math::isUnitary(a);
+            }
+        }
+    } else if (type == "ScaleMap" || type == "UniformScaleMap") {
+        const Vec3d s = vec();
+        c.take(kDerived);
+        m.matrix = openvdb::math::scale<Mat4d>(s);
+        m.uniformScale = uniformScale(s);
+    } else if (type == "ScaleTranslateMap" || type == "UniformScaleTranslateMap") {
+        const Vec3d t = vec(); // the translation comes first here
+        const Vec3d s = vec();
+        c.take(kDerived);
+        m.matrix = openvdb::math::scale<Mat4d>(s);
+        m.matrix.postTranslate(t); // AffineMap::accumPostTranslation
+        m.uniformScale = uniformScale(s);
+    } else if (type == "TranslationMap") {
+        m.matrix = Mat4d::identity();
+        m.matrix.setTranslation(vec());
+    } else {
+        throw Unsupported{};
+    }
+    // AffineMap::updateAcceleration throws for these.
+    if (std::abs(m.matrix.getMat3().det()) < 3.0 * openvdb::math::Tolerance<double>::value()) throw Unsupported{};
+    return m;
+}
+
+/// AffineMap::voxelSize(): the lengths of the images of the three index axes.
+Vec3d voxelSize(const Mat4d& m) {
+    const Vec3d pos = Vec3d(0, 0, 0) * m;
+    return Vec3d((Vec3d(1, 0, 0) * m - pos).length(), (Vec3d(0, 1, 0) * m - pos).length(),
+                 (Vec3d(0, 0, 1) * m - pos).length());
 }
 
 struct LeafRef {
-    openvdb::Coord origin;
+    Coord origin;
     uint64_t record = 0; // file offset of its buffer (mask, then values); parsed again when decoding
 };
 struct LowerRef {
-    openvdb::Coord origin;
+    Coord origin;
     const uint8_t* childMask = nullptr;
     const uint8_t* valueMask = nullptr;
     ValueRecord tiles; // 4096 tile values, decoded straight into the NanoVDB node
     uint32_t firstLeaf = 0;
 };
 struct UpperRef {
-    openvdb::Coord origin;
+    Coord origin;
     const uint8_t* childMask = nullptr;
     const uint8_t* valueMask = nullptr;
     ValueRecord tiles; // 32768 tile values
     uint32_t firstLower = 0;
 };
 struct RootEntry {
-    openvdb::Coord key;
+    Coord key;
     bool child = false;
     bool active = false;
     float value = 0.f;
@@ -303,14 +363,14 @@ void readInternal(Cursor& c, NodeRef& n, uint32_t dim3, uint32_t compression, bo
 }
 
 /// Global origin of child `i` of a node at `origin` (InternalNode::offsetToGlobalCoord).
-openvdb::Coord childOrigin(const openvdb::Coord& origin, uint32_t i, int log2, int childTotal) {
+Coord childOrigin(const Coord& origin, uint32_t i, int log2, int childTotal) {
     const int dim = 1 << log2;
     const int x = int(i >> (2 * log2)), y = int((i >> log2) & (dim - 1)), z = int(i & (dim - 1));
-    return origin + openvdb::Coord(x << childTotal, y << childTotal, z << childTotal);
+    return origin + Coord(x << childTotal, y << childTotal, z << childTotal);
 }
 
 NanoHandle readFloatGrid(Cursor& c, uint32_t compression, bool half, const std::string& name, const std::string& cls,
-                         const openvdb::math::MapBase& map, bool threaded) {
+                         const LinearMap& map, bool threaded) {
     if (c.get<int32_t>() != 1) throw Unsupported{}; // buffer count: always 1 since OpenVDB 3
     const float background = c.get<float>();
     const uint32_t numTiles = c.get<uint32_t>(), numChildren = c.get<uint32_t>();
@@ -319,7 +379,7 @@ NanoHandle readFloatGrid(Cursor& c, uint32_t compression, bool half, const std::
         RootEntry e;
         int32_t v[3];
         std::memcpy(v, c.take(12), 12);
-        e.key = openvdb::Coord(v[0], v[1], v[2]);
+        e.key = Coord(v[0], v[1], v[2]);
         e.value = c.get<float>();
         e.active = c.get<uint8_t>() != 0;
         root.push_back(e);
@@ -336,7 +396,7 @@ NanoHandle readFloatGrid(Cursor& c, uint32_t compression, bool half, const std::
         RootEntry e;
         int32_t v[3];
         std::memcpy(v, c.take(12), 12);
-        e.key = openvdb::Coord(v[0], v[1], v[2]);
+        e.key = Coord(v[0], v[1], v[2]);
         // Unaligned child keys or children out of order would make OpenVDB's
         // map order differ from the file order: not handled here.
         if ((v[0] & 4095) || (v[1] & 4095) || (v[2] & 4095)) throw Unsupported{};
@@ -498,18 +558,15 @@ NanoHandle readFloatGrid(Cursor& c, uint32_t compression, bool half, const std::
         gd->mGridSize = total;
         std::strncpy(gd->mGridName, name.c_str(), nanovdb::GridData::MaxNameSize - 1);
         gd->mWorldBBox = nanovdb::BBox<nanovdb::Vec3R>();
-        switch (openvdb::GridBase::stringToGridClass(cls)) {
-        case openvdb::GRID_LEVEL_SET: gd->mGridClass = nanovdb::GridClass::LevelSet; break;
-        case openvdb::GRID_FOG_VOLUME: gd->mGridClass = nanovdb::GridClass::FogVolume; break;
-        case openvdb::GRID_STAGGERED: gd->mGridClass = nanovdb::GridClass::Staggered; break;
-        default: gd->mGridClass = nanovdb::GridClass::Unknown;
-        }
+        if (cls == kLevelSetClass) gd->mGridClass = nanovdb::GridClass::LevelSet;
+        else if (cls == "fog volume") gd->mGridClass = nanovdb::GridClass::FogVolume;
+        else if (cls == "staggered") gd->mGridClass = nanovdb::GridClass::Staggered;
+        else gd->mGridClass = nanovdb::GridClass::Unknown;
         gd->mGridType = nanovdb::GridType::Float;
-        const auto affine = map.getAffineMap();
-        if (map.hasUniformScale()) gd->mVoxelSize = nanovdb::Vec3R(affine->voxelSize()[0]);
-        else gd->mVoxelSize = affine->voxelSize();
-        const auto mat = affine->getMat4();
-        gd->mMap.set(mat, mat.inverse(), 1.0);
+        const Vec3d vs = voxelSize(map.matrix);
+        if (map.uniformScale) gd->mVoxelSize = nanovdb::Vec3R(vs[0]);
+        else gd->mVoxelSize = vs;
+        gd->mMap.set(map.matrix, map.matrix.inverse(), 1.0);
 
         nanovdb::gridStats(*grid, nanovdb::StatsMode::BBox);
     };
@@ -552,29 +609,25 @@ std::vector<DirectGrid> parse(const MappedFile& file, const std::filesystem::pat
         // Every grid must end inside the file before anything of it is decoded.
         if (hasOffsets && endPos < int64_t(c.pos())) c.damaged("grid descriptor ends at byte " + std::to_string(endPos));
         if (hasOffsets && uint64_t(endPos) > c.size()) c.truncated(size_t(endPos) - c.pos());
-        if (!openvdb::GridBase::isRegistered(type)) throw Unsupported{};
+        const char* valueType = vdbformat::registeredValueType(type);
+        if (!valueType) throw Unsupported{};
         DirectGrid dg;
-        dg.valueType = openvdb::GridBase::createGrid(type)->valueType();
+        dg.valueType = valueType;
         const uint32_t compression = c.get<uint32_t>();
         if (compression & ~(kZip | kActiveMask | kBlosc)) throw Unsupported{};
         std::string cls;
         readMeta(c, &dg.name, &cls);
         if (dg.name.size() >= size_t(nanovdb::GridData::MaxNameSize)) throw Unsupported{}; // long names: blind data
-        dg.gridClass = openvdb::GridBase::gridClassToString(openvdb::GridBase::stringToGridClass(cls));
+        dg.gridClass = vdbformat::gridClassName(cls);
         if (type != kFloatTree) {
             if (!hasOffsets) throw Unsupported{}; // cannot skip a grid we do not parse
             c.seek(size_t(endPos));
             out.push_back(std::move(dg));
             continue;
         }
-        const std::string mapType = c.str();
-        const size_t mb = mapBytes(mapType);
-        if (mb == 0) throw Unsupported{};
-        std::istringstream ms(std::string(reinterpret_cast<const char*>(c.take(mb)), mb));
-        auto map = openvdb::math::MapRegistry::createMap(mapType);
-        map->read(ms);
-        dg.uniformVoxels = map->hasUniformScale();
-        dg.nano = readFloatGrid(c, compression, half, dg.name, cls, *map, threaded);
+        const LinearMap map = readMap(c, c.str());
+        dg.uniformVoxels = map.uniformScale;
+        dg.nano = readFloatGrid(c, compression, half, dg.name, dg.gridClass, map, threaded);
         if (hasOffsets && c.pos() != size_t(endPos)) c.damaged("grid ends at byte " + std::to_string(c.pos()) + ", its descriptor says " + std::to_string(endPos));
         out.push_back(std::move(dg));
     }
@@ -583,8 +636,58 @@ std::vector<DirectGrid> parse(const MappedFile& file, const std::filesystem::pat
 
 } // namespace
 
+namespace vdbformat {
+
+const char* registeredValueType(const std::string& treeType) {
+    // openvdb::GridTypes (openvdb.h): the grids openvdb::initialize() registers.
+    static const std::pair<const char*, const char*> kTypes[] = {
+        {"Tree_float_5_4_3", "float"},       {"Tree_double_5_4_3", "double"},
+        {"Tree_int32_5_4_3", "int32"},       {"Tree_int64_5_4_3", "int64"},
+        {"Tree_vec3i_5_4_3", "vec3i"},       {"Tree_vec3s_5_4_3", "vec3s"},
+        {"Tree_vec3d_5_4_3", "vec3d"},       {"Tree_ptidx32_5_4_3", "ptidx32"},
+        {"Tree_ptdataidx32_5_4_3", "ptdataidx32"}, {"Tree_bool_5_4_3", "bool"},
+        {"Tree_mask_5_4_3", "bool"}};
+    for (const auto& [tree, value] : kTypes)
+        if (treeType == tree) return value;
+    return nullptr;
+}
+
+std::string gridClassName(const std::string& stored) {
+    // GridBase::stringToGridClass: trimmed, lower case, one of three names.
+    auto space = [](unsigned char ch) { return std::isspace(ch) != 0; };
+    const auto b = std::find_if_not(stored.begin(), stored.end(), space);
+    const auto e = std::find_if_not(stored.rbegin(), std::string::const_reverse_iterator(b), space).base();
+    std::string s(b, e);
+    std::transform(s.begin(), s.end(), s.begin(), [](unsigned char ch) { return char(std::tolower(ch)); });
+    return s == kLevelSetClass || s == "fog volume" || s == "staggered" ? s : "unknown";
+}
+
+float halfToFloat(uint16_t h) {
+    const uint32_t sign = uint32_t(h & 0x8000u) << 16;
+    uint32_t exponent = (h >> 10) & 0x1fu, mantissa = h & 0x3ffu, bits;
+    if (exponent == 0x1f) {
+        bits = sign | 0x7f800000u | (mantissa << 13); // infinity, NaN (payload kept)
+    } else if (exponent != 0) {
+        bits = sign | ((exponent + 112) << 23) | (mantissa << 13); // rebias 15 -> 127
+    } else if (mantissa == 0) {
+        bits = sign; // +-0
+    } else {
+        // Subnormal: mantissa * 2^-24, normalised for float.
+        exponent = 113;
+        while (!(mantissa & 0x400u)) {
+            mantissa <<= 1;
+            --exponent;
+        }
+        bits = sign | (exponent << 23) | ((mantissa & 0x3ffu) << 13);
+    }
+    float f;
+    std::memcpy(&f, &bits, sizeof f);
+    return f;
+}
+
+} // namespace vdbformat
+
 std::optional<std::vector<DirectGrid>> readVdbDirect(const std::filesystem::path& path, bool threaded) {
-    initVdb();
     MappedFile file(path);
     try {
         return parse(file, path, threaded);

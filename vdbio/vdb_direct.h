@@ -20,20 +20,31 @@
 // vdb_tool and dmap's writeVdb write), grid compression none / zip / active mask /
 // blosc and their combinations, half-float storage, file and grid metadata (skipped
 // by their size prefix; "name" and "class" are read), the linear maps AffineMap,
-// ScaleMap, UniformScaleMap, ScaleTranslateMap, UniformScaleTranslateMap and
-// TranslationMap. Anything else (older versions, instanced grids, other maps,
-// unknown compression bits, grid types OpenVDB has not registered, grid names of
-// 256 characters or more) returns std::nullopt so the caller can use readVdb().
+// UnitaryMap, ScaleMap, UniformScaleMap, ScaleTranslateMap, UniformScaleTranslateMap
+// and TranslationMap. Anything else (older versions, instanced grids, other maps,
+// singular matrices, unknown compression bits, grid types OpenVDB 10 does not
+// register, grid names of 256 characters or more) returns std::nullopt so the
+// caller can use readVdb().
+//
+// It needs no OpenVDB library code (only its header-only math: Coord, Vec3, Mat4),
+// so the front-end program (cli/, docs/performance.md) can render .vdb files
+// without loading libopenvdb: the map, grid-type and grid-class parsing and the
+// half-float conversion OpenVDB would do are dmap's own (vdbformat below, tested
+// against OpenVDB).
 #pragma once
 
-#include "core/nano.h"
+#include "core/nano_handle.h"
 
+#include <cstdint>
 #include <filesystem>
 #include <optional>
 #include <string>
 #include <vector>
 
 namespace dmap {
+
+/// GridBase::gridClassToString(GRID_LEVEL_SET).
+constexpr const char* kLevelSetClass = "level set";
 
 /// One grid of a .vdb file as the direct reader sees it.
 struct DirectGrid {
@@ -52,5 +63,17 @@ struct DirectGrid {
 /// the file. Refuses (ResourceError) grids whose buffer would exceed the memory
 /// budget, before allocating.
 std::optional<std::vector<DirectGrid>> readVdbDirect(const std::filesystem::path& path, bool threaded = true);
+
+/// What OpenVDB's library would compute while reading, done without it.
+namespace vdbformat {
+/// GridBase::createGrid(treeType)->valueType() for the grid types OpenVDB 10
+/// registers ("Tree_float_5_4_3" -> "float"); nullptr for any other type.
+const char* registeredValueType(const std::string& treeType);
+/// GridBase::gridClassToString(GridBase::stringToGridClass(stored)): "level set",
+/// "fog volume", "staggered" (trimmed, any case), else "unknown".
+std::string gridClassName(const std::string& stored);
+/// math::half(bits) as float, exactly (every half is a float).
+float halfToFloat(uint16_t bits);
+} // namespace vdbformat
 
 } // namespace dmap
