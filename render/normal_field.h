@@ -10,7 +10,7 @@
 // voxels; outside it the mask is 0. Built only for objects that ask for it.
 #pragma once
 
-#include "core/nano.h"
+#include "core/nano_handle.h"
 #include "core/shapes.h"
 #include "vdbio/scene.h"
 

@@ -449,14 +449,6 @@ RenderObject prepareObject(NanoHandle handle, const SceneObject& spec) {
     return r;
 }
 
-RenderObject prepareObject(const BuiltObject& built, const SceneObject& spec) {
-    const Encoding e = built.encoding == Encoding::Half ? Encoding::Float : built.encoding;
-    RenderObject r = prepareObject(toNano(*built.grid, e, NanoUse::Render), spec);
-    r.name = built.name;
-    r.exact = built.exact;
-    return r;
-}
-
 RenderResult render(const std::vector<RenderObject>& objects, const Camera& camera, const RenderSettings& s) {
     const auto t0 = Clock::now();
     const int W = camera.width, H = camera.height;

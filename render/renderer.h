@@ -20,9 +20,8 @@
 #include "camera.h"
 #include "normal_field.h"
 
-#include "core/nano.h"
+#include "core/nano_handle.h"
 #include "core/shapes.h"
-#include "vdbio/build.h"
 #include "vdbio/scene.h"
 
 #include <functional>
@@ -47,6 +46,8 @@ constexpr double kFallbackAcceptTolerance = 0.02;
 /// The trilinear zero crossing is refined until the bracket is this small (voxels).
 constexpr double kRootToleranceVoxels = 1e-6;
 
+struct BuiltObject; // vdbio/build.h
+
 /// One object ready to render: its NanoVDB grid plus how to shade it.
 struct RenderObject {
     std::string name;
@@ -61,6 +62,7 @@ struct RenderObject {
 
 /// Converts a built object (FloatGrid) to a render object: NanoVDB in the object's
 /// encoding (half storage renders as float), the normal field if the object asks.
+/// Needs libopenvdb (prepare_built.cpp); the other functions here do not.
 RenderObject prepareObject(const BuiltObject& built, const SceneObject& spec);
 /// Wraps a NanoVDB grid read from a .nvdb file (no copy of the grid).
 RenderObject prepareObject(NanoHandle handle, const SceneObject& spec);

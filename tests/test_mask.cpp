@@ -5,6 +5,7 @@
 #include "core/errors.h"
 #include "core/mask_baselines.h"
 #include "core/mesh_sdf.h"
+#include "core/nano.h"
 #include "core/surface_nets.h"
 #include "vdbio/build.h"
 #include "vdbio/mask_io.h"

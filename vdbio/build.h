@@ -6,6 +6,7 @@
 // overrides (voxel size, resolution, half-width, encoding) win over the scene.
 #pragma once
 
+#include "build_options.h"
 #include "scene.h"
 
 #include "core/shapes.h"
@@ -19,14 +20,6 @@
 #include <vector>
 
 namespace dmap {
-
-struct BuildOptions {
-    std::optional<double> voxelSize;  ///< world units
-    std::optional<int> resolution;    ///< voxels along the longest bounding-box side
-    std::optional<double> halfWidth;  ///< voxels
-    std::optional<Encoding> encoding;
-    bool threaded = true;
-};
 
 struct BuiltObject {
     std::string name;

@@ -3,7 +3,6 @@
 #include "atomic_file.h"
 #include "core/errors.h"
 
-#include <nanovdb/util/IO.h>
 #include <openvdb/io/File.h>
 #include <openvdb/io/Stream.h>
 
@@ -15,13 +14,6 @@ namespace dmap {
 void initVdb() {
     static std::once_flag once;
     std::call_once(once, [] { openvdb::initialize(); });
-}
-
-GridFileKind gridFileKind(const std::filesystem::path& p) {
-    const std::string ext = p.extension().string();
-    if (ext == ".vdb") return GridFileKind::Vdb;
-    if (ext == ".nvdb") return GridFileKind::Nvdb;
-    throw UserError(p.string() + ": unknown grid file extension \"" + ext + "\"; valid: .vdb, .nvdb");
 }
 
 void stampMetadata(openvdb::GridBase& g, const std::string& source, double hw, double maxErr) {
@@ -49,18 +41,6 @@ void writeVdb(const std::filesystem::path& path, const openvdb::GridPtrVec& grid
     out.commit();
 }
 
-void writeNvdb(const std::filesystem::path& path, const std::vector<NanoHandle>& handles) {
-    AtomicFile out(path);
-    {
-        std::ofstream os(out.tempPath(), std::ios::binary);
-        if (!os) throw UserError(path.string() + ": cannot write to the folder");
-        nanovdb::io::writeGrids<nanovdb::HostBuffer, std::vector>(os, handles, nanovdb::io::Codec::NONE);
-        os.flush();
-        if (!os) throw UserError(path.string() + ": write failed (disk full?)");
-    }
-    out.commit();
-}
-
 openvdb::GridPtrVec readVdb(const std::filesystem::path& path) {
     initVdb();
     std::error_code ec;
@@ -81,17 +61,6 @@ openvdb::GridPtrVec readVdb(const std::filesystem::path& path) {
         throw UserError(path.string() + ": the file ends early (truncated or damaged); it holds " +
                         std::to_string(std::filesystem::file_size(path, ec)) + " bytes");
     return grids ? *grids : openvdb::GridPtrVec{};
-}
-
-std::vector<NanoHandle> readNvdb(const std::filesystem::path& path) {
-    std::error_code ec;
-    if (!std::filesystem::is_regular_file(path, ec))
-        throw UserError(path.string() + ": no such file");
-    try {
-        return nanovdb::io::readGrids<nanovdb::HostBuffer, std::vector>(path.string());
-    } catch (const std::exception& e) {
-        throw UserError(path.string() + ": not a readable NanoVDB file (" + e.what() + ")");
-    }
 }
 
 } // namespace dmap

@@ -1,11 +1,13 @@
-// vdb_file.h: .vdb (OpenVDB) and .nvdb (NanoVDB) files, written atomically.
+// vdb_file.h: .vdb (OpenVDB) files, written atomically, with OpenVDB's library;
+// .nvdb files and gridFileKind are nvdb_file.h (included).
 //
 // .vdb: float grids, optionally half-float storage; active-mask compression
-// (inactive values dropped; Blender, Houdini and vdb_tool read it). .nvdb: NanoVDB float,
-// Fp16 or Fp8 grids, uncompressed. Metadata on written grids follows DESIGN.md
-// (dmap:version, dmap:source, dmap:half_width, dmap:max_error); .nvdb files keep
-// name, class and transform only (NanoVDB 10 has no free-form metadata).
+// (inactive values dropped; Blender, Houdini and vdb_tool read it). Metadata on
+// written grids follows DESIGN.md (dmap:version, dmap:source, dmap:half_width,
+// dmap:max_error).
 #pragma once
+
+#include "nvdb_file.h"
 
 #include "core/nano.h"
 
@@ -19,17 +21,11 @@ namespace dmap {
 /// Idempotent openvdb::initialize().
 void initVdb();
 
-enum class GridFileKind { Vdb, Nvdb };
-/// By extension; throws UserError naming the path and the valid extensions.
-GridFileKind gridFileKind(const std::filesystem::path& path);
-
 /// Writes the grids atomically; each grid's setSaveFloatAsHalf() chooses its storage.
 void writeVdb(const std::filesystem::path& path, const openvdb::GridPtrVec& grids);
-void writeNvdb(const std::filesystem::path& path, const std::vector<NanoHandle>& handles);
 
 /// Reads every grid (UserError if the file is missing, truncated or not a VDB file).
 openvdb::GridPtrVec readVdb(const std::filesystem::path& path);
-std::vector<NanoHandle> readNvdb(const std::filesystem::path& path);
 
 /// Adds dmap's metadata to a grid about to be written.
 void stampMetadata(openvdb::GridBase& grid, const std::string& source, double halfWidthVoxels,

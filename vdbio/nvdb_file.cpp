@@ -1,0 +1,42 @@
+#include "nvdb_file.h"
+
+#include "atomic_file.h"
+#include "core/errors.h"
+
+#include <nanovdb/util/IO.h>
+
+#include <fstream>
+
+namespace dmap {
+
+GridFileKind gridFileKind(const std::filesystem::path& p) {
+    const std::string ext = p.extension().string();
+    if (ext == ".vdb") return GridFileKind::Vdb;
+    if (ext == ".nvdb") return GridFileKind::Nvdb;
+    throw UserError(p.string() + ": unknown grid file extension \"" + ext + "\"; valid: .vdb, .nvdb");
+}
+
+void writeNvdb(const std::filesystem::path& path, const std::vector<NanoHandle>& handles) {
+    AtomicFile out(path);
+    {
+        std::ofstream os(out.tempPath(), std::ios::binary);
+        if (!os) throw UserError(path.string() + ": cannot write to the folder");
+        nanovdb::io::writeGrids<nanovdb::HostBuffer, std::vector>(os, handles, nanovdb::io::Codec::NONE);
+        os.flush();
+        if (!os) throw UserError(path.string() + ": write failed (disk full?)");
+    }
+    out.commit();
+}
+
+std::vector<NanoHandle> readNvdb(const std::filesystem::path& path) {
+    std::error_code ec;
+    if (!std::filesystem::is_regular_file(path, ec))
+        throw UserError(path.string() + ": no such file");
+    try {
+        return nanovdb::io::readGrids<nanovdb::HostBuffer, std::vector>(path.string());
+    } catch (const std::exception& e) {
+        throw UserError(path.string() + ": not a readable NanoVDB file (" + e.what() + ")");
+    }
+}
+
+} // namespace dmap
