@@ -4,6 +4,7 @@
 #include "core/error_metrics.h"
 #include "core/errors.h"
 #include "core/nano.h"
+#include "vdbio/build.h"
 #include "vdbio/vdb_file.h"
 
 #include <tbb/global_control.h>

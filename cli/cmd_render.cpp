@@ -1,16 +1,17 @@
 // dmap render: scene / grid / mesh / mask -> EXR (+ PNG preview, report).
 //
 // Scene objects are built in memory (vdbio/build.h) and converted to NanoVDB for
-// the marcher; .vdb/.nvdb inputs render every level-set grid (or --grid NAME),
-// .nvdb Fp16/Fp8 grids as they are stored.
+// the marcher (buildRenderObjects, render_openvdb.cpp); .vdb/.nvdb inputs render
+// every level-set grid (or --grid NAME), .nvdb Fp16/Fp8 grids as they are stored.
+// Shared by both programs: nothing here needs libopenvdb (commands.h).
 #include "commands.h"
 
 #include "core/errors.h"
 #include "render/renderer.h"
 #include "vdbio/exr_io.h"
+#include "vdbio/nvdb_file.h"
 #include "vdbio/png_io.h"
 #include "vdbio/vdb_direct.h"
-#include "vdbio/vdb_file.h"
 
 #include <tbb/global_control.h>
 
@@ -97,8 +98,7 @@ void checkOutputPath(const std::filesystem::path& p, const std::string& ext, con
 }
 
 /// Every level-set grid of a .vdb / .nvdb file (or the one named by --grid).
-std::vector<RenderObject> loadGridFile(const RenderArgs& a, const SceneObject& proto,
-                                       std::vector<std::pair<std::string, double>>& stages) {
+std::vector<RenderObject> loadGridFile(const RenderArgs& a, const SceneObject& proto, Stages& stages) {
     std::vector<RenderObject> out;
     double convertSeconds = 0.0;
     const auto t0 = Clock::now();
@@ -110,37 +110,29 @@ std::vector<RenderObject> loadGridFile(const RenderArgs& a, const SceneObject& p
     if (vdbEncoding == Encoding::Half) vdbEncoding = Encoding::Float;
     // Which grids are rendered: every level set, or the one --grid names.
     auto wanted = [&](const std::string& name, bool levelSet) { return a.grid.empty() ? levelSet : name == a.grid; };
-    auto requireUniform = [&](bool uniform, const std::string& name) {
-        if (!uniform)
-            throw UserError(a.input.string() + ": grid \"" + name + "\" has non-uniform voxels; dmap renders uniform voxels only");
+    // A wanted float grid is rendered; it must have uniform voxels.
+    auto take = [&](const DirectGrid& g) {
+        if (!wanted(g.name, g.gridClass == kLevelSetClass)) return false;
+        if (!g.uniformVoxels)
+            throw UserError(a.input.string() + ": grid \"" + g.name + "\" has non-uniform voxels; dmap renders uniform voxels only");
+        return true;
     };
     auto add = [&](NanoHandle h, const std::string& name) {
         SceneObject so = proto;
         so.name = name;
         out.push_back(prepareObject(std::move(h), so));
     };
-    // Float .vdb (the default): decoded straight into NanoVDB by the direct reader
-    // (vdbio/vdb_direct.h), so "read" holds it all and "to_nano" is 0. fp16/fp8 and
-    // files the direct reader does not handle take OpenVDB's reader + toNano.
-    std::optional<std::vector<DirectGrid>> direct;
-    if (gridFileKind(a.input) == GridFileKind::Vdb && vdbEncoding == Encoding::Float) direct = readVdbDirect(a.input);
-    if (direct) {
-        for (auto& g : *direct) {
+    if (gridFileKind(a.input) == GridFileKind::Vdb) {
+        // Float .vdb (the default): decoded straight into NanoVDB by the direct
+        // reader (vdbio/vdb_direct.h), so "read" holds it all and "to_nano" is 0.
+        // fp16/fp8 and files the direct reader declines take OpenVDB's reader +
+        // toNano, which converts only the grids take() accepts.
+        std::optional<std::vector<DirectGrid>> grids;
+        if (vdbEncoding == Encoding::Float) grids = readVdbDirect(a.input);
+        if (!grids) grids = readVdbWithOpenVdb(a.input, vdbEncoding, take, convertSeconds);
+        for (auto& g : *grids) {
             note(g.name, g.valueType, g.gridClass);
-            if (!g.nano || !wanted(g.name, g.gridClass == openvdb::GridBase::gridClassToString(openvdb::GRID_LEVEL_SET)))
-                continue;
-            requireUniform(g.uniformVoxels, g.name);
-            add(std::move(*g.nano), g.name);
-        }
-    } else if (gridFileKind(a.input) == GridFileKind::Vdb) {
-        for (const auto& g : readVdb(a.input)) {
-            auto fg = openvdb::gridPtrCast<openvdb::FloatGrid>(g);
-            note(g->getName(), g->valueType(), openvdb::GridBase::gridClassToString(g->getGridClass()));
-            if (!fg || !wanted(fg->getName(), fg->getGridClass() == openvdb::GRID_LEVEL_SET)) continue;
-            requireUniform(fg->hasUniformVoxels(), fg->getName());
-            const auto tc = Clock::now();
-            add(toNano(*fg, vdbEncoding, NanoUse::Render), fg->getName());
-            convertSeconds += since(tc);
+            if (g.nano && take(g)) add(std::move(*g.nano), g.name); // (take() holds for what OpenVDB's path converted)
         }
     } else {
         for (auto& h : readNvdb(a.input)) {
@@ -258,25 +250,13 @@ int runRender(const RenderArgs& a) {
     Scene scene;
     std::vector<RenderObject> objects;
     json warnings = json::array();
-    std::vector<std::pair<std::string, double>> stages;
+    Stages stages;
     if (kind == InputKind::Grid) {
         std::error_code ec;
         if (!std::filesystem::is_regular_file(a.input, ec)) throw UserError(a.input.string() + ": no such file");
         objects = loadGridFile(a, SceneObject{}, stages);
     } else {
-        scene = sceneForInput(a.input, a.flags);
-        if (!a.grid.empty()) throw UserError("--grid selects a grid of a .vdb/.nvdb input; " + a.input.string() + " is not one");
-        const auto tb = Clock::now();
-        for (const auto& so : scene.objects) {
-            for (auto& b : buildObject(so, a.build)) {
-                for (const auto& w : b.warnings) {
-                    warnings.push_back(w);
-                    if (!a.quiet) warn(w);
-                }
-                objects.push_back(prepareObject(b, so));
-            }
-        }
-        stages.emplace_back("build", since(tb));
+        objects = buildRenderObjects(a, scene, warnings, stages);
     }
 
     // Camera, image, lights: the scene's, then the flags.

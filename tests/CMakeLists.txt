@@ -4,9 +4,11 @@ file(GLOB DMAP_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test_*
 add_executable(dmap_tests ${DMAP_TEST_SOURCES})
 target_link_libraries(dmap_tests PRIVATE dmap_render dmap_vdbio dmap_core)
 target_compile_definitions(dmap_tests PRIVATE
-  DMAP_EXE="$<TARGET_FILE:dmap>" DMAP_TESTS_DIR="${CMAKE_CURRENT_SOURCE_DIR}"
+  DMAP_EXE="$<TARGET_FILE:dmap>" DMAP_FULL_EXE="$<TARGET_FILE:dmap-openvdb>" DMAP_TESTS_DIR="${CMAKE_CURRENT_SOURCE_DIR}"
   DMAP_SCENES_DIR="${PROJECT_SOURCE_DIR}/scenes")
-add_dependencies(dmap_tests dmap)
+# DMAP_EXE is the front end, which hands convert, info and scene renders to
+# dmap-openvdb: the CLI tests exercise both programs.
+add_dependencies(dmap_tests dmap dmap-openvdb)
 add_test(NAME unit COMMAND dmap_tests WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
 # Python checks with Debian's independent readers live beside the unit tests.
 file(GLOB DMAP_PY_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/check_*.py)

@@ -19,10 +19,10 @@ struct RunResult {
     std::string output; ///< stdout and stderr together
 };
 
-/// Runs `dmap ARGS` through the shell (ARGS is shell syntax) and captures its output.
-inline RunResult runDmap(const std::string& args) {
+/// Runs `PROGRAM ARGS` through the shell (ARGS is shell syntax) and captures its output.
+inline RunResult runProgram(const std::string& program, const std::string& args) {
     RunResult r;
-    const std::string cmd = std::string(DMAP_EXE) + " " + args + " 2>&1";
+    const std::string cmd = program + " " + args + " 2>&1";
     FILE* p = popen(cmd.c_str(), "r");
     if (!p) return r;
     std::array<char, 4096> buf;
@@ -32,6 +32,9 @@ inline RunResult runDmap(const std::string& args) {
     r.status = WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
     return r;
 }
+
+/// Runs `dmap ARGS` (the front end, DMAP_EXE).
+inline RunResult runDmap(const std::string& args) { return runProgram(DMAP_EXE, args); }
 
 /// A fresh scratch folder per call, removed at scope exit.
 struct TempDir {

@@ -1,0 +1,53 @@
+// The parts of dmap render that need libopenvdb (commands.h), in the full program
+// (dmap-openvdb) only: scene, mesh and mask inputs built as OpenVDB grids, and
+// .vdb files through OpenVDB's reader. The front end links handover.cpp instead.
+#include "commands.h"
+
+#include "core/errors.h"
+#include "core/nano.h"
+#include "vdbio/build.h"
+#include "vdbio/vdb_file.h"
+
+#include <chrono>
+
+namespace dmap::cli {
+
+std::vector<RenderObject> buildRenderObjects(const RenderArgs& a, Scene& scene, nlohmann::json& warnings,
+                                             Stages& stages) {
+    scene = sceneForInput(a.input, a.flags);
+    if (!a.grid.empty()) throw UserError("--grid selects a grid of a .vdb/.nvdb input; " + a.input.string() + " is not one");
+    const auto tb = std::chrono::steady_clock::now();
+    std::vector<RenderObject> objects;
+    for (const auto& so : scene.objects) {
+        for (auto& b : buildObject(so, a.build)) {
+            for (const auto& w : b.warnings) {
+                warnings.push_back(w);
+                if (!a.quiet) warn(w);
+            }
+            objects.push_back(prepareObject(b, so));
+        }
+    }
+    stages.emplace_back("build", std::chrono::duration<double>(std::chrono::steady_clock::now() - tb).count());
+    return objects;
+}
+
+std::vector<DirectGrid> readVdbWithOpenVdb(const std::filesystem::path& path, Encoding encoding,
+                                           const std::function<bool(const DirectGrid&)>& take, double& convertSeconds) {
+    std::vector<DirectGrid> out;
+    for (const auto& g : readVdb(path)) {
+        DirectGrid d;
+        d.name = g->getName();
+        d.valueType = g->valueType();
+        d.gridClass = openvdb::GridBase::gridClassToString(g->getGridClass());
+        d.uniformVoxels = g->hasUniformVoxels();
+        if (auto fg = openvdb::gridPtrCast<openvdb::FloatGrid>(g); fg && take(d)) {
+            const auto tc = std::chrono::steady_clock::now();
+            d.nano = toNano(*fg, encoding, NanoUse::Render);
+            convertSeconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - tc).count();
+        }
+        out.push_back(std::move(d));
+    }
+    return out;
+}
+
+} // namespace dmap::cli
