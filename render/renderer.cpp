@@ -519,11 +519,12 @@ RenderResult render(const std::vector<RenderObject>& objects, const Camera& came
     RenderImage& img = res.image;
     img.width = W;
     img.height = H;
-    img.rgba.assign(size_t(pixels) * 4, 0.0f);
-    if (s.aov.depth) img.depth.assign(size_t(pixels), 0.0f);
-    if (s.aov.normal) img.normal.assign(size_t(pixels) * 3, 0.0f);
-    if (s.aov.error) img.error.assign(size_t(pixels), 0.0f);
-    if (s.aov.irregular) img.irregular.assign(size_t(pixels), 0.0f);
+    // Unwritten (ImageBuffer): every pixel's tile writes it, touching the pages in parallel.
+    img.rgba.resize(size_t(pixels) * 4);
+    if (s.aov.depth) img.depth.resize(size_t(pixels));
+    if (s.aov.normal) img.normal.resize(size_t(pixels) * 3);
+    if (s.aov.error) img.error.resize(size_t(pixels));
+    if (s.aov.irregular) img.irregular.resize(size_t(pixels));
 
     Context ctx{objects, camera, s, s.lights.empty() ? defaultLights(camera) : s.lights};
     const int tilesX = (W + kTileSize - 1) / kTileSize, tilesY = (H + kTileSize - 1) / kTileSize;

@@ -29,6 +29,8 @@
 #include <optional>
 #include <ostream>
 #include <string>
+#include <type_traits>
+#include <utility>
 #include <vector>
 
 namespace dmap {
@@ -93,14 +95,39 @@ struct RenderSettings {
     std::function<void(double)> progress;  ///< fraction done, called from worker threads (serialised)
 };
 
+/// std::allocator whose value-initialisation is default-initialisation: resize()
+/// leaves floats unwritten, so render()'s tiles are the first to touch an image's
+/// fresh pages, in parallel (on the benchmark VM zeroing a 32 MB image in the main
+/// thread cost 50-90 ms, most of it the kernel clearing pages).
+template <class T>
+struct UninitAllocator : std::allocator<T> {
+    template <class U>
+    struct rebind {
+        using other = UninitAllocator<U>;
+    };
+    UninitAllocator() = default;
+    template <class U>
+    UninitAllocator(const UninitAllocator<U>&) noexcept {}
+    template <class U>
+    void construct(U* p) noexcept(std::is_nothrow_default_constructible_v<U>) {
+        ::new (static_cast<void*>(p)) U;
+    }
+    template <class U, class... A>
+    void construct(U* p, A&&... a) {
+        ::new (static_cast<void*>(p)) U(std::forward<A>(a)...);
+    }
+};
+using ImageBuffer = std::vector<float, UninitAllocator<float>>;
+
 /// Float images, row-major, row 0 at the top. rgba is premultiplied linear RGBA.
+/// render() writes every value of the buffers it sizes.
 struct RenderImage {
     int width = 0, height = 0;
-    std::vector<float> rgba;                      ///< 4 per pixel
-    std::vector<float> depth;                     ///< world distance of the first hit (aov), 0 on a miss
-    std::vector<float> normal;                    ///< 3 per pixel, world unit normal of the first hit (aov)
-    std::vector<float> error;                     ///< degrees against the exact normal (aov), 0 if unknown
-    std::vector<float> irregular;                 ///< 1 where the first hit was flagged (aov)
+    ImageBuffer rgba;                      ///< 4 per pixel
+    ImageBuffer depth;                     ///< world distance of the first hit (aov), 0 on a miss
+    ImageBuffer normal;                    ///< 3 per pixel, world unit normal of the first hit (aov)
+    ImageBuffer error;                     ///< degrees against the exact normal (aov), 0 if unknown
+    ImageBuffer irregular;                 ///< 1 where the first hit was flagged (aov)
 };
 
 struct ErrorSummary {

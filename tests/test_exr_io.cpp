@@ -82,3 +82,52 @@ TEST_CASE("EXR: floatsToHalf rounds exactly as Imath::half, strided, every float
     dmap::floatsToHalf(in, 1, seven.data(), 7);
     for (int i = 0; i < 7; ++i) CHECK(seven[size_t(i)] == Imath::half(in[i]).bits());
 }
+
+TEST_CASE("EXR: ZIP chunks that do not compress are stored, attributes and every compression read back") {
+    // Random bits do not deflate: the writer stores such chunks as they are, which
+    // readers recognise by the size. Header attributes survive; the OpenEXR-library
+    // compressions (None, RLE, ZIPS) give the same pixels as the default ZIP writer.
+    const auto dir = std::filesystem::temp_directory_path() / ("dmap_exr_noise_" + std::to_string(::getpid()));
+    std::filesystem::create_directories(dir);
+    const int w = 53, h = 41;
+    const size_t n = size_t(w) * h;
+    std::vector<float> noise(3 * n);
+    uint64_t state = 12345;
+    for (auto& f : noise) {
+        state = state * 6364136223846793005ull + 1442695040888963407ull;
+        uint32_t bits = uint32_t(state >> 32);
+        bits = (bits & 0x8FFFFFFFu) | 0x30000000u; // finite, of varied exponent
+        std::memcpy(&f, &bits, sizeof f);
+    }
+    for (const auto comp : {dmap::ExrCompression::Zip, dmap::ExrCompression::None, dmap::ExrCompression::Rle,
+                            dmap::ExrCompression::Zips}) {
+        CAPTURE(int(comp));
+        dmap::ExrImage im;
+        im.width = w;
+        im.height = h;
+        im.compression = comp;
+        im.channels.push_back({"Y", noise.data(), 3, true});
+        im.channels.push_back({"Z", noise.data() + 1, 3, false});
+        im.channels.push_back({"A", noise.data() + 2, 3, true});
+        im.strings["dmapVersion"] = "test";
+        im.floats["renderTime"] = 1.25f;
+        im.ints["samples"] = 7;
+        const auto path = dir / "n.exr";
+        dmap::writeExr(path, im, 2);
+        const auto back = dmap::readExr(path);
+        REQUIRE(back.width == w);
+        REQUIRE(back.height == h);
+        CHECK(back.strings.at("dmapVersion") == "test");
+        CHECK(back.floats.at("renderTime") == 1.25f);
+        CHECK(back.ints.at("samples") == 7);
+        size_t bad = 0;
+        for (size_t i = 0; i < n; ++i) {
+            bad += back.channels.at("Y")[i] != float(Imath::half(noise[3 * i]));
+            bad += back.channels.at("Z")[i] != noise[3 * i + 1];
+            bad += back.channels.at("A")[i] != float(Imath::half(noise[3 * i + 2]));
+        }
+        CHECK(bad == 0);
+        if (comp == dmap::ExrCompression::Zip) CHECK(std::filesystem::file_size(path) > 7 * n); // stored, not deflated
+    }
+    std::filesystem::remove_all(dir);
+}

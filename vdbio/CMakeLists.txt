@@ -6,6 +6,11 @@ add_library(dmap::vdbio ALIAS dmap_vdbio)
 target_link_libraries(dmap_vdbio PUBLIC dmap_core nlohmann_json::nlohmann_json)
 # Format libraries (one line each, so parallel work does not collide):
 target_link_libraries(dmap_vdbio PRIVATE OpenEXR::OpenEXR PNG::PNG)
+# ZIP chunks of EXR files, written through OpenEXRCore (exr_io.cpp; libdeflate-dev).
+# (OpenVDB's FindOpenEXR module, first on the module path, has no OpenEXRCore target.)
+find_library(DMAP_DEFLATE deflate REQUIRED)
+find_library(DMAP_OPENEXR_CORE OpenEXRCore-3_1 REQUIRED)
+target_link_libraries(dmap_vdbio PRIVATE ${DMAP_DEFLATE} ${DMAP_OPENEXR_CORE})
 target_link_libraries(dmap_vdbio PRIVATE OpenMeshCore)
 # NIfTI-1 masks (Debian's libnifti2-dev; its CMake config references a missing
 # /usr/lib/libznz.so.3.0.0 on Debian 12, so the libraries are found directly).

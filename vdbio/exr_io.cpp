@@ -14,11 +14,18 @@
 #include <ImfStringAttribute.h>
 #include <ImfThreading.h>
 #include <Imath/half.h>
+#include <openexr.h>
+
+#include <libdeflate.h>
 
 #include <tbb/blocked_range.h>
+#include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 
+#include <algorithm>
 #include <cstring>
+#include <memory>
+#include <numeric>
 #include <thread>
 #if defined(__x86_64__)
 #include <immintrin.h>
@@ -56,11 +63,130 @@ void floatsToHalf(const float* src, size_t stride, uint16_t* dst, size_t n) {
     for (size_t i = 0; i < n; ++i) dst[i] = Imath::half(src[i * stride]).bits();
 }
 
+namespace {
+
+/// Scanlines per ZIP chunk (the EXR format's).
+constexpr int kZipLines = 16;
+/// libdeflate level for ZIP chunks: level 2 compresses the benchmark render 2x
+/// faster than zlib's level 1 and 30% smaller (docs/performance.md).
+constexpr int kDeflateLevel = 2;
+
+/// The EXR ZIP chunk of scanlines [y0, y0 + n): each line's channels in the
+/// header's (name) order, half as 2 and float as 4 little-endian bytes; then, as
+/// OpenEXR's Zip::compress does, bytes split into even and odd halves, a delta
+/// predictor (+128), and a zlib stream (libdeflate). Stored raw when that is not
+/// smaller, which readers recognise by the size.
+void zipChunk(const ExrImage& im, const std::vector<size_t>& order, int y0, int n, libdeflate_compressor* comp,
+              std::vector<unsigned char>& raw, std::vector<unsigned char>& tmp, std::vector<unsigned char>& out) {
+    size_t lineBytes = 0;
+    for (const auto& c : im.channels) lineBytes += size_t(im.width) * (c.half ? 2 : 4);
+    const size_t len = lineBytes * size_t(n);
+    raw.resize(len);
+    unsigned char* p = raw.data();
+    for (int y = y0; y < y0 + n; ++y)
+        for (const size_t k : order) {
+            const ExrChannel& c = im.channels[k];
+            const float* src = c.data + size_t(y) * size_t(im.width) * size_t(c.stride);
+            if (c.half) {
+                floatsToHalf(src, size_t(c.stride), reinterpret_cast<uint16_t*>(p), size_t(im.width)); // x86: little-endian
+                p += 2 * size_t(im.width);
+            } else {
+                for (int x = 0; x < im.width; ++x, p += 4) std::memcpy(p, src + size_t(x) * size_t(c.stride), 4);
+            }
+        }
+    // Reorder into tmp (even bytes, then odd), then the predictor into raw.
+    tmp.resize(len);
+    const size_t halfLen = (len + 1) / 2, pairs = len / 2;
+    unsigned char* even = tmp.data();
+    unsigned char* odd = tmp.data() + halfLen;
+    const unsigned char* r = raw.data();
+    for (size_t j = 0; j < pairs; ++j) {
+        even[j] = r[2 * j];
+        odd[j] = r[2 * j + 1];
+    }
+    if (len & 1) even[pairs] = r[len - 1];
+    unsigned char* pred = raw.data(); // raw is no longer needed
+    pred[0] = tmp[0];
+    for (size_t i = 1; i < len; ++i) pred[i] = (unsigned char)(tmp[i] - tmp[i - 1] + 128);
+    std::swap(raw, tmp); // tmp: the predicted bytes; raw: the reordered (kept for the fallback below)
+    out.resize(libdeflate_zlib_compress_bound(comp, len));
+    const size_t z = libdeflate_zlib_compress(comp, tmp.data(), len, out.data(), out.size());
+    if (z == 0 || z >= len) { // stored: the scanlines as they are, undo the reorder
+        out.resize(len);
+        for (size_t j = 0; j < pairs; ++j) {
+            out[2 * j] = raw[j];
+            out[2 * j + 1] = raw[halfLen + j];
+        }
+        if (len & 1) out[len - 1] = raw[pairs];
+    } else {
+        out.resize(z);
+    }
+}
+
+void check(exr_result_t r, const char* what) {
+    if (r != EXR_ERR_SUCCESS) throw std::runtime_error(std::string(what) + ": " + exr_get_default_error_message(r));
+}
+
+/// ZIP files through OpenEXRCore, each 16-line chunk compressed by zipChunk() in
+/// parallel (TBB) and written in order.
+void writeZipCore(const std::string& file, const ExrImage& im, bool threaded) {
+    exr_context_initializer_t init = EXR_DEFAULT_CONTEXT_INITIALIZER;
+    init.error_handler_fn = [](exr_const_context_t, exr_result_t, const char*) {}; // errors come back as codes
+    exr_context_t ctx = nullptr;
+    check(exr_start_write(&ctx, file.c_str(), EXR_WRITE_FILE_DIRECTLY, &init), "start");
+    std::unique_ptr<exr_context_t, void (*)(exr_context_t*)> guard(&ctx, [](exr_context_t* c) { exr_finish(c); });
+    int part = 0;
+    check(exr_add_part(ctx, nullptr, EXR_STORAGE_SCANLINE, &part), "part"); // single part: no name
+    check(exr_initialize_required_attr_simple(ctx, part, im.width, im.height, EXR_COMPRESSION_ZIP), "header");
+    for (const auto& c : im.channels)
+        if (exr_add_channel(ctx, part, c.name.c_str(), c.half ? EXR_PIXEL_HALF : EXR_PIXEL_FLOAT,
+                            EXR_PERCEPTUALLY_LOGARITHMIC, 1, 1) != EXR_ERR_SUCCESS)
+            throw std::runtime_error("channel \"" + c.name + "\"");
+    for (const auto& [k, v] : im.strings) check(exr_attr_set_string(ctx, part, k.c_str(), v.c_str()), k.c_str());
+    for (const auto& [k, v] : im.floats) check(exr_attr_set_float(ctx, part, k.c_str(), v), k.c_str());
+    for (const auto& [k, v] : im.ints) check(exr_attr_set_int(ctx, part, k.c_str(), v), k.c_str());
+    check(exr_write_header(ctx), "write header");
+    // Chunk data lists channels in the file's order: sorted by name.
+    std::vector<size_t> order(im.channels.size());
+    std::iota(order.begin(), order.end(), size_t(0));
+    std::sort(order.begin(), order.end(), [&](size_t a, size_t b) { return im.channels[a].name < im.channels[b].name; });
+    const int chunks = (im.height + kZipLines - 1) / kZipLines;
+    std::vector<std::vector<unsigned char>> packed(static_cast<size_t>(chunks));
+    struct Scratch { // per thread: one compressor, reused buffers
+        std::unique_ptr<libdeflate_compressor, void (*)(libdeflate_compressor*)> comp{
+            libdeflate_alloc_compressor(kDeflateLevel), libdeflate_free_compressor};
+        std::vector<unsigned char> raw, tmp;
+    };
+    tbb::enumerable_thread_specific<Scratch> scratch;
+    auto compress = [&](int first, int last) {
+        Scratch& sc = scratch.local();
+        if (!sc.comp) throw std::bad_alloc();
+        for (int i = first; i < last; ++i)
+            zipChunk(im, order, i * kZipLines, std::min(kZipLines, im.height - i * kZipLines), sc.comp.get(), sc.raw, sc.tmp,
+                     packed[size_t(i)]);
+    };
+    if (threaded)
+        tbb::parallel_for(tbb::blocked_range<int>(0, chunks, 2), [&](const tbb::blocked_range<int>& r) { compress(r.begin(), r.end()); });
+    else
+        compress(0, chunks);
+    for (int i = 0; i < chunks; ++i)
+        check(exr_write_scanline_chunk(ctx, part, i * kZipLines, packed[size_t(i)].data(), packed[size_t(i)].size()), "write chunk");
+    guard.release();
+    check(exr_finish(&ctx), "finish");
+}
+
+} // namespace
+
 void writeExr(const std::filesystem::path& path, const ExrImage& im, int threads) {
     if (im.width < 1 || im.height < 1) throw UserError(path.string() + ": cannot write an empty image");
     AtomicFile file(path);
     try {
         if (threads <= 0) threads = int(std::max(1u, std::thread::hardware_concurrency()));
+        if (im.compression == ExrCompression::Zip) {
+            writeZipCore(file.tempPath().string(), im, threads > 1);
+            file.commit();
+            return;
+        }
         if (Imf::globalThreadCount() != threads) Imf::setGlobalThreadCount(threads);
         Imf::Compression comp = Imf::ZIP_COMPRESSION;
         switch (im.compression) {
