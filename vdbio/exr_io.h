@@ -3,7 +3,10 @@
 // Channels are float arrays, row-major, row 0 at the top; each is stored as half
 // or 32-bit float. Header attributes carry string, float and int metadata (render
 // time, samples, camera, dmap version). Compression: ZIP over 16 scanlines by
-// default (what vdb_render writes); OpenEXR compresses with `threads` workers.
+// default, each chunk compressed by libdeflate on `threads` TBB workers and
+// written through OpenEXRCore's chunk API (the OpenEXR library's own ZIP goes
+// through zlib: 2x slower, 30% larger files; docs/performance.md). None, RLE and
+// ZIPS go through the OpenEXR library.
 #pragma once
 
 #include <cstddef>
