@@ -30,6 +30,9 @@
 #if defined(__x86_64__)
 #include <immintrin.h>
 #endif
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 namespace dmap {
 namespace {
@@ -100,14 +103,34 @@ void zipChunk(const ExrImage& im, const std::vector<size_t>& order, int y0, int 
     unsigned char* even = tmp.data();
     unsigned char* odd = tmp.data() + halfLen;
     const unsigned char* r = raw.data();
-    for (size_t j = 0; j < pairs; ++j) {
+    size_t j = 0;
+#if defined(__SSE2__)
+    const __m128i lowBytes = _mm_set1_epi16(0x00FF);
+    for (; j + 16 <= pairs; j += 16) { // 32 bytes -> 16 even, 16 odd
+        const __m128i a = _mm_loadu_si128(reinterpret_cast<const __m128i*>(r + 2 * j));
+        const __m128i b = _mm_loadu_si128(reinterpret_cast<const __m128i*>(r + 2 * j + 16));
+        _mm_storeu_si128(reinterpret_cast<__m128i*>(even + j),
+                         _mm_packus_epi16(_mm_and_si128(a, lowBytes), _mm_and_si128(b, lowBytes)));
+        _mm_storeu_si128(reinterpret_cast<__m128i*>(odd + j), _mm_packus_epi16(_mm_srli_epi16(a, 8), _mm_srli_epi16(b, 8)));
+    }
+#endif
+    for (; j < pairs; ++j) {
         even[j] = r[2 * j];
         odd[j] = r[2 * j + 1];
     }
     if (len & 1) even[pairs] = r[len - 1];
     unsigned char* pred = raw.data(); // raw is no longer needed
     pred[0] = tmp[0];
-    for (size_t i = 1; i < len; ++i) pred[i] = (unsigned char)(tmp[i] - tmp[i - 1] + 128);
+    size_t i = 1;
+#if defined(__SSE2__)
+    const __m128i bias = _mm_set1_epi8(char(0x80));
+    for (; i + 16 <= len; i += 16) {
+        const __m128i cur = _mm_loadu_si128(reinterpret_cast<const __m128i*>(tmp.data() + i));
+        const __m128i prev = _mm_loadu_si128(reinterpret_cast<const __m128i*>(tmp.data() + i - 1));
+        _mm_storeu_si128(reinterpret_cast<__m128i*>(pred + i), _mm_add_epi8(_mm_sub_epi8(cur, prev), bias));
+    }
+#endif
+    for (; i < len; ++i) pred[i] = (unsigned char)(tmp[i] - tmp[i - 1] + 128);
     std::swap(raw, tmp); // tmp: the predicted bytes; raw: the reordered (kept for the fallback below)
     out.resize(libdeflate_zlib_compress_bound(comp, len));
     const size_t z = libdeflate_zlib_compress(comp, tmp.data(), len, out.data(), out.size());
