@@ -638,30 +638,45 @@ public:
             oy[e] = ((by + e) & 7) << 3;
             oz[e] = (bz + e) & 7;
         }
+        if constexpr (std::is_same_v<BuildT, float>) {
+            // Per block: where its rows start (a tile: its 8-value row, any row offset masked off).
+            const float* base[8];
+            uint32_t rowMask[8];
+            for (int b = 0; b < 8; ++b) {
+                base[b] = leaves[b] ? leaves[b]->data()->mValues : tiles[b];
+                rowMask[b] = leaves[b] ? ~0u : 0u;
+            }
 #pragma GCC unroll 12
-        for (int r = 0; r < 12; ++r) {
-            const int x = kRows[r][0], y = kRows[r][1];
-            const uint32_t bxy = sx[x] | sy[y], oxy = ox[x] + oy[y];
-            double* o = out + 16 * x + 4 * y;
-            if constexpr (std::is_same_v<BuildT, float>) {
-                const float* q0 = leaves[bxy] ? leaves[bxy]->data()->mValues + oxy : tiles[bxy];
-                if (bz <= 4u) {
+            for (int r = 0; r < 12; ++r) {
+                const int x = kRows[r][0], y = kRows[r][1];
+                const uint32_t bxy = sx[x] | sy[y], oxy = ox[x] + oy[y];
+                double* o = out + 16 * x + 4 * y;
+                const float* q0 = base[bxy] + (oxy & rowMask[bxy]);
 #if defined(__SSE2__)
-                    const __m128 v = _mm_loadu_ps(q0 + bz);
-                    _mm_storeu_pd(o, _mm_cvtps_pd(v));
-                    _mm_storeu_pd(o + 2, _mm_cvtps_pd(_mm_movehl_ps(v, v)));
-#else
-                    for (uint32_t e = 0; e < 4; ++e) o[e] = double(q0[bz + e]);
-#endif
-                } else { // the row crosses into the +z neighbour: z 4..7 here, 0..3 there
+                __m128 v;
+                if (bz <= 4u) {
+                    v = _mm_loadu_ps(q0 + bz);
+                } else { // the row crosses into the +z neighbour: z 4..7 here, then 0..3 there
                     const uint32_t b1 = bxy | 1;
-                    const float* q1 = leaves[b1] ? leaves[b1]->data()->mValues + oxy : tiles[b1];
-                    float w[8];
-                    std::memcpy(w, q0 + 4, 4 * sizeof(float));
-                    std::memcpy(w + 4, q1, 4 * sizeof(float));
-                    for (uint32_t e = 0; e < 4; ++e) o[e] = double(w[bz - 4 + e]);
+                    const __m128 a = _mm_loadu_ps(q0 + 4), c = _mm_loadu_ps(base[b1] + (oxy & rowMask[b1]));
+                    const __m128 t = _mm_shuffle_ps(a, c, _MM_SHUFFLE(0, 0, 3, 3)); // a3 a3 c0 c0
+                    if (bz == 5) v = _mm_shuffle_ps(a, t, _MM_SHUFFLE(2, 0, 2, 1));      // a1 a2 a3 c0
+                    else if (bz == 6) v = _mm_shuffle_ps(a, c, _MM_SHUFFLE(1, 0, 3, 2)); // a2 a3 c0 c1
+                    else v = _mm_shuffle_ps(t, c, _MM_SHUFFLE(2, 1, 2, 0));              // a3 c0 c1 c2
                 }
-            } else {
+                _mm_storeu_pd(o, _mm_cvtps_pd(v));
+                _mm_storeu_pd(o + 2, _mm_cvtps_pd(_mm_movehl_ps(v, v)));
+#else
+                const uint32_t b1 = bxy | 1;
+                const float* q1 = base[b1] + (oxy & rowMask[b1]);
+                for (uint32_t e = 0; e < 4; ++e) o[e] = double(sz[e] ? q1[oz[e]] : q0[oz[e]]);
+#endif
+            }
+        } else {
+            for (int r = 0; r < 12; ++r) {
+                const int x = kRows[r][0], y = kRows[r][1];
+                const uint32_t bxy = sx[x] | sy[y], oxy = ox[x] + oy[y];
+                double* o = out + 16 * x + 4 * y;
                 for (uint32_t e = 0; e < 4; ++e) {
                     const uint32_t b = bxy | sz[e];
                     o[e] = leaves[b] ? double(leaves[b]->getValue(oxy + oz[e])) : double(tiles[b][0]);
