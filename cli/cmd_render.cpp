@@ -286,6 +286,7 @@ int runRender(const RenderArgs& a) {
         return 0;
     }
 
+    rs.halfRgba = !a.floatOut && a.png.empty(); // the EXR's half RGBA is all that is kept
     const bool tty = !a.quiet && isatty(2);
     if (tty)
         rs.progress = [](double f) { std::cerr << "\rdmap render: " << int(f * 100.0 + 0.5) << "%" << std::flush; };
@@ -301,7 +302,10 @@ int runRender(const RenderArgs& a) {
     ex.height = img.height;
     const bool half = !a.floatOut;
     const char* rgbaNames[4] = {"R", "G", "B", "A"};
-    for (int c = 0; c < 4; ++c) ex.channels.push_back({rgbaNames[c], img.rgba.data() + c, 4, half});
+    for (int c = 0; c < 4; ++c) {
+        if (rs.halfRgba) ex.channels.push_back({rgbaNames[c], nullptr, 4, true, img.rgbaHalf.data() + c});
+        else ex.channels.push_back({rgbaNames[c], img.rgba.data() + c, 4, half});
+    }
     if (aov.depth) ex.channels.push_back({"Z", img.depth.data(), 1, false});
     if (aov.normal) {
         ex.channels.push_back({"N.X", img.normal.data() + 0, 3, false});

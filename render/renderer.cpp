@@ -4,6 +4,7 @@
 #include "start_depth.h"
 
 #include "core/errors.h"
+#include "vdbio/exr_io.h"
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -520,7 +521,8 @@ RenderResult render(const std::vector<RenderObject>& objects, const Camera& came
     img.width = W;
     img.height = H;
     // Unwritten (ImageBuffer): every pixel's tile writes it, touching the pages in parallel.
-    img.rgba.resize(size_t(pixels) * 4);
+    if (s.halfRgba) img.rgbaHalf.resize(size_t(pixels) * 4);
+    else img.rgba.resize(size_t(pixels) * 4);
     if (s.aov.depth) img.depth.resize(size_t(pixels));
     if (s.aov.normal) img.normal.resize(size_t(pixels) * 3);
     if (s.aov.error) img.error.resize(size_t(pixels));
@@ -567,7 +569,13 @@ RenderResult render(const std::vector<RenderObject>& objects, const Camera& came
                         if (k == 0) first = info;
                     }
                     const size_t p = size_t(y) * W + x;
-                    for (int i = 0; i < 4; ++i) img.rgba[4 * p + i] = float(sum[i] * invSamples);
+                    if (s.halfRgba) {
+                        const float v[4] = {float(sum[0] * invSamples), float(sum[1] * invSamples),
+                                            float(sum[2] * invSamples), float(sum[3] * invSamples)};
+                        floatsToHalf(v, 1, &img.rgbaHalf[4 * p], 4);
+                    } else {
+                        for (int i = 0; i < 4; ++i) img.rgba[4 * p + i] = float(sum[i] * invSamples);
+                    }
                     if (s.aov.depth) img.depth[p] = first.hit ? float(first.depth) : 0.0f;
                     if (s.aov.normal)
                         for (int i = 0; i < 3; ++i) img.normal[3 * p + i] = float(first.normal[i]);

@@ -24,6 +24,7 @@
 #include "core/shapes.h"
 #include "vdbio/scene.h"
 
+#include <cstdint>
 #include <functional>
 #include <memory>
 #include <optional>
@@ -92,6 +93,9 @@ struct RenderSettings {
     bool threaded = true;
     bool startRaster = true;               ///< start-depth prepass (start_depth.h); false: march from the grid's box
     bool oneObjectPath = true;             ///< a scene of one opaque object skips the compositing loop (same image)
+    /// RGBA stored as half bits (RenderImage::rgbaHalf, rounded as the EXR writer
+    /// rounds) instead of float: half the fresh memory when the output is half.
+    bool halfRgba = false;
     std::function<void(double)> progress;  ///< fraction done, called from worker threads (serialised)
 };
 
@@ -123,7 +127,8 @@ using ImageBuffer = std::vector<float, UninitAllocator<float>>;
 /// render() writes every value of the buffers it sizes.
 struct RenderImage {
     int width = 0, height = 0;
-    ImageBuffer rgba;                      ///< 4 per pixel
+    ImageBuffer rgba;                      ///< 4 per pixel (empty with RenderSettings::halfRgba)
+    std::vector<uint16_t, UninitAllocator<uint16_t>> rgbaHalf; ///< 4 per pixel with halfRgba: half bits
     ImageBuffer depth;                     ///< world distance of the first hit (aov), 0 on a miss
     ImageBuffer normal;                    ///< 3 per pixel, world unit normal of the first hit (aov)
     ImageBuffer error;                     ///< degrees against the exact normal (aov), 0 if unknown

@@ -5,6 +5,7 @@
 #include "core/errors.h"
 #include "vdbio/build.h"
 
+#include <Imath/half.h>
 #include <doctest/doctest.h>
 #include <tbb/global_control.h>
 
@@ -423,4 +424,29 @@ TEST_CASE("the one-opaque-object path changes no pixel") {
         CHECK(a.image.error == b.image.error);
         CHECK(a.image.irregular == b.image.irregular);
     }
+}
+
+TEST_CASE("half RGBA storage holds the float image's values rounded to half") {
+    // RenderSettings::halfRgba keeps only half bits (what the EXR writer would
+    // round the float image to): every value must equal Imath's rounding of the
+    // float render, with supersampling and a background colour.
+    std::vector<RenderObject> objs;
+    objs.push_back(makeObject(Sphere{Vec3d(0.3, -0.2, 0.1), 4.0}, 0.25));
+    const Camera cam = lookCamera(Vec3d(3, 4, 25), Vec3d(0), 96, 64, 40.0);
+    RenderSettings f, h;
+    f.samples = h.samples = 2;
+    f.background = h.background = {0.1, 0.2, 0.3, 0.5};
+    h.halfRgba = true;
+    const auto a = render(objs, cam, f), b = render(objs, cam, h);
+    REQUIRE(a.image.rgba.size() == 96 * 64 * 4);
+    REQUIRE(b.image.rgbaHalf.size() == a.image.rgba.size());
+    CHECK(b.image.rgba.empty());
+    size_t bad = 0, covered = 0;
+    for (size_t i = 0; i < a.image.rgba.size(); ++i) {
+        bad += b.image.rgbaHalf[i] != Imath::half(a.image.rgba[i]).bits();
+        covered += i % 4 == 3 && a.image.rgba[i] > 0.9f;
+    }
+    CHECK(bad == 0);
+    CHECK(covered > 500);
+    CHECK(a.stats.objects[0].hits == b.stats.objects[0].hits);
 }

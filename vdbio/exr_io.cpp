@@ -89,8 +89,12 @@ void zipChunk(const ExrImage& im, const std::vector<size_t>& order, int y0, int 
     for (int y = y0; y < y0 + n; ++y)
         for (const size_t k : order) {
             const ExrChannel& c = im.channels[k];
-            const float* src = c.data + size_t(y) * size_t(im.width) * size_t(c.stride);
-            if (c.half) {
+            const size_t first = size_t(y) * size_t(im.width) * size_t(c.stride);
+            const float* src = c.data + first;
+            if (c.halfBits) {
+                const uint16_t* h = c.halfBits + first;
+                for (int x = 0; x < im.width; ++x, p += 2) std::memcpy(p, h + size_t(x) * size_t(c.stride), 2);
+            } else if (c.half) {
                 floatsToHalf(src, size_t(c.stride), reinterpret_cast<uint16_t*>(p), size_t(im.width)); // x86: little-endian
                 p += 2 * size_t(im.width);
             } else {
@@ -232,7 +236,7 @@ void writeExr(const std::filesystem::path& path, const ExrImage& im, int threads
         const int chunk = std::min(im.height, kExrChunkLines);
         std::vector<std::vector<Imath::half>> halves;
         for (const auto& c : im.channels)
-            if (c.half) halves.emplace_back(size_t(chunk) * size_t(im.width));
+            if (c.half && !c.halfBits) halves.emplace_back(size_t(chunk) * size_t(im.width));
         const size_t rowHalf = sizeof(Imath::half) * size_t(im.width);
         Imf::OutputFile out(file.tempPath().c_str(), header);
         for (int y0 = 0; y0 < im.height; y0 += chunk) {
@@ -240,6 +244,11 @@ void writeExr(const std::filesystem::path& path, const ExrImage& im, int threads
             Imf::FrameBuffer fb;
             size_t hi = 0;
             for (const auto& c : im.channels) {
+                if (c.halfBits) {
+                    fb.insert(c.name, Imf::Slice(Imf::HALF, reinterpret_cast<char*>(const_cast<uint16_t*>(c.halfBits)),
+                                                 sizeof(uint16_t) * c.stride, sizeof(uint16_t) * c.stride * im.width));
+                    continue;
+                }
                 if (!c.half) {
                     fb.insert(c.name, Imf::Slice(Imf::FLOAT, reinterpret_cast<char*>(const_cast<float*>(c.data)),
                                                  sizeof(float) * c.stride, sizeof(float) * c.stride * im.width));

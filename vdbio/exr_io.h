@@ -23,6 +23,9 @@ struct ExrChannel {
     const float* data = nullptr; ///< width * height values, `stride` floats apart
     int stride = 1;
     bool half = true;
+    /// Instead of data: half bits already converted (half channels only), `stride`
+    /// values apart.
+    const uint16_t* halfBits = nullptr;
 };
 
 enum class ExrCompression { None, Rle, Zips, Zip };
