@@ -96,17 +96,6 @@ inline int ifloor(double x) {
     return i - (double(i) > x);
 }
 
-/// Exit parameter of the ray from the index box [lo, hi] (hi exclusive for cells).
-inline double boxExit(const Vec3d& o, const Vec3d& d, const Vec3d& lo, const Vec3d& hi) {
-    double t = std::numeric_limits<double>::infinity();
-    for (int a = 0; a < 3; ++a) {
-        if (d[a] > 0.0) t = std::min(t, (hi[a] - o[a]) / d[a]);
-        else if (d[a] < 0.0) t = std::min(t, (lo[a] - o[a]) / d[a]);
-        // d[a] == +0 or -0: never leaves through this axis (the +-0 issue).
-    }
-    return t;
-}
-
 /// Per-axis reciprocal of a direction (0 where the component is +-0, never used
 /// there), so cell and node exits cost multiplications, not divisions.
 struct InvDir {
@@ -116,18 +105,20 @@ struct InvDir {
     }
 };
 
-/// boxExit() with a precomputed reciprocal direction.
+/// Exit parameter of the ray from the index box [lo, hi] (hi exclusive for cells),
+/// with the direction's reciprocal id.
 inline double boxExit(const Vec3d& o, const Vec3d& d, const InvDir& id, const Vec3d& lo, const Vec3d& hi) {
     double t = std::numeric_limits<double>::infinity();
     for (int a = 0; a < 3; ++a) {
         if (d[a] > 0.0) t = std::min(t, (hi[a] - o[a]) * id.inv[a]);
         else if (d[a] < 0.0) t = std::min(t, (lo[a] - o[a]) * id.inv[a]);
+        // d[a] == +0 or -0: never leaves through this axis (the +-0 issue).
     }
     return t;
 }
 
 /// Clips the ray to the index box [lo, hi]; false if it misses. Zero direction
-/// components are handled without dividing by them.
+/// components are handled without dividing by them; one division per axis.
 inline bool clipBox(const Vec3d& o, const Vec3d& d, const Vec3d& lo, const Vec3d& hi, double& t0, double& t1) {
     t0 = 0.0;
     t1 = std::numeric_limits<double>::infinity();
@@ -136,7 +127,8 @@ inline bool clipBox(const Vec3d& o, const Vec3d& d, const Vec3d& lo, const Vec3d
             if (o[a] < lo[a] || o[a] > hi[a]) return false;
             continue;
         }
-        double ta = (lo[a] - o[a]) / d[a], tb = (hi[a] - o[a]) / d[a];
+        const double inv = 1.0 / d[a];
+        double ta = (lo[a] - o[a]) * inv, tb = (hi[a] - o[a]) * inv;
         if (ta > tb) std::swap(ta, tb);
         t0 = std::max(t0, ta);
         t1 = std::min(t1, tb);

@@ -99,20 +99,7 @@ struct TracerT final : Tracer {
         }
         o = lastIndexOrigin;
         d = mul(ray.dir, false); // worldToIndexDir, without NanoVDB's fma() library calls
-        t0 = 0.0;
-        t1 = std::numeric_limits<double>::infinity();
-        for (int a = 0; a < 3; ++a) { // slabs, one division per axis (+-0 components never divide)
-            if (d[a] == 0.0) {
-                if (o[a] < lo[a] || o[a] > hi[a]) return false;
-                continue;
-            }
-            const double inv = 1.0 / d[a];
-            double ta = (lo[a] - o[a]) * inv, tb = (hi[a] - o[a]) * inv;
-            if (ta > tb) std::swap(ta, tb);
-            t0 = std::max(t0, ta);
-            t1 = std::min(t1, tb);
-        }
-        return t0 <= t1;
+        return detail::clipBox(o, d, lo, hi, t0, t1);
     }
     mutable Vec3d lastWorldOrigin{std::numeric_limits<double>::quiet_NaN()}, lastIndexOrigin{0.0};
     bool march(const Vec3d& o, const Vec3d& d, double t0, double t1, int sign, detail::MarchHit& hit,
@@ -269,6 +256,22 @@ Vec3d shade(const Material& m, const Vec3d& n, const Vec3d& view, const std::vec
     return col;
 }
 
+/// True where an object's start-depth raster (null: none) says the pixel's rays
+/// cross nothing of it.
+bool noStart(const float* start, size_t pixel) {
+    return start && !(start[pixel] < std::numeric_limits<float>::infinity());
+}
+
+/// A first march from the raster's bound: from raised to it; false if the bound
+/// lies beyond to (no crossing in the box). No raster: true, from unchanged.
+bool startFrom(const float* start, size_t pixel, double& from, double to) {
+    if (!start) return true;
+    const double ts = double(start[pixel]);
+    if (!(ts <= to)) return false;
+    from = std::max(from, ts);
+    return true;
+}
+
 /// A shaded surface crossing: world normal (unit, outward), point, colour and the
 /// normal's error against an analytic object's exact normal (0 if none).
 struct ShadedHit {
@@ -326,15 +329,9 @@ std::array<double, 4> traceOpaque(const Context& ctx, const Tracer& tr, std::vec
     info = SampleInfo{};
     const auto& bg = ctx.settings.background;
     const std::array<double, 4> background{bg[0], bg[1], bg[2], bg[3]};
-    if (start && !(start[pixel] < std::numeric_limits<float>::infinity())) return background;
     Vec3d o, d;
     double from, to;
-    if (!tr.clip(ray, o, d, from, to)) return background;
-    if (start) {
-        const double ts = double(start[pixel]);
-        if (!(ts <= to)) return background;
-        from = std::max(from, ts);
-    }
+    if (noStart(start, pixel) || !tr.clip(ray, o, d, from, to) || !startFrom(start, pixel, from, to)) return background;
     detail::MarchHit hit;
     if (!tr.march(o, d, from, to, 0, hit, nullptr)) return background;
     const Vec3d c = shadeHit(ctx, tr, 0, ray, hit, acc, info, nullptr).colour;
@@ -353,8 +350,7 @@ std::array<double, 4> traceSample(const Context& ctx, const std::vector<std::uni
         s.sign = 0;
         s.haveHit = false;
         // No start depth at this pixel: the ray crosses nothing of this object.
-        const bool none = starts && starts[k] && !(starts[k][pixel] < std::numeric_limits<float>::infinity());
-        s.active = !none && tracers[k]->clip(ray, s.o, s.d, s.from, s.to);
+        s.active = !(starts && noStart(starts[k], pixel)) && tracers[k]->clip(ray, s.o, s.d, s.from, s.to);
         if (log) *log << "object " << ctx.objects[k].name << (s.active ? " box t=[" + std::to_string(s.from) + ", " + std::to_string(s.to) + "]" : " missed by the ray") << "\n";
     }
     double r = 0.0, g = 0.0, b = 0.0, A = 0.0;
@@ -366,14 +362,10 @@ std::array<double, 4> traceSample(const Context& ctx, const std::vector<std::uni
             if (!s.active) continue;
             if (!s.haveHit) {
                 double from = s.from;
-                if (s.sign == 0 && starts && starts[k]) {
-                    // First march: no sign change of the field before the raster's bound.
-                    const double ts = double(starts[k][pixel]);
-                    if (!(ts <= s.to)) {
-                        s.active = false;
-                        continue;
-                    }
-                    from = std::max(from, ts);
+                // First march: no sign change of the field before the raster's bound.
+                if (s.sign == 0 && starts && !startFrom(starts[k], pixel, from, s.to)) {
+                    s.active = false;
+                    continue;
                 }
                 if (log) *log << "march " << ctx.objects[k].name << " from t=" << from << "\n";
                 s.haveHit = tracers[k]->march(s.o, s.d, from, s.to, s.sign, s.hit, log);

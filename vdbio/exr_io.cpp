@@ -36,7 +36,8 @@
 
 namespace dmap {
 namespace {
-/// zlib level for ZIP/ZIPS: 1 writes a 1920x1080 half RGBA render in about 0.8x
+/// zlib level for ZIPS, written through the OpenEXR library (ZIP goes through
+/// libdeflate, kDeflateLevel): 1 wrote a 1920x1080 half RGBA render in about 0.8x
 /// the time of OpenEXR's default 4 for a 1.4x larger file (1.19 vs 0.83 MB).
 constexpr int kZipLevel = 1;
 /// Lines converted to half and handed to OpenEXR per call: 8 of its 16-line ZIP
@@ -89,15 +90,15 @@ void zipChunk(const ExrImage& im, const std::vector<size_t>& order, int y0, int 
     for (int y = y0; y < y0 + n; ++y)
         for (const size_t k : order) {
             const ExrChannel& c = im.channels[k];
-            const size_t first = size_t(y) * size_t(im.width) * size_t(c.stride);
-            const float* src = c.data + first;
-            if (c.halfBits) {
+            const size_t first = size_t(y) * size_t(im.width) * size_t(c.stride); // of the line, in values
+            if (c.halfBits) { // (data is null for these)
                 const uint16_t* h = c.halfBits + first;
                 for (int x = 0; x < im.width; ++x, p += 2) std::memcpy(p, h + size_t(x) * size_t(c.stride), 2);
             } else if (c.half) {
-                floatsToHalf(src, size_t(c.stride), reinterpret_cast<uint16_t*>(p), size_t(im.width)); // x86: little-endian
+                floatsToHalf(c.data + first, size_t(c.stride), reinterpret_cast<uint16_t*>(p), size_t(im.width)); // x86: little-endian
                 p += 2 * size_t(im.width);
             } else {
+                const float* src = c.data + first;
                 for (int x = 0; x < im.width; ++x, p += 4) std::memcpy(p, src + size_t(x) * size_t(c.stride), 4);
             }
         }
