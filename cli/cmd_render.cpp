@@ -224,6 +224,7 @@ void reexecWithHugePages(int argc, char** argv) {
     // worker threads, whose arenas only the tunables reach: restart.
     if (render && tuneMallocInProcess()) return;
     if (setenv("GLIBC_TUNABLES", kMallocTunables, 1) != 0) return;
+    if (!kFullProgram && !render) return; // convert: the hand-over's execv passes it on, no restart here
     execv("/proc/self/exe", argv); // returns only on failure: carry on without
     unsetenv("GLIBC_TUNABLES");
 }

@@ -64,6 +64,11 @@ struct RenderArgs {
 /// main()'s argv, which the front end hands over unchanged.
 extern char** mainArgv;
 
+/// true in dmap-openvdb; false in the front end, whose convert is always handed
+/// over (handover.cpp), so it sets GLIBC_TUNABLES for dmap-openvdb to inherit
+/// instead of restarting itself first.
+extern const bool kFullProgram;
+
 /// Seconds per stage of a command, for its report.
 using Stages = std::vector<std::pair<std::string, double>>;
 
@@ -88,7 +93,8 @@ std::vector<DirectGrid> readVdbWithOpenVdb(const std::filesystem::path& path, En
 /// transparent huge pages, heap-served blocks up to 32 MiB and no trimming. render
 /// tunes it in place (mallopt, a pre-grown heap marked MADV_HUGEPAGE); convert
 /// restarts the process once with GLIBC_TUNABLES (kMallocTunables in
-/// cmd_render.cpp); returns if neither is possible. The grid,
+/// cmd_render.cpp; the front end only sets it, see kFullProgram); returns if
+/// neither is possible. The grid,
 /// NanoVDB buffer and image take ~43k page faults otherwise, a 1M-triangle mesh
 /// conversion 171k (8.5k with huge pages; docs/performance.md).
 void reexecWithHugePages(int argc, char** argv);

@@ -15,6 +15,9 @@
 #include <cstring>
 
 namespace dmap::cli {
+
+const bool kFullProgram = false;
+
 namespace {
 
 [[noreturn]] void handOver() {

@@ -12,6 +12,8 @@
 
 namespace dmap::cli {
 
+const bool kFullProgram = true;
+
 std::vector<RenderObject> buildRenderObjects(const RenderArgs& a, Scene& scene, nlohmann::json& warnings,
                                              Stages& stages) {
     scene = sceneForInput(a.input, a.flags);
