@@ -7,6 +7,7 @@
 #include "commands.h"
 
 #include "core/errors.h"
+#include "core/huge_pages.h"
 #include "render/renderer.h"
 #include "vdbio/exr_io.h"
 #include "vdbio/nvdb_file.h"
@@ -16,7 +17,6 @@
 #include <tbb/global_control.h>
 
 #include <malloc.h>
-#include <sys/mman.h>
 #include <unistd.h>
 
 #include <climits>
@@ -205,9 +205,7 @@ bool tuneMallocInProcess() {
     }
     const uintptr_t hi = reinterpret_cast<uintptr_t>(sbrk(0));
     for (void* p : chunks) std::free(p);
-    constexpr uintptr_t kHuge = uintptr_t(2) << 20;
-    const uintptr_t a = (lo + kHuge - 1) & ~(kHuge - 1), b = hi & ~(kHuge - 1);
-    return b > a && madvise(reinterpret_cast<void*>(a), b - a, MADV_HUGEPAGE) == 0;
+    return adviseHugePages(reinterpret_cast<const void*>(lo), hi - lo);
 }
 
 void reexecWithHugePages(int argc, char** argv) {

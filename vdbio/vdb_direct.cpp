@@ -6,6 +6,7 @@
 #include "vdb_direct.h"
 
 #include "core/errors.h"
+#include "core/huge_pages.h"
 
 #include <blosc.h>
 #include <nanovdb/NanoVDB.h>
@@ -37,7 +38,6 @@ constexpr uint32_t kZip = 0x1, kActiveMask = 0x2, kBlosc = 0x4; // io::COMPRESS_
 constexpr int kUuidChars = 36;                   // ASCII UUID: 32 hex digits, 4 hyphens
 const std::string kHalfSuffix = "_HalfFloat";    // io::HALF_FLOAT_TYPENAME_SUFFIX
 const std::string kFloatTree = "Tree_float_5_4_3";
-constexpr uintptr_t kHugePage = uintptr_t(2) << 20; // x86-64 transparent huge page (bytes)
 // Per-node metadata byte of active-mask compression (io::NodeMetadata).
 enum : int8_t {
     NO_MASK_OR_INACTIVE_VALS, NO_MASK_AND_MINUS_BG, NO_MASK_AND_ONE_INACTIVE_VAL,
@@ -445,15 +445,9 @@ NanoHandle readFloatGrid(Cursor& c, uint32_t compression, bool half, const std::
     checkMemoryBudget(double(total), c.path().string() + ": NanoVDB grid \"" + name + "\" of " + formatBytes(double(total)),
                       "render a smaller grid or raise DMAP_MEMORY_LIMIT_MB");
     auto buffer = nanovdb::HostBuffer::create(total);
-    {
-        // First touch of fresh pages dominates the decode on this VM (~2.5 ms/MiB with
-        // 4 KiB pages); asking for transparent huge pages (THP is in madvise mode on
-        // Debian 12) cut the leaf stage of the 57 MiB sphere grid from ~55-100 ms to
-        // ~25-45 ms. Only a hint: without THP the pages are simply 4 KiB.
-        const uintptr_t b = (uintptr_t(buffer.data()) + kHugePage - 1) & ~(kHugePage - 1);
-        const uintptr_t e = (uintptr_t(buffer.data()) + total) & ~(kHugePage - 1);
-        if (e > b) ::madvise(reinterpret_cast<void*>(b), e - b, MADV_HUGEPAGE);
-    }
+    // First touch of fresh pages dominates the decode on this VM: huge pages cut the
+    // leaf stage of the 57 MiB sphere grid from ~55-100 ms to ~25-45 ms.
+    adviseHugePages(buffer.data(), total);
     uint8_t* base = buffer.data();
     auto* grid = reinterpret_cast<NGrid*>(base);
     auto* tree = reinterpret_cast<NTree*>(base + oTree);
