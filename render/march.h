@@ -595,83 +595,84 @@ public:
         }
     }
 
-    /// The lattice values the 7-sample stencil at cell c reads, in stored units (not
-    /// voxels), into out[16 x + 4 y + z] for the 4x4x4 block from c - 1: the 12 rows
-    /// along z with (x, y) in the 2x2 core or on its x and y rims (the 32 values the
-    /// stencil reads, and the rows' other 16). The block lies in the leaf holding
-    /// c - 1 and that leaf's + side neighbours (MarchAccel::neighbours): one tree
-    /// lookup at most; float rows inside one leaf are 4-float loads.
-    void gatherStencil(const nanovdb::Coord& c, double* out) const {
-        static constexpr int kRows[12][2] = {{1, 1}, {1, 2}, {2, 1}, {2, 2}, {0, 1}, {0, 2},
-                                             {3, 1}, {3, 2}, {1, 0}, {2, 0}, {1, 3}, {2, 3}};
+    /// The 12 rows along z of the 4x4x4 lattice block from c - 1 that the 7-sample
+    /// stencil at cell c reads, in stored units (not voxels): row r holds the values
+    /// at (x, y) = kStencilRows[r] relative to c - 1, z = 0..3. The block lies in the
+    /// leaf holding c - 1 and that leaf's + side neighbours (MarchAccel::neighbours):
+    /// one tree lookup at most; float rows inside one leaf are one 4-float load.
+    static constexpr int kStencilRows[12][2] = {{1, 1}, {1, 2}, {2, 1}, {2, 2}, {0, 1}, {0, 2},
+                                                {3, 1}, {3, 2}, {1, 0}, {2, 0}, {1, 3}, {2, 3}};
+    void gatherStencil(const nanovdb::Coord& c, float rows[12][4]) const {
         const nanovdb::Coord base = c.offsetBy(-1, -1, -1);
         const LeafT* leaf = mAcc.probeLeaf(base);
         if (!leaf) { // c - 1 in a tile: a lookup per leaf the block touches
+            double out[64];
             gather<4>(base, out, 1.0);
+            for (int r = 0; r < 12; ++r)
+                for (int z = 0; z < 4; ++z) rows[r][z] = float(out[16 * kStencilRows[r][0] + 4 * kStencilRows[r][1] + z]);
             return;
         }
         const uint32_t bx = uint32_t(base[0] & 7), by = uint32_t(base[1] & 7), bz = uint32_t(base[2] & 7);
+        // Leaf b = 4 * (x crosses) + 2 * (y crosses) + (z crosses); only those the block reaches are set.
         const LeafT* leaves[8] = {leaf};
         float tiles[8][8]; // a tile neighbour's value, as a row any z offset can read
-        if (bx > 4u || by > 4u || bz > 4u) {
+        const uint32_t reach = (bx > 4u ? 4u : 0u) | (by > 4u ? 2u : 0u) | (bz > 4u ? 1u : 0u);
+        if (reach) {
             const auto* nb = mAccel.neighbours(leaf);
-            for (int b = 1; b < 8; ++b) {
+            for (uint32_t b = 1; b < 8; ++b) {
+                if (b & ~reach) continue;
                 leaves[b] = nb[b].leaf >= 0 ? mAccel.firstLeaf + nb[b].leaf : nullptr;
                 if (!leaves[b]) std::fill(tiles[b], tiles[b] + 8, nb[b].tile);
             }
         }
         // Per axis offset e = 0..3 of the block: the leaf bit and the offset in the leaf.
-        uint32_t sx[4], sy[4], ox[4], oy[4], sz[4], oz[4];
+        uint32_t sx[4], sy[4], ox[4], oy[4];
         for (uint32_t e = 0; e < 4; ++e) {
             sx[e] = ((bx + e) >> 3) << 2;
             sy[e] = ((by + e) >> 3) << 1;
-            sz[e] = (bz + e) >> 3;
             ox[e] = ((bx + e) & 7) << 6;
             oy[e] = ((by + e) & 7) << 3;
-            oz[e] = (bz + e) & 7;
         }
         if constexpr (std::is_same_v<BuildT, float>) {
             // Per block: where its rows start (a tile: its 8-value row, any row offset masked off).
-            const float* base[8];
+            const float* start[8];
             uint32_t rowMask[8];
-            for (int b = 0; b < 8; ++b) {
-                base[b] = leaves[b] ? leaves[b]->data()->mValues : tiles[b];
+            for (uint32_t b = 0; b < 8; ++b) {
+                if (b & ~reach) continue;
+                start[b] = leaves[b] ? leaves[b]->data()->mValues : tiles[b];
                 rowMask[b] = leaves[b] ? ~0u : 0u;
             }
 #pragma GCC unroll 12
             for (int r = 0; r < 12; ++r) {
-                const int x = kRows[r][0], y = kRows[r][1];
+                const int x = kStencilRows[r][0], y = kStencilRows[r][1];
                 const uint32_t bxy = sx[x] | sy[y], oxy = ox[x] + oy[y];
-                double* o = out + 16 * x + 4 * y;
-                const float* q0 = base[bxy] + (oxy & rowMask[bxy]);
+                const float* q0 = start[bxy] + (oxy & rowMask[bxy]);
 #if defined(__SSE2__)
                 __m128 v;
                 if (bz <= 4u) {
                     v = _mm_loadu_ps(q0 + bz);
                 } else { // the row crosses into the +z neighbour: z 4..7 here, then 0..3 there
                     const uint32_t b1 = bxy | 1;
-                    const __m128 a = _mm_loadu_ps(q0 + 4), c = _mm_loadu_ps(base[b1] + (oxy & rowMask[b1]));
+                    const __m128 a = _mm_loadu_ps(q0 + 4), c = _mm_loadu_ps(start[b1] + (oxy & rowMask[b1]));
                     const __m128 t = _mm_shuffle_ps(a, c, _MM_SHUFFLE(0, 0, 3, 3)); // a3 a3 c0 c0
                     if (bz == 5) v = _mm_shuffle_ps(a, t, _MM_SHUFFLE(2, 0, 2, 1));      // a1 a2 a3 c0
                     else if (bz == 6) v = _mm_shuffle_ps(a, c, _MM_SHUFFLE(1, 0, 3, 2)); // a2 a3 c0 c1
                     else v = _mm_shuffle_ps(t, c, _MM_SHUFFLE(2, 1, 2, 0));              // a3 c0 c1 c2
                 }
-                _mm_storeu_pd(o, _mm_cvtps_pd(v));
-                _mm_storeu_pd(o + 2, _mm_cvtps_pd(_mm_movehl_ps(v, v)));
+                _mm_storeu_ps(rows[r], v);
 #else
                 const uint32_t b1 = bxy | 1;
-                const float* q1 = base[b1] + (oxy & rowMask[b1]);
-                for (uint32_t e = 0; e < 4; ++e) o[e] = double(sz[e] ? q1[oz[e]] : q0[oz[e]]);
+                const float* q1 = start[b1] + (oxy & rowMask[b1]);
+                for (uint32_t e = 0; e < 4; ++e) rows[r][e] = bz + e > 7u ? q1[bz + e - 8] : q0[bz + e];
 #endif
             }
         } else {
             for (int r = 0; r < 12; ++r) {
-                const int x = kRows[r][0], y = kRows[r][1];
+                const int x = kStencilRows[r][0], y = kStencilRows[r][1];
                 const uint32_t bxy = sx[x] | sy[y], oxy = ox[x] + oy[y];
-                double* o = out + 16 * x + 4 * y;
                 for (uint32_t e = 0; e < 4; ++e) {
-                    const uint32_t b = bxy | sz[e];
-                    o[e] = leaves[b] ? double(leaves[b]->getValue(oxy + oz[e])) : double(tiles[b][0]);
+                    const uint32_t b = bxy | ((bz + e) >> 3), oz = (bz + e) & 7;
+                    rows[r][e] = leaves[b] ? float(leaves[b]->getValue(oxy + oz)) : tiles[b][0];
                 }
             }
         }
@@ -747,30 +748,57 @@ public:
 
     /// Field value and the six samples one voxel apart along each axis (voxels):
     /// the paper's Equation 1 stencil. The 7 trilinear samples share the 32 inner
-    /// lattice values of a 4x4x4 block, gathered once (at most 8 leaf lookups).
+    /// lattice values of a 4x4x4 block, gathered once (gatherStencil), and their
+    /// lerps: along z per row (the three z cells of the 2x2 core rows at once), then
+    /// y, then x, in float, 4 lanes (z cells -1, 0, +1) at a time. Float keeps the
+    /// samples to ~1e-7 of the band's values: normals within ~1e-5 degrees.
     void stencil(const Vec3d& p, double& f0, double fm[3], double fp[3]) const {
         const double fx = ifloor(p[0]), fy = ifloor(p[1]), fz = ifloor(p[2]);
         const nanovdb::Coord c{int(fx), int(fy), int(fz)};
-        double V[4][4][4]; // [x + 1][y + 1][z + 1] relative to c; only the 32 the stencil reads are set
-        gatherStencil(c, &V[0][0][0]);
-        const double ax = p[0] - fx, ay = p[1] - fy, az = p[2] - fz;
-        // The 7 samples share the trilinear weights of the 8 corners; each is the
-        // weighted sum over the corner block shifted by one voxel along an axis.
-        const double wx[2] = {1.0 - ax, ax}, wy[2] = {1.0 - ay, ay}, wz[2] = {1.0 - az, az};
-        double w[8];
-        for (int i = 0; i < 8; ++i) w[i] = wx[(i >> 2) & 1] * wy[(i >> 1) & 1] * wz[i & 1];
-        const double* v = &V[0][0][0];
-        constexpr int kCorner[8] = {0, 1, 4, 5, 16, 17, 20, 21}; // (dx, dy, dz) -> 16 dx + 4 dy + dz
-        auto tri = [&](int shift) {
-            const double* b = v + 21 + shift; // the cell at c: V[1][1][1]
-            double sum = 0.0;
-            for (int i = 0; i < 8; ++i) sum += w[i] * b[kCorner[i]];
-            return sum;
+        alignas(16) float R[12][4]; // kStencilRows order
+        gatherStencil(c, R);
+        const float ax = float(p[0] - fx), ay = float(p[1] - fy), az = float(p[2] - fz);
+        alignas(16) float core[4], rim[4][4];
+#if defined(__SSE2__)
+        const __m128 vx = _mm_set1_ps(ax), vy = _mm_set1_ps(ay), vz = _mm_set1_ps(az);
+        auto lerp = [](__m128 a, __m128 b, __m128 t) { return _mm_add_ps(a, _mm_mul_ps(t, _mm_sub_ps(b, a))); };
+        __m128 L[12]; // per row: lane k the lerp between z = k and k + 1 (cell z = k - 1 relative to c)
+        for (int r = 0; r < 12; ++r) {
+            const __m128 v = _mm_load_ps(R[r]);
+            L[r] = lerp(v, _mm_shuffle_ps(v, v, _MM_SHUFFLE(3, 3, 2, 1)), vz);
+        }
+        // Along y: Y(x, j) between rows (x, j) and (x, j + 1).
+        const __m128 y11 = lerp(L[0], L[1], vy), y21 = lerp(L[2], L[3], vy), y01 = lerp(L[4], L[5], vy),
+                     y31 = lerp(L[6], L[7], vy), y10 = lerp(L[8], L[0], vy), y20 = lerp(L[9], L[2], vy),
+                     y12 = lerp(L[1], L[10], vy), y22 = lerp(L[3], L[11], vy);
+        // Along x: the core cell's three z cells, and the x and y shifted cells (lane 1).
+        _mm_store_ps(core, lerp(y11, y21, vx));
+        _mm_store_ps(rim[0], lerp(y01, y11, vx));
+        _mm_store_ps(rim[1], lerp(y21, y31, vx));
+        _mm_store_ps(rim[2], lerp(y10, y20, vx));
+        _mm_store_ps(rim[3], lerp(y12, y22, vx));
+#else
+        auto lerp = [](const float* a, const float* b, float t, float* out) {
+            for (int k = 0; k < 4; ++k) out[k] = a[k] + t * (b[k] - a[k]);
         };
-        f0 = tri(0) * mInvVs;
-        fm[0] = tri(-16) * mInvVs; fp[0] = tri(16) * mInvVs;
-        fm[1] = tri(-4) * mInvVs; fp[1] = tri(4) * mInvVs;
-        fm[2] = tri(-1) * mInvVs; fp[2] = tri(1) * mInvVs;
+        float L[12][4];
+        for (int r = 0; r < 12; ++r) {
+            const float sh[4] = {R[r][1], R[r][2], R[r][3], R[r][3]};
+            lerp(R[r], sh, az, L[r]);
+        }
+        float y11[4], y21[4], y01[4], y31[4], y10[4], y20[4], y12[4], y22[4];
+        lerp(L[0], L[1], ay, y11); lerp(L[2], L[3], ay, y21); lerp(L[4], L[5], ay, y01); lerp(L[6], L[7], ay, y31);
+        lerp(L[8], L[0], ay, y10); lerp(L[9], L[2], ay, y20); lerp(L[1], L[10], ay, y12); lerp(L[3], L[11], ay, y22);
+        lerp(y11, y21, ax, core);
+        lerp(y01, y11, ax, rim[0]);
+        lerp(y21, y31, ax, rim[1]);
+        lerp(y10, y20, ax, rim[2]);
+        lerp(y12, y22, ax, rim[3]);
+#endif
+        f0 = double(core[1]) * mInvVs;
+        fm[2] = double(core[0]) * mInvVs; fp[2] = double(core[2]) * mInvVs;
+        fm[0] = double(rim[0][1]) * mInvVs; fp[0] = double(rim[1][1]) * mInvVs;
+        fm[1] = double(rim[2][1]) * mInvVs; fp[1] = double(rim[3][1]) * mInvVs;
     }
 
 private:

@@ -153,3 +153,57 @@ TEST_CASE("render march: accelerated march finds the dense walk's first crossing
         compareWithDenseWalk<nanovdb::Fp16>(makeGrid(Sphere{Vec3d(0.3, 0.1, -0.2), 1.5}, 1.0, Encoding::Fp16), 2000, 4);
     }
 }
+
+namespace {
+
+/// Marcher::stencil (gathered rows, float lerps) against the 7 trilinear samples
+/// taken one by one from the accessor in double, at random points of the band:
+/// cells on every leaf face and corner, leaves next to tiles, and the band's edge.
+template <typename BuildT>
+void compareStencil(const NanoHandle& h, unsigned seed) {
+    const auto* grid = h.grid<BuildT>();
+    REQUIRE(grid);
+    const double invVs = 1.0 / grid->voxelSize()[0];
+    const detail::MarchAccel<BuildT> accel(*grid, true);
+    const detail::Marcher<BuildT> m(*grid, accel, 0.0);
+    const auto acc = grid->getAccessor();
+    const auto b = grid->indexBBox();
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<double> u(0.0, 1.0);
+    double worst = 0.0;
+    int faces = 0;
+    for (int k = 0; k < 20000; ++k) {
+        Vec3d p;
+        for (int a = 0; a < 3; ++a) p[a] = b.min()[a] - 2.0 + (b.max()[a] - b.min()[a] + 4.0) * u(rng);
+        // Every fourth point on a leaf's + or - face layer (x, y or z = 7 or 0 mod 8).
+        if (k % 4 == 0) {
+            const int a = k / 4 % 3;
+            p[a] = std::floor(p[a] / 8.0) * 8.0 + (k % 8 == 0 ? 7.0 : 0.0) + u(rng);
+            ++faces;
+        }
+        double f0, fm[3], fp[3];
+        m.stencil(p, f0, fm, fp);
+        worst = std::max(worst, std::abs(f0 - refSample(acc, p, invVs)));
+        for (int a = 0; a < 3; ++a) {
+            Vec3d q = p;
+            q[a] -= 1.0;
+            worst = std::max(worst, std::abs(fm[a] - refSample(acc, q, invVs)));
+            q[a] += 2.0;
+            worst = std::max(worst, std::abs(fp[a] - refSample(acc, q, invVs)));
+        }
+    }
+    CHECK(faces == 5000);
+    // Float lerps of values within the band (3 voxels, or the background 3 voxels out).
+    CHECK(worst < 2e-5);
+    CHECK(worst > 0.0); // the float rounding shows: the comparison is not with itself
+}
+
+} // namespace
+
+TEST_CASE("render march: the gathered float stencil equals seven trilinear samples") {
+    SUBCASE("sphere, float") { compareStencil<float>(makeGrid(Sphere{Vec3d(0.3, -0.2, 0.1), 12.0}, 0.5, Encoding::Float), 5); }
+    SUBCASE("torus, fp8") { compareStencil<nanovdb::Fp8>(makeGrid(Torus{Vec3d(0.0), 10.0, 3.0}, 0.5, Encoding::Fp8), 6); }
+    SUBCASE("thin plate, float") {
+        compareStencil<float>(makeGrid(Box{Vec3d(0.0), Vec3d(40, 40, 1.2), Vec3d(20, 10, 0)}, 1.0, Encoding::Float), 7);
+    }
+}
