@@ -842,10 +842,98 @@ private:
         gather<2>(c, v, mInvVs); // same corner order: (dx << 2) | (dy << 1) | dz
     }
 
+#if defined(__SSE2__)
+    /// The 8 corners of the cell at c (voxels) as 4 pairs along z: V[k] holds the
+    /// corners (dx, dy, 0) and (dx, dy, 1), k = 2 dx + dy, i.e. fetchCell's v[2k],
+    /// v[2k + 1]. Float cells whose z pairs lie in one leaf are 2-float loads.
+    void fetchCellPairs(const nanovdb::Coord& c, const LeafT* leaf, __m128d V[4]) const {
+        const __m128d s = _mm_set1_pd(mInvVs);
+        if constexpr (std::is_same_v<BuildT, float>) {
+            auto load2 = [](const float* q) { // 8 bytes (may_alias), widened
+                return _mm_cvtps_pd(_mm_castsi128_ps(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(q))));
+            };
+            const uint32_t lx = uint32_t(c[0] & 7), ly = uint32_t(c[1] & 7), lz = uint32_t(c[2] & 7);
+            if (leaf && lz == 7) { // on the leaf's + z face: each pair straddles into the +z neighbours
+                const auto* nb = mAccel.neighbours(leaf);
+                auto at = [&](uint32_t b, uint32_t off) {
+                    if (b == 0) return double(leaf->data()->mValues[off]);
+                    return nb[b].leaf >= 0 ? double(mAccel.firstLeaf[nb[b].leaf].data()->mValues[off]) : double(nb[b].tile);
+                };
+                for (uint32_t k = 0; k < 4; ++k) {
+                    const uint32_t x = lx + (k >> 1), y = ly + (k & 1);
+                    const uint32_t b = ((x >> 3) << 2) | ((y >> 3) << 1), off = ((x & 7) << 6) | ((y & 7) << 3);
+                    V[k] = _mm_mul_pd(_mm_set_pd(at(b | 1, off), at(b, off | 7)), s);
+                }
+                return;
+            }
+            if (leaf) {
+                const float* q = leaf->data()->mValues;
+                if (lx != 7 && ly != 7) {
+                    const uint32_t o = LeafT::CoordToOffset(c);
+                    V[0] = _mm_mul_pd(load2(q + o), s);
+                    V[1] = _mm_mul_pd(load2(q + o + 8), s);
+                    V[2] = _mm_mul_pd(load2(q + o + 64), s);
+                    V[3] = _mm_mul_pd(load2(q + o + 72), s);
+                    return;
+                }
+                const auto* nb = mAccel.neighbours(leaf); // on the leaf's + x or y face
+                for (uint32_t k = 0; k < 4; ++k) {
+                    const uint32_t x = lx + (k >> 1), y = ly + (k & 1);
+                    const uint32_t b = ((x >> 3) << 2) | ((y >> 3) << 1);
+                    const uint32_t off = ((x & 7) << 6) | ((y & 7) << 3) | lz;
+                    if (b == 0) V[k] = load2(q + off);
+                    else if (nb[b].leaf >= 0) V[k] = load2(mAccel.firstLeaf[nb[b].leaf].data()->mValues + off);
+                    else V[k] = _mm_set1_pd(double(nb[b].tile));
+                    V[k] = _mm_mul_pd(V[k], s);
+                }
+                return;
+            }
+        }
+        double v[8];
+        fetchCell(c, leaf, v);
+        for (int k = 0; k < 4; ++k) V[k] = _mm_set_pd(v[2 * k + 1], v[2 * k]);
+    }
+#endif
+
     /// Sign test, then the zero of the cubic, in the cell at c entered at t and left at te.
     /// masked: the cell's bit in its leaf's mask is set, so a corner has the other sign.
     bool solveCell(const nanovdb::Coord& c, const LeafT* leaf, RayState& r, double t, double te, MarchHit& hit,
                    bool masked = false) const {
+#if defined(__SSE2__)
+        // The scalar code below (#else) two corners at a time: the same operations
+        // in the same order, so the same bits.
+        __m128d V[4];
+        fetchCellPairs(c, leaf, V);
+        bool mixed = masked;
+        if (!masked) {
+            const int neg = _mm_movemask_pd(_mm_cmplt_pd(V[0], _mm_setzero_pd())) |
+                            (_mm_movemask_pd(_mm_cmplt_pd(V[1], _mm_setzero_pd())) << 2) |
+                            (_mm_movemask_pd(_mm_cmplt_pd(V[2], _mm_setzero_pd())) << 4) |
+                            (_mm_movemask_pd(_mm_cmplt_pd(V[3], _mm_setzero_pd())) << 6);
+            mixed = r.s0 > 0 ? neg != 0 : neg != 0xFF;
+        }
+        if (r.log) *r.log << "  cell  t=" << t << " " << c[0] << "," << c[1] << "," << c[2]
+                          << (mixed ? " sign change" : " one sign") << " -> t=" << te << "\n";
+        if (!mixed) return false;
+        const Vec3d p = r.o + r.d * t;
+        const Vec3d a = p - Vec3d(c[0], c[1], c[2]);
+        // cubic(): along x (p + q t per (y, z)), along y (m0 + m1 t + m2 t^2 per z), along z.
+        const __m128d a0 = _mm_set1_pd(a[0]), a1 = _mm_set1_pd(a[1]), d0 = _mm_set1_pd(r.d[0]), d1 = _mm_set1_pd(r.d[1]);
+        const __m128d E0 = _mm_sub_pd(V[2], V[0]), E1 = _mm_sub_pd(V[3], V[1]);
+        const __m128d P0 = _mm_add_pd(V[0], _mm_mul_pd(E0, a0)), P1 = _mm_add_pd(V[1], _mm_mul_pd(E1, a0));
+        const __m128d Q0 = _mm_mul_pd(E0, d0), Q1 = _mm_mul_pd(E1, d0);
+        const __m128d R = _mm_sub_pd(P1, P0), S = _mm_sub_pd(Q1, Q0);
+        const __m128d M0 = _mm_add_pd(P0, _mm_mul_pd(R, a1));
+        const __m128d M1 = _mm_add_pd(_mm_add_pd(Q0, _mm_mul_pd(R, d1)), _mm_mul_pd(S, a1));
+        const __m128d M2 = _mm_mul_pd(S, d1);
+        auto lo = [](__m128d x) { return _mm_cvtsd_f64(x); };
+        auto hi = [](__m128d x) { return _mm_cvtsd_f64(_mm_unpackhi_pd(x, x)); };
+        const double u0 = hi(M0) - lo(M0), u1 = hi(M1) - lo(M1), u2 = hi(M2) - lo(M2);
+        const double D = lo(M0) + u0 * a[2];
+        const double C = lo(M1) + u0 * r.d[2] + u1 * a[2];
+        const double B = lo(M2) + u1 * r.d[2] + u2 * a[2];
+        const double A = u2 * r.d[2];
+#else
         double v[8];
         fetchCell(c, leaf, v);
         bool mixed = masked;
@@ -857,6 +945,7 @@ private:
         const Vec3d p = r.o + r.d * t;
         double A, B, C, D;
         cubic(v, p - Vec3d(c[0], c[1], c[2]), r.d, A, B, C, D);
+#endif
         if (signOf(D) != r.s0) { // crossed within a face nudge: hit here
             hit = {t, p, r.s0};
             return true;
@@ -865,12 +954,23 @@ private:
         if (signOf(fe) == r.s0) {
             // Both ends keep the sign. |df/dt| <= L (per axis the largest corner difference
             // times the direction), so a zero needs |f(0)| + |f(len)| <= L len.
+#if defined(__SSE2__)
+            const __m128d sign = _mm_set1_pd(-0.0);
+            auto vabs = [&](__m128d x) { return _mm_andnot_pd(sign, x); };
+            auto hmax = [&](__m128d x) { return std::max(lo(x), hi(x)); };
+            const double gx = hmax(_mm_max_pd(vabs(E0), vabs(E1)));
+            const double gy = hmax(_mm_max_pd(vabs(_mm_sub_pd(V[1], V[0])), vabs(_mm_sub_pd(V[3], V[2]))));
+            const __m128d z01 = _mm_unpacklo_pd(V[0], V[1]), z11 = _mm_unpackhi_pd(V[0], V[1]); // (v0, v2), (v1, v3)
+            const __m128d z23 = _mm_unpacklo_pd(V[2], V[3]), z33 = _mm_unpackhi_pd(V[2], V[3]); // (v4, v6), (v5, v7)
+            const double gz = hmax(_mm_max_pd(vabs(_mm_sub_pd(z11, z01)), vabs(_mm_sub_pd(z33, z23))));
+#else
             double gx = 0.0, gy = 0.0, gz = 0.0;
             for (int i = 0; i < 4; ++i) {
                 gx = std::max(gx, std::abs(v[4 | i] - v[i]));
                 gy = std::max(gy, std::abs(v[((i & 2) << 1) | 2 | (i & 1)] - v[((i & 2) << 1) | (i & 1)]));
                 gz = std::max(gz, std::abs(v[2 * i + 1] - v[2 * i]));
             }
+#endif
             const double L = gx * std::abs(r.d[0]) + gy * std::abs(r.d[1]) + gz * std::abs(r.d[2]);
             if (std::abs(D) + std::abs(fe) > L * len * (1.0 + 1e-12)) return false;
         }
