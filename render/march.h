@@ -1015,6 +1015,20 @@ private:
         return st;
     }
 
+    /// leafStep() for p in cell c of `leaf` (origin org): the voxel nearest p is c or
+    /// c + 1 per axis (kept in the leaf), without rounding p again.
+    double cellStep(const RayState& r, const LeafT* leaf, const nanovdb::Coord& org, const nanovdb::Coord& c,
+                    const Vec3d& p, double t) const {
+        auto near = [&](int a) { return std::min(org[a] + 7, c[a] + int(p[a] - c[a] >= 0.5)); };
+        const nanovdb::Coord v(near(0), near(1), near(2));
+        const double dv = double(leaf->getValue(v)) * mInvVs;
+        const double st = safeStep(r, dv, p - Vec3d(v[0], v[1], v[2]));
+        if (r.log && st >= kMinSphereStepVoxels)
+            *r.log << "  near step t=" << t << " voxel " << v[0] << "," << v[1] << "," << v[2] << " d=" << dv
+                   << " vox -> +" << st << " vox\n";
+        return st;
+    }
+
     enum class Near { Hit, Miss, Continue };
 
     /// The walk next to the surface (a start-depth raster puts most rays there):
@@ -1029,7 +1043,7 @@ private:
         if (!leaf) return Near::Continue;
         for (int k = 0; k < kNearCells; ++k) { // distance steps
             const nanovdb::Coord org = c & ~int(LeafT::MASK);
-            const double st = leafStep(r, leaf, org, p, t, "near step");
+            const double st = cellStep(r, leaf, org, c, p, t);
             if (st < kMinSphereStepVoxels) break;
             t += st * r.perVoxel;
             if (t > t1) return Near::Miss;
@@ -1044,7 +1058,7 @@ private:
         int step[3];
         double tMax[3];
         for (int a = 0; a < 3; ++a) {
-            step[a] = r.d[a] > 0.0 ? 1 : (r.d[a] < 0.0 ? -1 : 0);
+            step[a] = int(r.d[a] > 0.0) - int(r.d[a] < 0.0);
             tMax[a] = step[a] ? (c[a] + (step[a] > 0) - r.o[a]) * r.id.inv[a] : std::numeric_limits<double>::infinity();
         }
         const uint64_t* mask = mAccel.cells(leaf, r.s0);

@@ -542,7 +542,8 @@ RenderResult render(const std::vector<RenderObject>& objects, const Camera& came
             std::vector<ObjAcc>& acc = tileAcc[size_t(tile)];
             const int x0 = (tile % tilesX) * kTileSize, y0 = (tile / tilesX) * kTileSize;
             const int x1 = std::min(W, x0 + kTileSize), y1 = std::min(H, y0 + kTileSize);
-            for (int y = y0; y < y1; ++y)
+            float rowHalf[4 * kTileSize]; // halfRgba: the row's RGBA, converted at its end
+            for (int y = y0; y < y1; ++y) {
                 for (int x = x0; x < x1; ++x) {
                     double sum[4] = {0, 0, 0, 0};
                     SampleInfo first;
@@ -562,9 +563,7 @@ RenderResult render(const std::vector<RenderObject>& objects, const Camera& came
                     }
                     const size_t p = size_t(y) * W + x;
                     if (s.halfRgba) {
-                        const float v[4] = {float(sum[0] * invSamples), float(sum[1] * invSamples),
-                                            float(sum[2] * invSamples), float(sum[3] * invSamples)};
-                        floatsToHalf(v, 1, &img.rgbaHalf[4 * p], 4);
+                        for (int i = 0; i < 4; ++i) rowHalf[4 * (x - x0) + i] = float(sum[i] * invSamples);
                     } else {
                         for (int i = 0; i < 4; ++i) img.rgba[4 * p + i] = float(sum[i] * invSamples);
                     }
@@ -574,6 +573,8 @@ RenderResult render(const std::vector<RenderObject>& objects, const Camera& came
                     if (s.aov.error) img.error[p] = float(first.errorDeg);
                     if (s.aov.irregular) img.irregular[p] = first.irregular ? 1.0f : 0.0f;
                 }
+                if (s.halfRgba) floatsToHalf(rowHalf, 1, &img.rgbaHalf[4 * (size_t(y) * W + x0)], size_t(4 * (x1 - x0)));
+            }
             const int d = ++done;
             if (s.progress && (d % progressEvery == 0 || d == nTiles)) {
                 std::lock_guard<std::mutex> lock(progressMutex);

@@ -350,15 +350,25 @@ TEST_CASE("direct .vdb reader: grid types, grid classes and half floats as OpenV
         CHECK(vdbformat::gridClassName(c) == openvdb::GridBase::gridClassToString(openvdb::GridBase::stringToGridClass(c)));
     }
     CHECK(openvdb::GridBase::gridClassToString(openvdb::GRID_LEVEL_SET) == kLevelSetClass);
-    // Every half bit pattern (NaN payloads too) widens to the same float bits.
-    int bad = 0;
+    // Every half bit pattern (NaN payloads too) widens to the same float bits as in
+    // libopenvdb's reader, which (built for the x86-64 baseline) takes Imath's lookup
+    // table. openvdb::math::half is Imath::half, whose inline conversion in a file
+    // built with F16C (DMAP_MARCH=x86-64-v3) is the instruction, which quiets
+    // signalling NaNs: the table is the reference, and equals half there otherwise.
+    int bad = 0, sameAsHalf = 0;
     for (uint32_t b = 0; b < 65536; ++b) {
         openvdb::math::half h;
         h.setBits(uint16_t(b));
-        const float ref = float(h), mine = vdbformat::halfToFloat(uint16_t(b));
+        const float ref = imath_half_to_float_table[b].f, mine = vdbformat::halfToFloat(uint16_t(b)), viaHalf = float(h);
         bad += !sameBits(&ref, &mine, sizeof ref);
+        sameAsHalf += sameBits(&ref, &viaHalf, sizeof ref);
     }
     CHECK(bad == 0);
+#if defined(__F16C__)
+    CHECK(sameAsHalf == 65536 - 2 * 511); // all but the signalling NaNs (511 payloads per sign)
+#else
+    CHECK(sameAsHalf == 65536);
+#endif
 }
 
 TEST_CASE("direct .vdb reader: 1 and N threads give identical buffers") {
