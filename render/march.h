@@ -160,7 +160,10 @@ inline bool firstRoot(double A, double B, double C, double D, double len, int s0
             const double s = std::sqrt(disc);
             const double q = -0.5 * (qb + (qb >= 0.0 ? s : -s));
             double r1 = q / qa, r2 = q != 0.0 ? qc / q : r1;
-            if (r1 > r2) std::swap(r1, r2);
+            const bool swap = r1 > r2; // by selects: which root is smaller is not predictable
+            const double rl = swap ? r2 : r1, rh = swap ? r1 : r2;
+            r1 = rl;
+            r2 = rh;
             if (r1 > 0.0 && r1 < len) cuts[n++] = r1;
             if (r2 > 0.0 && r2 < len && r2 != r1) cuts[n++] = r2;
         }
@@ -951,9 +954,11 @@ private:
             return true;
         }
         const double len = te - t, fe = ((A * len + B) * len + C) * len + D;
-        if (signOf(fe) == r.s0) {
-            // Both ends keep the sign. |df/dt| <= L (per axis the largest corner difference
-            // times the direction), so a zero needs |f(0)| + |f(len)| <= L len.
+        {
+            // If both ends keep the sign: |df/dt| <= L (per axis the largest corner
+            // difference times the direction), so a zero needs |f(0)| + |f(len)| <= L len.
+            // L is formed either way and the two tests joined: one branch, whose outcome
+            // (about half the cells are rejected) is not predictable.
 #if defined(__SSE2__)
             const __m128d sign = _mm_set1_pd(-0.0);
             auto vabs = [&](__m128d x) { return _mm_andnot_pd(sign, x); };
@@ -972,7 +977,8 @@ private:
             }
 #endif
             const double L = gx * std::abs(r.d[0]) + gy * std::abs(r.d[1]) + gz * std::abs(r.d[2]);
-            if (std::abs(D) + std::abs(fe) > L * len * (1.0 + 1e-12)) return false;
+            const bool sameSign = signOf(fe) == r.s0, bounded = std::abs(D) + std::abs(fe) > L * len * (1.0 + 1e-12);
+            if (sameSign & bounded) return false;
         }
         double root;
         if (firstRoot(A, B, C, D, len, r.s0, kRootTolVoxels * r.perVoxel, root)) {
@@ -1063,9 +1069,11 @@ private:
         }
         const uint64_t* mask = mAccel.cells(leaf, r.s0);
         for (int k = 0; k < kNearCells; ++k) {
-            int a;
-            if (tMax[0] < tMax[1]) a = tMax[0] < tMax[2] ? 0 : 2;
-            else a = tMax[1] < tMax[2] ? 1 : 2;
+            // The axis of the nearest face, as the if/else (ties: 1 over 0, 2 over
+            // both) but by selects: which axis comes next is not predictable.
+            const int a01 = !(tMax[0] < tMax[1]);
+            const double m01 = a01 ? tMax[1] : tMax[0];
+            const int a = m01 < tMax[2] ? a01 : 2;
             const double te = std::max(tMax[a], t);
             const uint32_t n = LeafT::CoordToOffset(c);
             if ((mask[n >> 6] >> (n & 63)) & 1) {
@@ -1148,9 +1156,9 @@ private:
                 tMax[ax] = face(ax);
                 continue;
             }
-            int a;
-            if (tMax[0] < tMax[1]) a = tMax[0] < tMax[2] ? 0 : 2;
-            else a = tMax[1] < tMax[2] ? 1 : 2;
+            const int a01 = !(tMax[0] < tMax[1]);
+            const double m01 = a01 ? tMax[1] : tMax[0];
+            const int a = m01 < tMax[2] ? a01 : 2;
             const double te = tMax[a];
             if (k == 0) {
                 const nanovdb::Coord so = org.offsetBy(8 * s[0], 8 * s[1], 8 * s[2]);
@@ -1203,10 +1211,11 @@ private:
             ++it;
             int a;
             double te;
-            if (tx < ty) {
-                if (tx < tz) { a = 0; te = tx; } else { a = 2; te = tz; }
-            } else {
-                if (ty < tz) { a = 1; te = ty; } else { a = 2; te = tz; }
+            { // as marchNear: the nearest face's axis by selects
+                const int a01 = !(tx < ty);
+                const double m01 = a01 ? ty : tx;
+                a = m01 < tz ? a01 : 2;
+                te = m01 < tz ? m01 : tz;
             }
             te = std::max(te, t);
             if (!mask || ((mask[cx] >> (cy * 8 + cz)) & 1)) {
