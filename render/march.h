@@ -617,14 +617,12 @@ public:
             return;
         }
         const uint32_t bx = uint32_t(base[0] & 7), by = uint32_t(base[1] & 7), bz = uint32_t(base[2] & 7);
-        // Leaf b = 4 * (x crosses) + 2 * (y crosses) + (z crosses); only those the block reaches are set.
+        // Leaf b = 4 * (x crosses) + 2 * (y crosses) + (z crosses).
         const LeafT* leaves[8] = {leaf};
         float tiles[8][8]; // a tile neighbour's value, as a row any z offset can read
-        const uint32_t reach = (bx > 4u ? 4u : 0u) | (by > 4u ? 2u : 0u) | (bz > 4u ? 1u : 0u);
-        if (reach) {
+        { // all 7 (those the block does not reach are not read): no unpredictable branch
             const auto* nb = mAccel.neighbours(leaf);
             for (uint32_t b = 1; b < 8; ++b) {
-                if (b & ~reach) continue;
                 leaves[b] = nb[b].leaf >= 0 ? mAccel.firstLeaf + nb[b].leaf : nullptr;
                 if (!leaves[b]) std::fill(tiles[b], tiles[b] + 8, nb[b].tile);
             }
@@ -642,7 +640,6 @@ public:
             const float* start[8];
             uint32_t rowMask[8];
             for (uint32_t b = 0; b < 8; ++b) {
-                if (b & ~reach) continue;
                 start[b] = leaves[b] ? leaves[b]->data()->mValues : tiles[b];
                 rowMask[b] = leaves[b] ? ~0u : 0u;
             }
