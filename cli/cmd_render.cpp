@@ -196,9 +196,7 @@ constexpr size_t kHugeHeapBytes = size_t(1) << 30;
 bool tuneMallocInProcess() {
     constexpr size_t kChunk = size_t(31) << 20; // below the mmap threshold: from the heap
     if (mallopt(M_MMAP_THRESHOLD, 32 << 20) != 1 || mallopt(M_TRIM_THRESHOLD, INT_MAX) != 1) return false;
-    mallopt(M_ARENA_MAX, 1); // worker threads allocate from this heap too, not from 4 KiB-page arenas of their own
     std::vector<void*> chunks;
-    chunks.reserve(kHugeHeapBytes / kChunk); // no allocation between the chunks: they merge into one free block
     const uintptr_t lo = reinterpret_cast<uintptr_t>(sbrk(0));
     for (size_t n = 0; n < kHugeHeapBytes / kChunk; ++n) {
         void* p = std::malloc(kChunk);
@@ -207,11 +205,6 @@ bool tuneMallocInProcess() {
     }
     const uintptr_t hi = reinterpret_cast<uintptr_t>(sbrk(0));
     for (void* p : chunks) std::free(p);
-    // The chunk headers malloc wrote put a 4 KiB page into every 31st huge page,
-    // which then faulted page by page (~14 us each here): drop them, past the free
-    // chunk's own header at lo, before the huge-page advice.
-    const uintptr_t a = (lo + 4096 + kHugePageBytes - 1) & ~(kHugePageBytes - 1);
-    if (hi > a) ::madvise(reinterpret_cast<void*>(a), hi - a, MADV_DONTNEED);
     return adviseHugePages(reinterpret_cast<const void*>(lo), hi - lo);
 }
 

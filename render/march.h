@@ -39,7 +39,6 @@
 // corner of the other sign that the ray passes through is solved.
 #pragma once
 
-#include "core/huge_pages.h"
 #include "core/shapes.h"
 
 #include <nanovdb/NanoVDB.h>
@@ -216,12 +215,12 @@ struct MarchAccel {
     size_t leafCount = 0, lowerCount = 0;
     /// [leaf][sign][8]: bit y * 8 + z of word x set = the cell with lower corner at
     /// (x, y, z) in the leaf has a corner of the other sign (sign 0: rays outside).
-    HugeVector<uint64_t> leafCells;
+    std::vector<uint64_t> leafCells;
     /// [lower node][sign][4096]: 0 if child slot n (leaf or tile) holds such a cell,
     /// else the Chebyshev distance (in slots, at most kMaxSlotDistance) from slot n
     /// to the nearest slot of the node that does: a ray in slot n with distance k
     /// can leap the box of slots within k - 1 of n (clamped to the node).
-    HugeVector<uint8_t> lowerDist;
+    std::vector<uint8_t> lowerDist;
     static constexpr int kMaxSlotDistance = 16; // a node is 16 slots across
 
     /// Cells (by lower corner, inclusive) lo..hi: the region [lo, hi + 1] in index space.
@@ -234,7 +233,7 @@ struct MarchAccel {
     /// upper-node or root tile the marcher would not leap (|value| below
     /// kMinLeapValueVoxels), grown by one voxel. Empty and startBoxesValid false if
     /// the background itself cannot be leapt.
-    HugeVector<CellBox> startBoxes;
+    std::vector<CellBox> startBoxes;
     bool startBoxesValid = false;
 
     /// Bounding box (in the block, 0..7 per axis) of the set bits of 8 cell words;
@@ -333,7 +332,7 @@ struct MarchAccel {
     };
     /// [leaf][b], b = (dx << 2) | (dy << 1) | dz in {0,1}^3 (entry 0 unused): the 7
     /// neighbours whose values the leaf's + face cells read.
-    HugeVector<Neighbour> leafNeighbours;
+    std::vector<Neighbour> leafNeighbours;
     const Neighbour* neighbours(const LeafT* leaf) const { return &leafNeighbours[size_t(leaf - firstLeaf) * 8]; }
 
     /// nbOut: if not null, the 7 neighbours found (indices from firstLeaf).

@@ -46,7 +46,7 @@ struct Tracer {
 struct Accel {
     virtual ~Accel() = default;
     /// The object's start-depth raster (start_depth.h); false if there is none.
-    virtual bool startDepths(const Camera& cam, bool threaded, HugeVector<float>& out) const = 0;
+    virtual bool startDepths(const Camera& cam, bool threaded, std::vector<float>& out) const = 0;
     virtual size_t startBoxCount() const = 0;
 };
 
@@ -56,7 +56,7 @@ struct AccelT final : Accel {
     detail::MarchAccel<BuildT> a;
     AccelT(const nanovdb::NanoGrid<BuildT>& g, bool threaded) : grid(g), a(g, threaded) {}
     size_t startBoxCount() const override { return a.startBoxes.size(); }
-    bool startDepths(const Camera& cam, bool threaded, HugeVector<float>& out) const override {
+    bool startDepths(const Camera& cam, bool threaded, std::vector<float>& out) const override {
         if (!a.startBoxesValid) return false;
         auto box = [&](size_t i) {
             const auto& b = a.startBoxes[i];
@@ -426,7 +426,7 @@ Accels makeAccels(const std::vector<RenderObject>& objects, bool threaded) {
 /// Per object the start-depth raster (start_depth.h), where the settings ask for it
 /// and its cost is within bounds.
 struct StartRasters {
-    std::vector<HugeVector<float>> data;
+    std::vector<std::vector<float>> data;
     std::vector<const float*> ptr; ///< per object: data, or null
     bool any = false;
     /// What traceSample() takes: null when no object has a raster.

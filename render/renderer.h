@@ -20,7 +20,6 @@
 #include "camera.h"
 #include "normal_field.h"
 
-#include "core/huge_pages.h"
 #include "core/nano_handle.h"
 #include "core/shapes.h"
 #include "vdbio/scene.h"
@@ -100,12 +99,12 @@ struct RenderSettings {
     std::function<void(double)> progress;  ///< fraction done, called from worker threads (serialised)
 };
 
-/// HugePageAllocator whose value-initialisation is default-initialisation: resize()
+/// std::allocator whose value-initialisation is default-initialisation: resize()
 /// leaves floats unwritten, so render()'s tiles are the first to touch an image's
 /// fresh pages, in parallel (on the benchmark VM zeroing a 32 MB image in the main
 /// thread cost 50-90 ms, most of it the kernel clearing pages).
 template <class T>
-struct UninitAllocator : HugePageAllocator<T> {
+struct UninitAllocator : std::allocator<T> {
     template <class U>
     struct rebind {
         using other = UninitAllocator<U>;

@@ -29,7 +29,7 @@ float floatBelow(double v) {
 } // namespace
 
 bool startDepths(const Camera& cam, size_t n, const std::function<IndexBoxD(size_t)>& boxes, const AffineMap& toWorld,
-                 double margin, bool threaded, HugeVector<float>& out) {
+                 double margin, bool threaded, std::vector<float>& out) {
     const int W = cam.width, H = cam.height;
     const double k = std::tan(0.5 * cam.fovDeg * M_PI / 180.0), half = 0.5 * cam.orthoWidth;
     std::vector<Footprint> fp(n);

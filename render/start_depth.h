@@ -20,8 +20,6 @@
 
 #include "camera.h"
 
-#include "core/huge_pages.h"
-
 #include <functional>
 #include <vector>
 
@@ -56,6 +54,6 @@ struct AffineMap {
 /// untouched) if the raster would cost too much. boxes(i) gives box i of n;
 /// margin (world units) is subtracted from every bound.
 bool startDepths(const Camera& cam, size_t n, const std::function<IndexBoxD(size_t)>& boxes, const AffineMap& toWorld,
-                 double margin, bool threaded, HugeVector<float>& out);
+                 double margin, bool threaded, std::vector<float>& out);
 
 } // namespace dmap
