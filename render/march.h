@@ -17,7 +17,7 @@
 //   - boxes holding every cell with corners of both signs (startBoxes), from
 //     which the renderer rasterises per pixel a start depth (start_depth.h).
 // The march, from the start depth:
-//  0. next to the surface (marchNear): distance steps, then one cell DDA across
+//  0. next to the surface (nearStep, nearCells): distance steps, then one cell DDA across
 //     leaves found with the accessor, solving the cells whose bit is set; after
 //     kNearCells cells without a hit, or in a tile, the full march below;
 //  1. above the lower nodes (root and upper tiles): a tile value at least
@@ -99,7 +99,8 @@ inline int ifloor(double x) {
 /// Per-axis reciprocal of a direction (0 where the component is +-0, never used
 /// there), so cell and node exits cost multiplications, not divisions.
 struct InvDir {
-    double inv[3];
+    double inv[3] = {0.0, 0.0, 0.0};
+    InvDir() = default;
     explicit InvDir(const Vec3d& d) {
         for (int a = 0; a < 3; ++a) inv[a] = d[a] != 0.0 ? 1.0 / d[a] : 0.0;
     }
@@ -682,19 +683,118 @@ public:
     /// startSign 0: taken from the field at t0. `log`: prints every step.
     bool march(const Vec3d& o, const Vec3d& d, double t0, double t1, int startSign, MarchHit& hit,
                std::ostream* log = nullptr) const {
-        RayState r{o, d, InvDir(d), 1.0 / d.length(), 0, 0, log};
+        Walk w;
+        begin(w, o, d, t0, t1, startSign, log);
+        while (w.state == Walk::Stepping && nearStep(w)) {
+        }
+        return finish(w, hit);
+    }
+
+    /// march() (startSign 0, no log) of two rays at once: their distance steps next
+    /// to the surface, one dependent chain of loads and square roots per ray, are
+    /// interleaved so the two chains overlap; then each ray goes on alone. Each
+    /// result is march()'s, bit for bit.
+    void march2(const Vec3d o[2], const Vec3d d[2], const double t0[2], const double t1[2], MarchHit hit[2],
+                bool got[2]) const {
+        Walk w[2];
+        begin(w[0], o[0], d[0], t0[0], t1[0], 0, nullptr);
+        begin(w[1], o[1], d[1], t0[1], t1[1], 0, nullptr);
+        bool a = w[0].state == Walk::Stepping, b = w[1].state == Walk::Stepping;
+        while (a || b) {
+            if (a) a = nearStep(w[0]);
+            if (b) b = nearStep(w[1]);
+        }
+        got[0] = finish(w[0], hit[0]);
+        got[1] = finish(w[1], hit[1]);
+    }
+
+private:
+    /// Per-ray constants.
+    struct RayState {
+        Vec3d o, d;
+        InvDir id;
+        double perVoxel; ///< world t per voxel along the ray
+        int s0;          ///< sign of the field where the ray starts
+        long iterations;
+        std::ostream* log;
+    };
+    /// One ray's march between its phases: march() = begin(), nearStep() while
+    /// Stepping, finish().
+    struct Walk {
+        enum State { Stepping, Cells, Miss, Full };
+        RayState r;
+        double t = 0.0, t1 = 0.0, nudge = 0.0;
+        nanovdb::Coord c;
+        const LeafT* leaf = nullptr;
+        Vec3d p;
+        int k = 0;          ///< distance steps taken
+        State state = Full; ///< Cells: the near cell walk next; Full: the full march from t
+    };
+
+    void begin(Walk& w, const Vec3d& o, const Vec3d& d, double t0, double t1, int startSign, std::ostream* log) const {
+        w.r = RayState{o, d, InvDir(d), 1.0 / d.length(), 0, 0, log};
         const Vec3d p0 = o + d * t0;
         const nanovdb::Coord c0(ifloor(p0[0]), ifloor(p0[1]), ifloor(p0[2]));
         const LeafT* leaf0 = mAcc.probeLeaf(c0);
-        r.s0 = startSign != 0 ? startSign : signAt(p0, c0, leaf0);
-        const double nudge = kFaceNudgeVoxels * r.perVoxel;
-        const auto& root = mGrid.tree().root();
-        double t = t0;
-        switch (marchNear(r, t, t1, nudge, hit, c0, leaf0)) {
-        case Near::Hit: return true;
-        case Near::Miss: return false;
-        case Near::Continue: break;
+        w.r.s0 = startSign != 0 ? startSign : signAt(p0, c0, leaf0);
+        w.nudge = kFaceNudgeVoxels * w.r.perVoxel;
+        w.t = t0;
+        w.t1 = t1;
+        w.c = c0;
+        w.leaf = leaf0;
+        w.p = o + d * t0;
+        w.k = 0;
+        w.state = leaf0 ? Walk::Stepping : Walk::Full; // in a tile: the full march
+    }
+
+    /// One distance step of the walk next to the surface (see nearCells); false
+    /// when the steps are over (w.state says what follows).
+    bool nearStep(Walk& w) const {
+        const nanovdb::Coord org = w.c & ~int(LeafT::MASK);
+        const double st = cellStep(w.r, w.leaf, org, w.c, w.p, w.t);
+        if (st < kMinSphereStepVoxels) {
+            w.state = Walk::Cells;
+            return false;
         }
+        w.t += st * w.r.perVoxel;
+        if (w.t > w.t1) {
+            w.state = Walk::Miss;
+            return false;
+        }
+        w.p = w.r.o + w.r.d * w.t;
+        const nanovdb::Coord cn(ifloor(w.p[0]), ifloor(w.p[1]), ifloor(w.p[2]));
+        if ((cn & ~int(LeafT::MASK)) != org) {
+            w.leaf = mAcc.probeLeaf(cn);
+            if (!w.leaf) {
+                w.state = Walk::Full;
+                return false;
+            }
+        }
+        w.c = cn;
+        if (++w.k >= kNearCells) {
+            w.state = Walk::Cells;
+            return false;
+        }
+        return true;
+    }
+
+    /// The rest of the march after the distance steps: the near cell walk (Cells),
+    /// then the full march with its node and block leaps.
+    bool finish(Walk& w, MarchHit& hit) const {
+        RayState& r = w.r;
+        const Vec3d &o = r.o, &d = r.d;
+        const double t1 = w.t1, nudge = w.nudge;
+        std::ostream* log = r.log;
+        double t = w.t;
+        if (w.state == Walk::Miss) return false;
+        if (w.state == Walk::Cells) {
+            switch (nearCells(r, t, t1, nudge, hit, w.c, w.leaf)) {
+            case Near::Hit: return true;
+            case Near::Miss: return false;
+            case Near::Continue: break;
+            }
+        }
+        const auto& root = mGrid.tree().root();
         while (t <= t1 && r.iterations < kMaxMarchIterations) {
             ++r.iterations;
             const Vec3d p = o + d * t;
@@ -746,6 +846,7 @@ public:
         return false;
     }
 
+public:
     /// Field value and the six samples one voxel apart along each axis (voxels):
     /// the paper's Equation 1 stencil. The 7 trilinear samples share the 32 inner
     /// lattice values of a 4x4x4 block, gathered once (gatherStencil), and their
@@ -803,16 +904,6 @@ public:
 
 private:
     static constexpr double kRootTolVoxels = 1e-6; // == kRootToleranceVoxels (renderer.h)
-
-    /// Per-ray constants.
-    struct RayState {
-        Vec3d o, d;
-        InvDir id;
-        double perVoxel; ///< world t per voxel along the ray
-        int s0;          ///< sign of the field where the ray starts
-        long iterations;
-        std::ostream* log;
-    };
 
     /// The 8 corners of the cell at c; leaf: the leaf holding c, or null.
     void fetchCell(const nanovdb::Coord& c, const LeafT* leaf, double v[8]) const {
@@ -1034,29 +1125,13 @@ private:
     enum class Near { Hit, Miss, Continue };
 
     /// The walk next to the surface (a start-depth raster puts most rays there):
-    /// distance steps while the stored distance allows (see marchBlock), then one 3D
-    /// DDA over cells across leaves (a leaf lookup only where the DDA changes leaf),
-    /// solving the cells whose bit is set, with none of the node and block set-up of
-    /// the full march. Continue (t updated): a tile or kNearCells cells reached
-    /// without a hit; the full march goes on from t.
-    /// c, leaf: the cell at t and its leaf (null: a tile).
-    Near marchNear(RayState& r, double& t, double t1, double nudge, MarchHit& hit, nanovdb::Coord c, const LeafT* leaf) const {
-        Vec3d p = r.o + r.d * t;
-        if (!leaf) return Near::Continue;
-        for (int k = 0; k < kNearCells; ++k) { // distance steps
-            const nanovdb::Coord org = c & ~int(LeafT::MASK);
-            const double st = cellStep(r, leaf, org, c, p, t);
-            if (st < kMinSphereStepVoxels) break;
-            t += st * r.perVoxel;
-            if (t > t1) return Near::Miss;
-            p = r.o + r.d * t;
-            const nanovdb::Coord cn(ifloor(p[0]), ifloor(p[1]), ifloor(p[2]));
-            if ((cn & ~int(LeafT::MASK)) != org) {
-                leaf = mAcc.probeLeaf(cn);
-                if (!leaf) return Near::Continue;
-            }
-            c = cn;
-        }
+    /// distance steps while the stored distance allows (nearStep), then this: one
+    /// 3D DDA over cells across leaves (a leaf lookup only where the DDA changes
+    /// leaf), solving the cells whose bit is set, with none of the node and block
+    /// set-up of the full march. Continue (t updated): a tile or kNearCells cells
+    /// reached without a hit; the full march goes on from t.
+    /// c, leaf: the cell at t and its leaf.
+    Near nearCells(RayState& r, double& t, double t1, double nudge, MarchHit& hit, nanovdb::Coord c, const LeafT* leaf) const {
         int step[3];
         double tMax[3];
         for (int a = 0; a < 3; ++a) {
@@ -1207,7 +1282,7 @@ private:
             ++it;
             int a;
             double te;
-            { // as marchNear: the nearest face's axis by selects
+            { // as nearCells: the nearest face's axis by selects
                 const int a01 = !(tx < ty);
                 const double m01 = a01 ? ty : tx;
                 a = m01 < tz ? a01 : 2;

@@ -40,6 +40,9 @@ struct Tracer {
                        std::ostream* log) const = 0;
     virtual void stencil(const Vec3d& p, double& f0, double fm[3], double fp[3]) const = 0;
     virtual Vec3d gradientToWorld(const Vec3d& g) const = 0;
+    /// march() (sign 0, no log) of two rays at once (Marcher::march2).
+    virtual void march2(const Vec3d o[2], const Vec3d d[2], const double t0[2], const double t1[2],
+                        detail::MarchHit hit[2], bool got[2]) const = 0;
 };
 
 /// A grid's MarchAccel with its type erased; built once per render, shared by all tasks.
@@ -107,6 +110,10 @@ struct TracerT final : Tracer {
         return m.march(o, d, t0, t1, sign, hit, log);
     }
     void stencil(const Vec3d& p, double& f0, double fm[3], double fp[3]) const override { m.stencil(p, f0, fm, fp); }
+    void march2(const Vec3d o[2], const Vec3d d[2], const double t0[2], const double t1[2], detail::MarchHit hit[2],
+                bool got[2]) const override {
+        m.march2(o, d, t0, t1, hit, got);
+    }
     Vec3d gradientToWorld(const Vec3d& g) const override { return mul(g, true); } // indexToWorldGrad
     /// The grid's inverse map matrix (or its transpose) times v: NanoVDB's
     /// worldToIndexDir / indexToWorldGrad with plain multiply-adds (its fma() is a
@@ -338,6 +345,34 @@ std::array<double, 4> traceOpaque(const Context& ctx, const Tracer& tr, std::vec
     return {c[0], c[1], c[2], 1.0}; // traceSample: weight 1, then + 0 * background
 }
 
+/// traceOpaque() of two rays (pixels pixel[0], pixel[1]) with their marches
+/// interleaved (Tracer::march2): the same results, in c[i] and info[i].
+void traceOpaque2(const Context& ctx, const Tracer& tr, std::vector<ObjAcc>* acc, const Ray ray[2],
+                  SampleInfo info[2], const float* start, const size_t pixel[2], std::array<double, 4> c[2]) {
+    const auto& bg = ctx.settings.background;
+    Vec3d o[2], d[2];
+    double from[2], to[2];
+    bool need[2];
+    for (int i = 0; i < 2; ++i) {
+        info[i] = SampleInfo{};
+        c[i] = {bg[0], bg[1], bg[2], bg[3]};
+        need[i] = !noStart(start, pixel[i]) && tr.clip(ray[i], o[i], d[i], from[i], to[i]) &&
+                  startFrom(start, pixel[i], from[i], to[i]);
+    }
+    detail::MarchHit hit[2];
+    bool got[2] = {false, false};
+    if (need[0] && need[1]) {
+        tr.march2(o, d, from, to, hit, got);
+    } else {
+        for (int i = 0; i < 2; ++i) got[i] = need[i] && tr.march(o[i], d[i], from[i], to[i], 0, hit[i], nullptr);
+    }
+    for (int i = 0; i < 2; ++i)
+        if (got[i]) {
+            const Vec3d col = shadeHit(ctx, tr, 0, ray[i], hit[i], acc, info[i], nullptr).colour;
+            c[i] = {col[0], col[1], col[2], 1.0};
+        }
+}
+
 /// Traces one camera ray through every object, compositing front to back.
 /// starts: per object the start-depth raster (null: none), read at `pixel`
 /// (startRasterIndex of the sample's pixel).
@@ -544,10 +579,26 @@ RenderResult render(const std::vector<RenderObject>& objects, const Camera& came
             const int x1 = std::min(W, x0 + kTileSize), y1 = std::min(H, y0 + kTileSize);
             float rowHalf[4 * kTileSize]; // halfRgba: the row's RGBA, converted at its end
             for (int y = y0; y < y1; ++y) {
+                std::array<double, 4> pairC[2];
+                SampleInfo pairInfo[2];
                 for (int x = x0; x < x1; ++x) {
                     double sum[4] = {0, 0, 0, 0};
                     SampleInfo first;
-                    for (int k = 0; k < s.samples; ++k) {
+                    // One opaque object, one sample: pixels in pairs, their marches interleaved.
+                    const bool paired = oneOpaque && s.samples == 1 && x + 1 < x1;
+                    if (paired && ((x - x0) & 1) == 0) {
+                        const Ray rays[2] = {camera.ray(x + 0.5, y + 0.5, tanHalf), camera.ray(x + 1.5, y + 0.5, tanHalf)};
+                        const size_t pixels[2] = {startRasterIndex(W, x, y), startRasterIndex(W, x + 1, y)};
+                        traceOpaque2(ctx, *tracers[0], &acc, rays, pairInfo, starts.get() ? starts.get()[0] : nullptr,
+                                     pixels, pairC);
+                    }
+                    const bool second = oneOpaque && s.samples == 1 && ((x - x0) & 1) == 1;
+                    for (int k = 0; k < s.samples && (paired || second); ++k) { // the pair's result for this pixel
+                        const int i = int((x - x0) & 1);
+                        for (int j = 0; j < 4; ++j) sum[j] += pairC[i][j];
+                        first = pairInfo[i];
+                    }
+                    for (int k = 0; k < s.samples && !(paired || second); ++k) {
                         double px = x + 0.5, py = y + 0.5;
                         if (s.samples > 1) {
                             px = x + ((k % nx) + jitter(x, y, k, 0)) / nx;

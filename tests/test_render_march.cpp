@@ -207,3 +207,53 @@ TEST_CASE("render march: the gathered float stencil equals seven trilinear sampl
         compareStencil<float>(makeGrid(Box{Vec3d(0.0), Vec3d(40, 40, 1.2), Vec3d(20, 10, 0)}, 1.0, Encoding::Float), 7);
     }
 }
+
+TEST_CASE("render march: two interleaved marches give each ray's own march, bit for bit") {
+    for (int g = 0; g < 2; ++g) {
+        CAPTURE(g);
+        const NanoHandle h = g == 0 ? makeGrid(Sphere{Vec3d(0.3, -0.2, 0.1), 12.0}, 0.5, Encoding::Float)
+                                    : makeGrid(Box{Vec3d(0.0), Vec3d(40, 40, 1.2), Vec3d(20, 10, 0)}, 1.0, Encoding::Float);
+        const auto* grid = h.grid<float>();
+        REQUIRE(grid);
+        const detail::MarchAccel<float> accel(*grid, true);
+        const detail::Marcher<float> single(*grid, accel, 0.0), paired(*grid, accel, 0.0);
+        const auto b = grid->indexBBox();
+        const Vec3d lo(b.min()[0] - 1.0, b.min()[1] - 1.0, b.min()[2] - 1.0), hi(b.max()[0] + 1.0, b.max()[1] + 1.0, b.max()[2] + 1.0);
+        std::mt19937 rng(11 + g);
+        std::uniform_real_distribution<double> u(0.0, 1.0);
+        int hits = 0, pairs = 0;
+        for (int k = 0; k < 3000; ++k) {
+            Vec3d o[2], d[2];
+            double t0[2], t1[2];
+            bool ok = true;
+            for (int i = 0; i < 2; ++i) {
+                Vec3d target;
+                for (int a = 0; a < 3; ++a) {
+                    o[i][a] = lo[a] - 20.0 + (hi[a] - lo[a] + 40.0) * u(rng);
+                    target[a] = lo[a] + (hi[a] - lo[a]) * (0.3 + 0.4 * u(rng));
+                }
+                if (k % 5 == 0) o[i] = (lo + hi) * 0.5 + Vec3d(u(rng), u(rng), u(rng)); // inside the object
+                d[i] = target - o[i];
+                if (d[i].length() < 1e-3) { ok = false; break; }
+                d[i] = d[i] / d[i].length() * (1.0 / grid->voxelSize()[0]);
+                ok = ok && detail::clipBox(o[i], d[i], lo, hi, t0[i], t1[i]);
+            }
+            if (!ok) continue;
+            ++pairs;
+            detail::MarchHit ref[2], got[2];
+            bool refHit[2], gotHit[2];
+            for (int i = 0; i < 2; ++i) refHit[i] = single.march(o[i], d[i], t0[i], t1[i], 0, ref[i]);
+            paired.march2(o, d, t0, t1, got, gotHit);
+            for (int i = 0; i < 2; ++i) {
+                REQUIRE(gotHit[i] == refHit[i]);
+                if (!refHit[i]) continue;
+                ++hits;
+                CHECK(got[i].t == ref[i].t);
+                CHECK(got[i].ijk == ref[i].ijk);
+                CHECK(got[i].fromSign == ref[i].fromSign);
+            }
+        }
+        CHECK(pairs > 1000);
+        CHECK(hits > pairs / 2);
+    }
+}
