@@ -690,22 +690,29 @@ public:
         return finish(w, hit);
     }
 
-    /// march() (startSign 0, no log) of two rays at once: their distance steps next
-    /// to the surface, one dependent chain of loads and square roots per ray, are
-    /// interleaved so the two chains overlap; then each ray goes on alone. Each
+    /// march() (startSign 0, no log) of n <= N rays at once: their distance steps
+    /// next to the surface, one dependent chain of loads and square roots per ray,
+    /// are interleaved so the chains overlap; then each ray goes on alone. Each
     /// result is march()'s, bit for bit.
+    template <int N>
+    void marchN(int n, const Vec3d o[], const Vec3d d[], const double t0[], const double t1[], MarchHit hit[],
+                bool got[]) const {
+        Walk w[N];
+        bool active[N];
+        for (int i = 0; i < n; ++i) {
+            begin(w[i], o[i], d[i], t0[i], t1[i], 0, nullptr);
+            active[i] = w[i].state == Walk::Stepping;
+        }
+        for (bool any = true; any;) {
+            any = false;
+            for (int i = 0; i < n; ++i)
+                if (active[i]) any |= active[i] = nearStep(w[i]);
+        }
+        for (int i = 0; i < n; ++i) got[i] = finish(w[i], hit[i]);
+    }
     void march2(const Vec3d o[2], const Vec3d d[2], const double t0[2], const double t1[2], MarchHit hit[2],
                 bool got[2]) const {
-        Walk w[2];
-        begin(w[0], o[0], d[0], t0[0], t1[0], 0, nullptr);
-        begin(w[1], o[1], d[1], t0[1], t1[1], 0, nullptr);
-        bool a = w[0].state == Walk::Stepping, b = w[1].state == Walk::Stepping;
-        while (a || b) {
-            if (a) a = nearStep(w[0]);
-            if (b) b = nearStep(w[1]);
-        }
-        got[0] = finish(w[0], hit[0]);
-        got[1] = finish(w[1], hit[1]);
+        marchN<2>(2, o, d, t0, t1, hit, got);
     }
 
 private:

@@ -28,6 +28,9 @@ constexpr int kTileSize = 16;
 constexpr double kRestartVoxels = 1e-4;
 /// Bound on composited layers per ray (each transparent crossing is one).
 constexpr int kMaxLayers = 64;
+/// Rays of a tile row marched together when one opaque object is traced with one
+/// sample (Marcher::marchN): their distance steps interleave.
+constexpr int kRaysInFlight = 4;
 /// Subtracted from every start depth (voxels): float rounding, far below a cell.
 constexpr double kStartMarginVoxels = 0.01;
 
@@ -40,9 +43,9 @@ struct Tracer {
                        std::ostream* log) const = 0;
     virtual void stencil(const Vec3d& p, double& f0, double fm[3], double fp[3]) const = 0;
     virtual Vec3d gradientToWorld(const Vec3d& g) const = 0;
-    /// march() (sign 0, no log) of two rays at once (Marcher::march2).
-    virtual void march2(const Vec3d o[2], const Vec3d d[2], const double t0[2], const double t1[2],
-                        detail::MarchHit hit[2], bool got[2]) const = 0;
+    /// march() (sign 0, no log) of n <= kRaysInFlight rays at once (Marcher::marchN).
+    virtual void marchN(int n, const Vec3d o[], const Vec3d d[], const double t0[], const double t1[],
+                        detail::MarchHit hit[], bool got[]) const = 0;
 };
 
 /// A grid's MarchAccel with its type erased; built once per render, shared by all tasks.
@@ -110,9 +113,9 @@ struct TracerT final : Tracer {
         return m.march(o, d, t0, t1, sign, hit, log);
     }
     void stencil(const Vec3d& p, double& f0, double fm[3], double fp[3]) const override { m.stencil(p, f0, fm, fp); }
-    void march2(const Vec3d o[2], const Vec3d d[2], const double t0[2], const double t1[2], detail::MarchHit hit[2],
-                bool got[2]) const override {
-        m.march2(o, d, t0, t1, hit, got);
+    void marchN(int n, const Vec3d o[], const Vec3d d[], const double t0[], const double t1[], detail::MarchHit hit[],
+                bool got[]) const override {
+        m.template marchN<kRaysInFlight>(n, o, d, t0, t1, hit, got);
     }
     Vec3d gradientToWorld(const Vec3d& g) const override { return mul(g, true); } // indexToWorldGrad
     /// The grid's inverse map matrix (or its transpose) times v: NanoVDB's
@@ -345,30 +348,27 @@ std::array<double, 4> traceOpaque(const Context& ctx, const Tracer& tr, std::vec
     return {c[0], c[1], c[2], 1.0}; // traceSample: weight 1, then + 0 * background
 }
 
-/// traceOpaque() of two rays (pixels pixel[0], pixel[1]) with their marches
-/// interleaved (Tracer::march2): the same results, in c[i] and info[i].
-void traceOpaque2(const Context& ctx, const Tracer& tr, std::vector<ObjAcc>* acc, const Ray ray[2],
-                  SampleInfo info[2], const float* start, const size_t pixel[2], std::array<double, 4> c[2]) {
+/// traceOpaque() of n <= kRaysInFlight rays (pixels pixel[i]) with their marches
+/// interleaved (Tracer::marchN): the same results, in c[i] and info[i].
+void traceOpaqueN(const Context& ctx, const Tracer& tr, std::vector<ObjAcc>* acc, int n, const Ray ray[],
+                  SampleInfo info[], const float* start, const size_t pixel[], std::array<double, 4> c[]) {
     const auto& bg = ctx.settings.background;
-    Vec3d o[2], d[2];
-    double from[2], to[2];
-    bool need[2];
-    for (int i = 0; i < 2; ++i) {
+    Vec3d o[kRaysInFlight], d[kRaysInFlight];
+    double from[kRaysInFlight], to[kRaysInFlight];
+    int idx[kRaysInFlight], m = 0; // the rays that need a march, packed
+    for (int i = 0; i < n; ++i) {
         info[i] = SampleInfo{};
         c[i] = {bg[0], bg[1], bg[2], bg[3]};
-        need[i] = !noStart(start, pixel[i]) && tr.clip(ray[i], o[i], d[i], from[i], to[i]) &&
-                  startFrom(start, pixel[i], from[i], to[i]);
+        if (!noStart(start, pixel[i]) && tr.clip(ray[i], o[m], d[m], from[m], to[m]) && startFrom(start, pixel[i], from[m], to[m]))
+            idx[m++] = i;
     }
-    detail::MarchHit hit[2];
-    bool got[2] = {false, false};
-    if (need[0] && need[1]) {
-        tr.march2(o, d, from, to, hit, got);
-    } else {
-        for (int i = 0; i < 2; ++i) got[i] = need[i] && tr.march(o[i], d[i], from[i], to[i], 0, hit[i], nullptr);
-    }
-    for (int i = 0; i < 2; ++i)
-        if (got[i]) {
-            const Vec3d col = shadeHit(ctx, tr, 0, ray[i], hit[i], acc, info[i], nullptr).colour;
+    detail::MarchHit hit[kRaysInFlight];
+    bool got[kRaysInFlight];
+    tr.marchN(m, o, d, from, to, hit, got);
+    for (int j = 0; j < m; ++j)
+        if (got[j]) {
+            const int i = idx[j];
+            const Vec3d col = shadeHit(ctx, tr, 0, ray[i], hit[j], acc, info[i], nullptr).colour;
             c[i] = {col[0], col[1], col[2], 1.0};
         }
 }
@@ -579,26 +579,30 @@ RenderResult render(const std::vector<RenderObject>& objects, const Camera& came
             const int x1 = std::min(W, x0 + kTileSize), y1 = std::min(H, y0 + kTileSize);
             float rowHalf[4 * kTileSize]; // halfRgba: the row's RGBA, converted at its end
             for (int y = y0; y < y1; ++y) {
-                std::array<double, 4> pairC[2];
-                SampleInfo pairInfo[2];
+                std::array<double, 4> groupC[kRaysInFlight];
+                SampleInfo groupInfo[kRaysInFlight];
                 for (int x = x0; x < x1; ++x) {
                     double sum[4] = {0, 0, 0, 0};
                     SampleInfo first;
-                    // One opaque object, one sample: pixels in pairs, their marches interleaved.
-                    const bool paired = oneOpaque && s.samples == 1 && x + 1 < x1;
-                    if (paired && ((x - x0) & 1) == 0) {
-                        const Ray rays[2] = {camera.ray(x + 0.5, y + 0.5, tanHalf), camera.ray(x + 1.5, y + 0.5, tanHalf)};
-                        const size_t pixels[2] = {startRasterIndex(W, x, y), startRasterIndex(W, x + 1, y)};
-                        traceOpaque2(ctx, *tracers[0], &acc, rays, pairInfo, starts.get() ? starts.get()[0] : nullptr,
-                                     pixels, pairC);
+                    // One opaque object, one sample: pixels in groups, their marches interleaved.
+                    const bool grouped = oneOpaque && s.samples == 1;
+                    const int gi = (x - x0) % kRaysInFlight;
+                    if (grouped && gi == 0) {
+                        const int n = std::min(kRaysInFlight, x1 - x);
+                        Ray rays[kRaysInFlight];
+                        size_t pixels[kRaysInFlight];
+                        for (int i = 0; i < n; ++i) {
+                            rays[i] = camera.ray(x + i + 0.5, y + 0.5, tanHalf);
+                            pixels[i] = startRasterIndex(W, x + i, y);
+                        }
+                        traceOpaqueN(ctx, *tracers[0], &acc, n, rays, groupInfo, starts.get() ? starts.get()[0] : nullptr,
+                                     pixels, groupC);
                     }
-                    const bool second = oneOpaque && s.samples == 1 && ((x - x0) & 1) == 1;
-                    for (int k = 0; k < s.samples && (paired || second); ++k) { // the pair's result for this pixel
-                        const int i = int((x - x0) & 1);
-                        for (int j = 0; j < 4; ++j) sum[j] += pairC[i][j];
-                        first = pairInfo[i];
+                    if (grouped) { // the group's result for this pixel (sum = 0 + c, as below)
+                        for (int j = 0; j < 4; ++j) sum[j] += groupC[gi][j];
+                        first = groupInfo[gi];
                     }
-                    for (int k = 0; k < s.samples && !(paired || second); ++k) {
+                    for (int k = 0; k < s.samples && !grouped; ++k) {
                         double px = x + 0.5, py = y + 0.5;
                         if (s.samples > 1) {
                             px = x + ((k % nx) + jitter(x, y, k, 0)) / nx;
