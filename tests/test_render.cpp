@@ -386,7 +386,7 @@ TEST_CASE("the start-depth prepass changes no hit") {
 
 TEST_CASE("the one-opaque-object path changes no pixel") {
     // A scene of one opaque object skips traceSample()'s compositing loop (and with
-    // one sample marches pixels in pairs, Marcher::march2); every buffer and
+    // one sample marches pixels in groups, Marcher::marchN); every buffer and
     // statistic must be bit-identical to the general path: float and fp8
     // grids, analytic errors, supersampling, a camera inside, orthographic, a grazing
     // plate, a background colour.
@@ -403,7 +403,7 @@ TEST_CASE("the one-opaque-object path changes no pixel") {
     cases.push_back({makeObject(Box{Vec3d(-5, 2, -6), Vec3d(8, 0.7, 6), Vec3d(10, 20, 5)}, 0.25),
                      lookCamera(Vec3d(-5, 2.0, 40), Vec3d(-5, 2.0, -6), 64, 40, 30.0), 1});
     cases.push_back({makeObject(Sphere{Vec3d(-3, -3, 2), 0.4}, 0.25), lookCamera(Vec3d(2, 30, 3), Vec3d(-3, -3, 2), 80, 80, 30, true, 3.0), 2});
-    // An odd width: the last tile's last pixel of each row is traced alone, not in a pair.
+    // An odd width: the last tile's rows end in a group of 1 (61 = 3 * 16 + 13).
     cases.push_back({makeObject(Sphere{Vec3d(0.3, -0.2, 0.1), 4.0}, 0.25), lookCamera(Vec3d(3, 4, 25), Vec3d(0), 61, 37, 40.0), 1});
     for (size_t v = 0; v < cases.size(); ++v) {
         CAPTURE(v);
