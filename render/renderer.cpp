@@ -330,26 +330,12 @@ ShadedHit shadeHit(const Context& ctx, const Tracer& tr, size_t k, const Ray& ra
     return h;
 }
 
-/// traceSample() for a scene of one opaque object: its first hit is the only layer,
-/// so there is no per-object state, layer loop or compositing; the same arithmetic
-/// (test "the one-opaque-object path changes no pixel"). start: the object's
-/// start-depth raster or null.
-std::array<double, 4> traceOpaque(const Context& ctx, const Tracer& tr, std::vector<ObjAcc>* acc, const Ray& ray,
-                                  SampleInfo& info, const float* start, size_t pixel) {
-    info = SampleInfo{};
-    const auto& bg = ctx.settings.background;
-    const std::array<double, 4> background{bg[0], bg[1], bg[2], bg[3]};
-    Vec3d o, d;
-    double from, to;
-    if (noStart(start, pixel) || !tr.clip(ray, o, d, from, to) || !startFrom(start, pixel, from, to)) return background;
-    detail::MarchHit hit;
-    if (!tr.march(o, d, from, to, 0, hit, nullptr)) return background;
-    const Vec3d c = shadeHit(ctx, tr, 0, ray, hit, acc, info, nullptr).colour;
-    return {c[0], c[1], c[2], 1.0}; // traceSample: weight 1, then + 0 * background
-}
-
-/// traceOpaque() of n <= kRaysInFlight rays (pixels pixel[i]) with their marches
-/// interleaved (Tracer::marchN): the same results, in c[i] and info[i].
+/// traceSample() for a scene of one opaque object, for n <= kRaysInFlight rays
+/// (pixels pixel[i]): the first hit is the only layer, so there is no per-object
+/// state, layer loop or compositing; the same arithmetic (test "the
+/// one-opaque-object path changes no pixel"). The rays that need a march are
+/// packed and marched together (Tracer::marchN: their distance steps interleave).
+/// start: the object's start-depth raster or null. Results in c[i] and info[i].
 void traceOpaqueN(const Context& ctx, const Tracer& tr, std::vector<ObjAcc>* acc, int n, const Ray ray[],
                   SampleInfo info[], const float* start, const size_t pixel[], std::array<double, 4> c[]) {
     const auto& bg = ctx.settings.background;
@@ -369,7 +355,7 @@ void traceOpaqueN(const Context& ctx, const Tracer& tr, std::vector<ObjAcc>* acc
         if (got[j]) {
             const int i = idx[j];
             const Vec3d col = shadeHit(ctx, tr, 0, ray[i], hit[j], acc, info[i], nullptr).colour;
-            c[i] = {col[0], col[1], col[2], 1.0};
+            c[i] = {col[0], col[1], col[2], 1.0}; // traceSample: weight 1, then + 0 * background
         }
 }
 
@@ -611,8 +597,11 @@ RenderResult render(const std::vector<RenderObject>& objects, const Camera& came
                         SampleInfo info;
                         const Ray ray = camera.ray(px, py, tanHalf);
                         const size_t pixel = startRasterIndex(W, x, y);
-                        const auto c = oneOpaque ? traceOpaque(ctx, *tracers[0], &acc, ray, info, starts.get() ? starts.get()[0] : nullptr, pixel)
-                                                 : traceSample(ctx, tracers, st, &acc, ray, info, nullptr, starts.get(), pixel);
+                        std::array<double, 4> c;
+                        if (oneOpaque)
+                            traceOpaqueN(ctx, *tracers[0], &acc, 1, &ray, &info, starts.get() ? starts.get()[0] : nullptr, &pixel, &c);
+                        else
+                            c = traceSample(ctx, tracers, st, &acc, ray, info, nullptr, starts.get(), pixel);
                         for (int i = 0; i < 4; ++i) sum[i] += c[i];
                         if (k == 0) first = info;
                     }
