@@ -710,10 +710,6 @@ public:
         }
         for (int i = 0; i < n; ++i) got[i] = finish(w[i], hit[i]);
     }
-    void march2(const Vec3d o[2], const Vec3d d[2], const double t0[2], const double t1[2], MarchHit hit[2],
-                bool got[2]) const {
-        marchN<2>(2, o, d, t0, t1, hit, got);
-    }
 
 private:
     /// Per-ray constants.
@@ -912,6 +908,13 @@ public:
 private:
     static constexpr double kRootTolVoxels = 1e-6; // == kRootToleranceVoxels (renderer.h)
 
+    /// Stored value at offset off of block b (MarchAccel::neighbours' numbering, 0: the
+    /// leaf itself) of `leaf`, whose neighbour table is nb: a leaf's value or a tile's.
+    float blockValue(const LeafT* leaf, const typename MarchAccel<BuildT>::Neighbour* nb, uint32_t b, uint32_t off) const {
+        if (b == 0) return float(leaf->getValue(off));
+        return nb[b].leaf >= 0 ? float(mAccel.firstLeaf[nb[b].leaf].getValue(off)) : nb[b].tile;
+    }
+
     /// The 8 corners of the cell at c; leaf: the leaf holding c, or null.
     void fetchCell(const nanovdb::Coord& c, const LeafT* leaf, double v[8]) const {
         if (leaf && (c[0] & 7) != 7 && (c[1] & 7) != 7 && (c[2] & 7) != 7) {
@@ -928,11 +931,7 @@ private:
                 const uint32_t x = lx + uint32_t((i >> 2) & 1), y = ly + uint32_t((i >> 1) & 1), z = lz + uint32_t(i & 1);
                 const uint32_t b = ((x >> 3) << 2) | ((y >> 3) << 1) | (z >> 3);
                 const uint32_t off = ((x & 7) << 6) | ((y & 7) << 3) | (z & 7);
-                float f;
-                if (b == 0) f = float(leaf->getValue(off));
-                else if (nb[b].leaf >= 0) f = float(mAccel.firstLeaf[nb[b].leaf].getValue(off));
-                else f = nb[b].tile;
-                v[i] = double(f) * mInvVs;
+                v[i] = double(blockValue(leaf, nb, b, off)) * mInvVs;
             }
             return;
         }
@@ -952,14 +951,10 @@ private:
             const uint32_t lx = uint32_t(c[0] & 7), ly = uint32_t(c[1] & 7), lz = uint32_t(c[2] & 7);
             if (leaf && lz == 7) { // on the leaf's + z face: each pair straddles into the +z neighbours
                 const auto* nb = mAccel.neighbours(leaf);
-                auto at = [&](uint32_t b, uint32_t off) {
-                    if (b == 0) return double(leaf->data()->mValues[off]);
-                    return nb[b].leaf >= 0 ? double(mAccel.firstLeaf[nb[b].leaf].data()->mValues[off]) : double(nb[b].tile);
-                };
                 for (uint32_t k = 0; k < 4; ++k) {
                     const uint32_t x = lx + (k >> 1), y = ly + (k & 1);
                     const uint32_t b = ((x >> 3) << 2) | ((y >> 3) << 1), off = ((x & 7) << 6) | ((y & 7) << 3);
-                    V[k] = _mm_mul_pd(_mm_set_pd(at(b | 1, off), at(b, off | 7)), s);
+                    V[k] = _mm_mul_pd(_mm_set_pd(double(blockValue(leaf, nb, b | 1, off)), double(blockValue(leaf, nb, b, off | 7))), s);
                 }
                 return;
             }
@@ -1100,13 +1095,10 @@ private:
         return std::sqrt(b * b + inside) - b - kStepMarginVoxels;
     }
 
-    /// safeStep() from the voxel of `leaf` (origin org) nearest p, clamped into the
-    /// leaf (any lattice point gives a valid bound; clamping keeps rays that enter
-    /// through a face stepping). Logs steps of at least kMinSphereStepVoxels.
-    double leafStep(const RayState& r, const LeafT* leaf, const nanovdb::Coord& org, const Vec3d& p, double t,
+    /// safeStep() from lattice point v of `leaf` for p; logs steps of at least
+    /// kMinSphereStepVoxels under `tag`.
+    double stepFrom(const RayState& r, const LeafT* leaf, const nanovdb::Coord& v, const Vec3d& p, double t,
                     const char* tag) const {
-        auto near = [&](int a) { return std::max(org[a], std::min(org[a] + 7, ifloor(p[a] + 0.5))); };
-        const nanovdb::Coord v(near(0), near(1), near(2));
         const double dv = double(leaf->getValue(v)) * mInvVs;
         const double st = safeStep(r, dv, p - Vec3d(v[0], v[1], v[2]));
         if (r.log && st >= kMinSphereStepVoxels)
@@ -1115,18 +1107,21 @@ private:
         return st;
     }
 
+    /// stepFrom() the voxel of `leaf` (origin org) nearest p, clamped into the leaf
+    /// (any lattice point gives a valid bound; clamping keeps rays that enter
+    /// through a face stepping).
+    double leafStep(const RayState& r, const LeafT* leaf, const nanovdb::Coord& org, const Vec3d& p, double t,
+                    const char* tag) const {
+        auto near = [&](int a) { return std::max(org[a], std::min(org[a] + 7, ifloor(p[a] + 0.5))); };
+        return stepFrom(r, leaf, nanovdb::Coord(near(0), near(1), near(2)), p, t, tag);
+    }
+
     /// leafStep() for p in cell c of `leaf` (origin org): the voxel nearest p is c or
     /// c + 1 per axis (kept in the leaf), without rounding p again.
     double cellStep(const RayState& r, const LeafT* leaf, const nanovdb::Coord& org, const nanovdb::Coord& c,
                     const Vec3d& p, double t) const {
         auto near = [&](int a) { return std::min(org[a] + 7, c[a] + int(p[a] - c[a] >= 0.5)); };
-        const nanovdb::Coord v(near(0), near(1), near(2));
-        const double dv = double(leaf->getValue(v)) * mInvVs;
-        const double st = safeStep(r, dv, p - Vec3d(v[0], v[1], v[2]));
-        if (r.log && st >= kMinSphereStepVoxels)
-            *r.log << "  near step t=" << t << " voxel " << v[0] << "," << v[1] << "," << v[2] << " d=" << dv
-                   << " vox -> +" << st << " vox\n";
-        return st;
+        return stepFrom(r, leaf, nanovdb::Coord(near(0), near(1), near(2)), p, t, "near step");
     }
 
     enum class Near { Hit, Miss, Continue };

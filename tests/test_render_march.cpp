@@ -243,7 +243,7 @@ TEST_CASE("render march: two interleaved marches give each ray's own march, bit 
             detail::MarchHit ref[2], got[2];
             bool refHit[2], gotHit[2];
             for (int i = 0; i < 2; ++i) refHit[i] = single.march(o[i], d[i], t0[i], t1[i], 0, ref[i]);
-            paired.march2(o, d, t0, t1, got, gotHit);
+            paired.marchN<2>(2, o, d, t0, t1, got, gotHit);
             for (int i = 0; i < 2; ++i) {
                 REQUIRE(gotHit[i] == refHit[i]);
                 if (!refHit[i]) continue;
