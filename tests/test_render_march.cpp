@@ -39,20 +39,39 @@ double refSample(const nanovdb::DefaultReadAccessor<BuildT>& acc, const Vec3d& p
     return detail::trilinear(v, p[0] - fx, p[1] - fy, p[2] - fz);
 }
 
+/// What the marcher tests share: h's grid, its MarchAccel, a Marcher over both, an
+/// accessor, and the index box grown by a voxel (the renderer's clip box).
+template <typename BuildT>
+struct MarchSetup {
+    const nanovdb::NanoGrid<BuildT>& grid;
+    const double invVs;
+    const detail::MarchAccel<BuildT> accel;
+    const detail::Marcher<BuildT> m;
+    const nanovdb::DefaultReadAccessor<BuildT> acc;
+    Vec3d lo, hi;
+    explicit MarchSetup(const NanoHandle& h)
+        : grid(checked(h)), invVs(1.0 / grid.voxelSize()[0]), accel(grid, true), m(grid, accel, 0.0), acc(grid.getAccessor()) {
+        const auto b = grid.indexBBox();
+        lo = Vec3d(b.min()[0] - 1.0, b.min()[1] - 1.0, b.min()[2] - 1.0);
+        hi = Vec3d(b.max()[0] + 1.0, b.max()[1] + 1.0, b.max()[2] + 1.0);
+    }
+    static const nanovdb::NanoGrid<BuildT>& checked(const NanoHandle& h) {
+        const auto* g = h.grid<BuildT>();
+        REQUIRE(g);
+        return *g;
+    }
+};
+
 /// Shoots rays from random points (outside and inside) towards random targets in
 /// the grid box; the marcher's first crossing must match the first sign change of
 /// the field sampled every kDenseStepVoxels along the ray.
 template <typename BuildT>
 void compareWithDenseWalk(const NanoHandle& h, int rays, unsigned seed) {
     constexpr double kDenseStepVoxels = 0.02;
-    const auto* grid = h.grid<BuildT>();
-    REQUIRE(grid);
-    const double invVs = 1.0 / grid->voxelSize()[0];
-    const detail::MarchAccel<BuildT> accel(*grid, true);
-    const detail::Marcher<BuildT> m(*grid, accel, 0.0);
-    const auto acc = grid->getAccessor();
-    const auto b = grid->indexBBox();
-    const Vec3d lo(b.min()[0] - 1.0, b.min()[1] - 1.0, b.min()[2] - 1.0), hi(b.max()[0] + 1.0, b.max()[1] + 1.0, b.max()[2] + 1.0);
+    const MarchSetup<BuildT> s(h);
+    const auto &m = s.m, &acc = s.acc;
+    const double invVs = s.invVs;
+    const Vec3d &lo = s.lo, &hi = s.hi;
     std::mt19937 rng(seed);
     std::uniform_real_distribution<double> u(0.0, 1.0);
     auto inBox = [&](double margin) {
@@ -161,13 +180,10 @@ namespace {
 /// cells on every leaf face and corner, leaves next to tiles, and the band's edge.
 template <typename BuildT>
 void compareStencil(const NanoHandle& h, unsigned seed) {
-    const auto* grid = h.grid<BuildT>();
-    REQUIRE(grid);
-    const double invVs = 1.0 / grid->voxelSize()[0];
-    const detail::MarchAccel<BuildT> accel(*grid, true);
-    const detail::Marcher<BuildT> m(*grid, accel, 0.0);
-    const auto acc = grid->getAccessor();
-    const auto b = grid->indexBBox();
+    const MarchSetup<BuildT> s(h);
+    const auto &m = s.m, &acc = s.acc;
+    const double invVs = s.invVs;
+    const auto b = s.grid.indexBBox();
     std::mt19937 rng(seed);
     std::uniform_real_distribution<double> u(0.0, 1.0);
     double worst = 0.0;
@@ -213,12 +229,10 @@ TEST_CASE("render march: two interleaved marches give each ray's own march, bit 
         CAPTURE(g);
         const NanoHandle h = g == 0 ? makeGrid(Sphere{Vec3d(0.3, -0.2, 0.1), 12.0}, 0.5, Encoding::Float)
                                     : makeGrid(Box{Vec3d(0.0), Vec3d(40, 40, 1.2), Vec3d(20, 10, 0)}, 1.0, Encoding::Float);
-        const auto* grid = h.grid<float>();
-        REQUIRE(grid);
-        const detail::MarchAccel<float> accel(*grid, true);
-        const detail::Marcher<float> single(*grid, accel, 0.0), paired(*grid, accel, 0.0);
-        const auto b = grid->indexBBox();
-        const Vec3d lo(b.min()[0] - 1.0, b.min()[1] - 1.0, b.min()[2] - 1.0), hi(b.max()[0] + 1.0, b.max()[1] + 1.0, b.max()[2] + 1.0);
+        const MarchSetup<float> s(h);
+        const detail::Marcher<float>& single = s.m;
+        const detail::Marcher<float> paired(s.grid, s.accel, 0.0);
+        const Vec3d &lo = s.lo, &hi = s.hi;
         std::mt19937 rng(11 + g);
         std::uniform_real_distribution<double> u(0.0, 1.0);
         int hits = 0, pairs = 0;
@@ -235,7 +249,7 @@ TEST_CASE("render march: two interleaved marches give each ray's own march, bit 
                 if (k % 5 == 0) o[i] = (lo + hi) * 0.5 + Vec3d(u(rng), u(rng), u(rng)); // inside the object
                 d[i] = target - o[i];
                 if (d[i].length() < 1e-3) { ok = false; break; }
-                d[i] = d[i] / d[i].length() * (1.0 / grid->voxelSize()[0]);
+                d[i] = d[i] / d[i].length() * s.invVs;
                 ok = ok && detail::clipBox(o[i], d[i], lo, hi, t0[i], t1[i]);
             }
             if (!ok) continue;
