@@ -154,7 +154,14 @@ inline bool firstRoot(double A, double B, double C, double D, double len, int s0
     int n = 0;
     // Extrema: 3A t^2 + 2B t + C = 0.
     const double qa = 3.0 * A, qb = 2.0 * B, qc = C;
-    if (std::abs(qa) > 1e-300) {
+    // Most cells (a smooth surface, a voxel-long piece of ray) have |f'| bounded away
+    // from zero on the whole piece: |f'(t) - C| <= |qb| t + |qa| t^2 < |C| / 2 on
+    // [0, len] puts both extrema beyond 1.4 len, so the code below would find none
+    // in (0, len) (its rounding is far below 40 %): skip its square root and
+    // divisions, which sit on the latency chain of every solved cell.
+    const bool monotone = std::abs(qc) > 2.0 * (std::abs(qb) + std::abs(qa) * len) * len;
+    if (monotone) {
+    } else if (std::abs(qa) > 1e-300) {
         const double disc = qb * qb - 4.0 * qa * qc;
         if (disc >= 0.0) {
             const double s = std::sqrt(disc);
