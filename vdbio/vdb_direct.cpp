@@ -24,6 +24,9 @@
 #include <unistd.h>
 
 #include <algorithm>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 #include <cctype>
 #include <cmath>
 #include <cstring>
@@ -51,6 +54,12 @@ using NRoot = nanovdb::NanoRoot<float>;
 using NUpper = nanovdb::NanoUpper<float>;
 using NLower = nanovdb::NanoLower<float>;
 using NLeaf = nanovdb::NanoLeaf<float>;
+
+/// How far ahead of the serial leaf scan the file is prefetched: about five leaf
+/// records of the benchmark sphere. Its 28,000-leaf scan took 12.2 ms without,
+/// 8.7 ms with 4 KiB (medians of 10 alternating runs; 2, 8 and 32 KiB: 9.4, 9.4,
+/// 12.2 ms).
+constexpr size_t kScanPrefetchBytes = 4096;
 
 /// Thrown inside the parser for layouts this reader does not handle: the caller
 /// returns std::nullopt.
@@ -94,6 +103,7 @@ public:
     Cursor(const MappedFile& f, const std::filesystem::path& p) : base_(f.data()), size_(f.size()), path_(p) {}
     Cursor(const Cursor& other, size_t pos) : base_(other.base_), size_(other.size_), pos_(pos), path_(other.path_) {}
     size_t pos() const { return pos_; }
+    const uint8_t* base() const { return base_; }
     size_t size() const { return size_; }
     void seek(size_t p) {
         if (p > size_) truncated(p - pos_);
@@ -133,13 +143,19 @@ private:
     const std::filesystem::path& path_;
 };
 
-/// Set bits of `words` 64-bit mask words at p (file bytes: any alignment).
+/// Set bits of `words` 64-bit mask words at p (file bytes: any alignment). By
+/// hand (SWAR): the x86-64 baseline has no popcnt instruction, and
+/// __builtin_popcountll becomes a libgcc call per word, which was most of the
+/// serial leaf scan's own time.
 uint32_t popcount(const void* p, size_t words) {
     uint32_t n = 0;
     for (size_t i = 0; i < words; ++i) {
         uint64_t w;
         std::memcpy(&w, static_cast<const uint8_t*>(p) + 8 * i, sizeof w);
-        n += uint32_t(__builtin_popcountll(w));
+        w -= (w >> 1) & 0x5555555555555555ull;
+        w = (w & 0x3333333333333333ull) + ((w >> 2) & 0x3333333333333333ull);
+        w = (w + (w >> 4)) & 0x0F0F0F0F0F0F0F0Full;
+        n += uint32_t((w * 0x0101010101010101ull) >> 56);
     }
     return n;
 }
@@ -234,9 +250,37 @@ void decodeValues(const ValueRecord& r, float* dst, uint32_t count, const uint8_
     float in0 = r.meta == NO_MASK_OR_INACTIVE_VALS ? background : -background;
     if (r.meta == NO_MASK_AND_ONE_INACTIVE_VAL || r.meta == MASK_AND_ONE_INACTIVE_VAL || r.meta == MASK_AND_TWO_INACTIVE_VALS)
         in0 = r.inactive0;
-    for (uint32_t i = 0, t = 0; i < count; ++i) {
-        if (bitOn(mask, i)) dst[i] = vals[t++];
-        else dst[i] = (r.selection && bitOn(r.selection, i)) ? in1 : in0;
+    // Per 64-value word of the mask: a full word is one copy; otherwise the
+    // inactive values first (selects, vectorised), then the active ones by their
+    // set bits. A value-by-value branch on the mask mispredicted at every band
+    // edge and was most of the decode's instructions.
+    uint32_t t = 0;
+    for (uint32_t w = 0; w < count / 64; ++w) {
+        uint64_t m, sel = 0;
+        std::memcpy(&m, mask + 8 * w, 8);
+        if (r.selection) std::memcpy(&sel, r.selection + 8 * w, 8);
+        float* d = dst + 64 * w;
+        if (m == ~uint64_t(0)) {
+            std::memcpy(d, vals + t, 64 * sizeof(float));
+            t += 64;
+            continue;
+        }
+        if (!sel) {
+            std::fill_n(d, 64, in0);
+        } else {
+#if defined(__SSE2__)
+            const __m128i bit = _mm_set_epi32(8, 4, 2, 1);
+            const __m128 v0 = _mm_set1_ps(in0), v1 = _mm_set1_ps(in1);
+            for (uint32_t b = 0; b < 64; b += 4) {
+                const __m128i on = _mm_cmpeq_epi32(_mm_and_si128(_mm_set1_epi32(int((sel >> b) & 15u)), bit), bit);
+                const __m128 k = _mm_castsi128_ps(on);
+                _mm_storeu_ps(d + b, _mm_or_ps(_mm_and_ps(k, v1), _mm_andnot_ps(k, v0)));
+            }
+#else
+            for (uint32_t b = 0; b < 64; ++b) d[b] = (sel >> b) & 1u ? in1 : in0;
+#endif
+        }
+        for (; m; m &= m - 1) d[__builtin_ctzll(m)] = vals[t++];
     }
 }
 
@@ -426,8 +470,13 @@ NanoHandle readFloatGrid(Cursor& c, uint32_t compression, bool half, const std::
         }
     }
     // Buffers: every leaf again, depth first: value mask, then its values.
+    // A chain of dependent reads (each record's size gives the next record), most
+    // of them cache misses: the stream ahead is prefetched (kScanPrefetchBytes).
+    size_t ahead = c.pos();
     for (auto& lf : leaves) {
         lf.record = c.pos();
+        for (const size_t want = std::min(c.size(), c.pos() + kScanPrefetchBytes); ahead < want; ahead += 64)
+            __builtin_prefetch(c.base() + ahead);
         scanValues(c, 512, c.take(64), compression, half);
     }
     // Root table in OpenVDB's std::map order; a repeated key is not handled.
