@@ -161,6 +161,26 @@ inline bool firstRoot(double A, double B, double C, double D, double len, int s0
     // divisions, which sit on the latency chain of every solved cell.
     const bool monotone = std::abs(qc) > 2.0 * (std::abs(qb) + std::abs(qa) * len) * len;
     if (monotone) {
+        // One bracket, [0, len]. One Newton step from the regula falsi point x0, and
+        // its error bounded instead of measured: with m1 = |C| / 2 <= |f'| and
+        // M2 = |qb| + 2 |qa| len >= |f''| on the piece, |x0 - r| <= |f(x0)| / m1 and
+        // |x1 - r| <= M2 / (2 m1) (x0 - r)^2 <= M2 f(x0)^2 / (2 m1^3). Below tol / 4,
+        // x1 + tol / 2 lies past the root r by tol / 4 to 3 tol / 4, as the loop
+        // below guarantees of its result, without its two more evaluations, its
+        // second division and its probe (cells of a smooth surface: about 1e-9
+        // voxel after the step). Otherwise the loop below, with the same bracket.
+        const double fb = f(len);
+        if (signOf(fb) == s0) return false;
+        const double x0 = D * len / (D - fb);
+        if (x0 > 0.0 && x0 < len) {
+            const double f0 = f(x0), d0 = (qa * x0 + qb) * x0 + qc;
+            const double x1 = x0 - f0 / d0;
+            const double m1 = 0.5 * std::abs(qc), M2 = std::abs(qb) + 2.0 * std::abs(qa) * len;
+            if (M2 * f0 * f0 <= 0.5 * tol * m1 * m1 * m1 && x1 > 0.0 && x1 < len) {
+                root = std::min(x1 + 0.5 * tol, len);
+                return true;
+            }
+        }
     } else if (std::abs(qa) > 1e-300) {
         const double disc = qb * qb - 4.0 * qa * qc;
         if (disc >= 0.0) {
