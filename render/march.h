@@ -694,7 +694,44 @@ public:
                 for (uint32_t e = 0; e < 4; ++e) rows[r][e] = bz + e > 7u ? q1[bz + e - 8] : q0[bz + e];
 #endif
             }
-        } else {
+        }
+#if defined(__SSE2__)
+        else if constexpr (std::is_same_v<BuildT, nanovdb::Fp8>) {
+            // As the float rows, decoding code * quantum + minimum (LeafData<Fp8>::getValue,
+            // the same float operations) four lanes at a time; a tile is a row of zero
+            // codes with quantum 0 and its value as minimum. A row's 4 codes are the
+            // 8 + 8 codes of its two z blocks shifted by bz; lanes past z = 7 take the
+            // +z block's quantum and minimum.
+            static const uint8_t kZeroCodes[8] = {};
+            const uint8_t* start[8];
+            uint32_t rowMask[8];
+            float qn[8], mn[8];
+            for (uint32_t b = 0; b < 8; ++b) {
+                const auto* d = leaves[b] ? leaves[b]->data() : nullptr;
+                start[b] = d ? d->mCode : kZeroCodes;
+                rowMask[b] = d ? ~0u : 0u;
+                qn[b] = d ? d->mQuantum : 0.0f;
+                mn[b] = d ? d->mMinimum : tiles[b][0];
+            }
+            const __m128 fromNext = _mm_castsi128_ps(_mm_cmpgt_epi32(_mm_set_epi32(3, 2, 1, 0), _mm_set1_epi32(int(7 - bz))));
+            const __m128i zero = _mm_setzero_si128();
+#pragma GCC unroll 12
+            for (int r = 0; r < 12; ++r) {
+                const int x = kStencilRows[r][0], y = kStencilRows[r][1];
+                const uint32_t bxy = sx[x] | sy[y], oxy = ox[x] + oy[y], b1 = bxy | 1;
+                uint64_t a, c;
+                std::memcpy(&a, start[bxy] + (oxy & rowMask[bxy]), 8);
+                std::memcpy(&c, start[b1] + (oxy & rowMask[b1]), 8);
+                const uint32_t codes = uint32_t(bz ? (a >> (8 * bz)) | (c << (64 - 8 * bz)) : a);
+                const __m128i c8 = _mm_cvtsi32_si128(int(codes));
+                const __m128 cf = _mm_cvtepi32_ps(_mm_unpacklo_epi16(_mm_unpacklo_epi8(c8, zero), zero));
+                const __m128 q = _mm_or_ps(_mm_and_ps(fromNext, _mm_set1_ps(qn[b1])), _mm_andnot_ps(fromNext, _mm_set1_ps(qn[bxy])));
+                const __m128 m = _mm_or_ps(_mm_and_ps(fromNext, _mm_set1_ps(mn[b1])), _mm_andnot_ps(fromNext, _mm_set1_ps(mn[bxy])));
+                _mm_storeu_ps(rows[r], _mm_add_ps(_mm_mul_ps(cf, q), m));
+            }
+        }
+#endif
+        else {
             for (int r = 0; r < 12; ++r) {
                 const int x = kStencilRows[r][0], y = kStencilRows[r][1];
                 const uint32_t bxy = sx[x] | sy[y], oxy = ox[x] + oy[y];
@@ -1004,6 +1041,19 @@ private:
                     else if (nb[b].leaf >= 0) V[k] = load2(mAccel.firstLeaf[nb[b].leaf].data()->mValues + off);
                     else V[k] = _mm_set1_pd(double(nb[b].tile));
                     V[k] = _mm_mul_pd(V[k], s);
+                }
+                return;
+            }
+        }
+        if constexpr (std::is_same_v<BuildT, nanovdb::Fp8>) {
+            if (leaf && (c[0] & 7) != 7 && (c[1] & 7) != 7 && (c[2] & 7) != 7) { // fetchCell's first case, inline
+                const auto* d = leaf->data();
+                const float q = d->mQuantum, m = d->mMinimum;
+                const uint32_t o = LeafT::CoordToOffset(c);
+                const uint32_t off[4] = {o, o + 8, o + 64, o + 72};
+                for (int k = 0; k < 4; ++k) {
+                    const uint8_t* p = d->mCode + off[k];
+                    V[k] = _mm_mul_pd(_mm_set_pd(double(p[1] * q + m), double(p[0] * q + m)), s);
                 }
                 return;
             }
