@@ -81,7 +81,8 @@ constexpr int kDeflateLevel = 2;
 /// predictor (+128), and a zlib stream (libdeflate). Stored raw when that is not
 /// smaller, which readers recognise by the size.
 void zipChunk(const ExrImage& im, const std::vector<size_t>& order, int y0, int n, libdeflate_compressor* comp,
-              std::vector<unsigned char>& raw, std::vector<unsigned char>& tmp, std::vector<unsigned char>& out) {
+              std::vector<unsigned char>& raw, std::vector<unsigned char>& tmp, std::vector<unsigned char>& zbuf,
+              std::vector<unsigned char>& out) {
     size_t lineBytes = 0;
     for (const auto& c : im.channels) lineBytes += size_t(im.width) * (c.half ? 2 : 4);
     const size_t len = lineBytes * size_t(n);
@@ -137,8 +138,11 @@ void zipChunk(const ExrImage& im, const std::vector<size_t>& order, int y0, int 
 #endif
     for (; i < len; ++i) pred[i] = (unsigned char)(tmp[i] - tmp[i - 1] + 128);
     std::swap(raw, tmp); // tmp: the predicted bytes; raw: the reordered (kept for the fallback below)
-    out.resize(libdeflate_zlib_compress_bound(comp, len));
-    const size_t z = libdeflate_zlib_compress(comp, tmp.data(), len, out.data(), out.size());
+    // Deflated into the thread's scratch, then copied at its size: a chunk's
+    // output sized to the bound (and zeroed by resize) touched 16 times the
+    // memory it keeps, fresh 4 KiB pages of the worker's arena, each a page fault.
+    if (zbuf.size() < libdeflate_zlib_compress_bound(comp, len)) zbuf.resize(libdeflate_zlib_compress_bound(comp, len));
+    const size_t z = libdeflate_zlib_compress(comp, tmp.data(), len, zbuf.data(), zbuf.size());
     if (z == 0 || z >= len) { // stored: the scanlines as they are, undo the reorder
         out.resize(len);
         for (size_t j = 0; j < pairs; ++j) {
@@ -147,7 +151,7 @@ void zipChunk(const ExrImage& im, const std::vector<size_t>& order, int y0, int 
         }
         if (len & 1) out[len - 1] = raw[pairs];
     } else {
-        out.resize(z);
+        out.assign(zbuf.begin(), zbuf.begin() + std::ptrdiff_t(z));
     }
 }
 
@@ -183,7 +187,7 @@ void writeZipCore(const std::string& file, const ExrImage& im, bool threaded) {
     struct Scratch { // per thread: one compressor, reused buffers
         std::unique_ptr<libdeflate_compressor, void (*)(libdeflate_compressor*)> comp{
             libdeflate_alloc_compressor(kDeflateLevel), libdeflate_free_compressor};
-        std::vector<unsigned char> raw, tmp;
+        std::vector<unsigned char> raw, tmp, z;
     };
     tbb::enumerable_thread_specific<Scratch> scratch;
     auto compress = [&](int first, int last) {
@@ -191,7 +195,7 @@ void writeZipCore(const std::string& file, const ExrImage& im, bool threaded) {
         if (!sc.comp) throw std::bad_alloc();
         for (int i = first; i < last; ++i)
             zipChunk(im, order, i * kZipLines, std::min(kZipLines, im.height - i * kZipLines), sc.comp.get(), sc.raw, sc.tmp,
-                     packed[size_t(i)]);
+                     sc.z, packed[size_t(i)]);
     };
     if (threaded)
         tbb::parallel_for(tbb::blocked_range<int>(0, chunks, 2), [&](const tbb::blocked_range<int>& r) { compress(r.begin(), r.end()); });
