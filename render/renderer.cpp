@@ -199,12 +199,18 @@ double angleDeg(const Vec3d& a, const Vec3d& dir) {
     return std::acos(c) * 180.0 / M_PI;
 }
 
-/// Outward normal (index-space gradient, voxel per voxel) at a hit, with the
-/// irregularity test and the one-sided fallback.
-Vec3d estimateGradient(const Tracer& tr, const RenderObject& obj, const Vec3d& p, bool fallback, bool& irregular,
-                       std::ostream* log) {
+/// The field at a hit and one voxel either side per axis (Tracer::stencil).
+struct Stencil {
     double f0, fm[3], fp[3];
-    tr.stencil(p, f0, fm, fp);
+};
+
+/// Outward normal (index-space gradient, voxel per voxel) at a hit p, with the
+/// irregularity test and the one-sided fallback, from the stencil there.
+Vec3d estimateGradient(const Stencil& st, const RenderObject& obj, const Vec3d& p, bool fallback, bool& irregular,
+                       std::ostream* log) {
+    const double f0 = st.f0;
+    const double* fm = st.fm;
+    const double* fp = st.fp;
     Vec3d g(0.5 * (fp[0] - fm[0]), 0.5 * (fp[1] - fm[1]), 0.5 * (fp[2] - fm[2]));
     const double dev = std::abs(g.length() - 1.0);
     irregular = dev > kIrregularGradientTolerance;
@@ -289,14 +295,15 @@ struct ShadedHit {
     double errorDeg = 0.0;
 };
 
-/// The normal of object k's hit (estimateGradient), its statistics in acc (if not
-/// null), the first-hit record in info (AOVs), and its Phong colour.
+/// The normal of object k's hit (estimateGradient, from the stencil st at the hit),
+/// its statistics in acc (if not null), the first-hit record in info (AOVs), and
+/// its Phong colour.
 ShadedHit shadeHit(const Context& ctx, const Tracer& tr, size_t k, const Ray& ray, const detail::MarchHit& hit,
-                   std::vector<ObjAcc>* acc, SampleInfo& info, std::ostream* log) {
+                   const Stencil& st, std::vector<ObjAcc>* acc, SampleInfo& info, std::ostream* log) {
     const RenderObject& obj = ctx.objects[k];
     ShadedHit h;
     bool irregular = false;
-    const Vec3d gi = estimateGradient(tr, obj, hit.ijk, ctx.settings.irregularFallback, irregular, log);
+    const Vec3d gi = estimateGradient(st, obj, hit.ijk, ctx.settings.irregularFallback, irregular, log);
     Vec3d nw = tr.gradientToWorld(gi);
     const double len = nw.length();
     h.normal = nw = len > 0.0 ? nw * (1.0 / len) : -ray.dir;
@@ -351,10 +358,15 @@ void traceOpaqueN(const Context& ctx, const Tracer& tr, std::vector<ObjAcc>* acc
     detail::MarchHit hit[kRaysInFlight];
     bool got[kRaysInFlight];
     tr.marchN(m, o, d, from, to, hit, got);
+    // The hits' stencils first: independent loads and lerps, so they overlap,
+    // before the dependent chains of normalising and shading.
+    Stencil st[kRaysInFlight];
+    for (int j = 0; j < m; ++j)
+        if (got[j]) tr.stencil(hit[j].ijk, st[j].f0, st[j].fm, st[j].fp);
     for (int j = 0; j < m; ++j)
         if (got[j]) {
             const int i = idx[j];
-            const Vec3d col = shadeHit(ctx, tr, 0, ray[i], hit[j], acc, info[i], nullptr).colour;
+            const Vec3d col = shadeHit(ctx, tr, 0, ray[i], hit[j], st[j], acc, info[i], nullptr).colour;
             c[i] = {col[0], col[1], col[2], 1.0}; // traceSample: weight 1, then + 0 * background
         }
 }
@@ -400,7 +412,9 @@ std::array<double, 4> traceSample(const Context& ctx, const std::vector<std::uni
         if (best < 0) break;
         ObjRay& s = st[best];
         const RenderObject& obj = ctx.objects[best];
-        const ShadedHit h = shadeHit(ctx, *tracers[best], size_t(best), ray, s.hit, acc, info, log);
+        Stencil sten;
+        tracers[best]->stencil(s.hit.ijk, sten.f0, sten.fm, sten.fp);
+        const ShadedHit h = shadeHit(ctx, *tracers[best], size_t(best), ray, s.hit, sten, acc, info, log);
         const Vec3d& c = h.colour;
         const Vec3d &nw = h.normal, &xw = h.point;
         const double err = h.errorDeg;
