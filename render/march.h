@@ -264,46 +264,37 @@ struct MarchAccel {
     std::vector<CellBox> startBoxes;
     bool startBoxesValid = false;
 
-    /// Bounding box (in the block, 0..7 per axis) of the set bits of 8 cell words;
-    /// false if none is set.
-    static bool maskBox(const uint64_t w[8], int lo[3], int hi[3]) {
-        uint64_t any = 0;
-        lo[0] = 8;
-        hi[0] = -1;
-        for (int x = 0; x < 8; ++x)
-            if (w[x]) {
-                lo[0] = std::min(lo[0], x);
-                hi[0] = x;
-                any |= w[x];
-            }
-        if (!any) return false;
-        uint32_t ys = 0, zs = 0;
-        for (int y = 0; y < 8; ++y) {
-            const uint32_t b = uint32_t((any >> (8 * y)) & 0xFFu);
-            if (b) ys |= 1u << y;
-            zs |= b;
-        }
-        lo[1] = __builtin_ctz(ys);
-        hi[1] = 31 - __builtin_clz(ys);
-        lo[2] = __builtin_ctz(zs);
-        hi[2] = 31 - __builtin_clz(zs);
-        return true;
-    }
     /// Appends, per 4^3 quarter of a block with cell masks m (see cellMasks), the box
     /// of its mixed cells: a surface crossing the block at a slant has a deep box in
     /// the view direction; quarters keep the start depth within a few voxels of it.
+    /// Each box from bit tests per quarter: which x words, y rows and z bits hold a
+    /// mixed cell.
     static void mixedBoxes(const nanovdb::Coord& org, const uint64_t m[16], std::vector<CellBox>& out) {
         uint64_t mixed[8], any = 0;
         for (int w = 0; w < 8; ++w) any |= mixed[w] = m[w] & m[8 + w];
         if (!any) return;
+        // Bits y * 8 + z of the quarter's y half qy and z half qz.
+        constexpr uint64_t kRows[2] = {0x00000000FFFFFFFFull, 0xFFFFFFFF00000000ull};
+        constexpr uint64_t kCols[2] = {0x0F0F0F0F0F0F0F0Full, 0xF0F0F0F0F0F0F0F0ull};
         for (int q = 0; q < 8; ++q) {
             const int qx = (q >> 2) & 1, qy = (q >> 1) & 1, qz = q & 1;
-            uint64_t sel = 0; // bits y * 8 + z of the quarter's y and z halves
-            for (int y = 4 * qy; y < 4 * qy + 4; ++y) sel |= uint64_t(0x0Fu << (4 * qz)) << (8 * y);
-            uint64_t part[8] = {};
-            for (int x = 4 * qx; x < 4 * qx + 4; ++x) part[x] = mixed[x] & sel;
-            int lo[3], hi[3];
-            if (maskBox(part, lo, hi)) out.push_back({org.offsetBy(lo[0], lo[1], lo[2]), org.offsetBy(hi[0], hi[1], hi[2])});
+            const uint64_t sel = kRows[qy] & kCols[qz];
+            uint64_t u = 0;
+            uint32_t xs = 0; // bit x: word x has a mixed cell in the quarter
+            for (int x = 4 * qx; x < 4 * qx + 4; ++x) {
+                const uint64_t p = mixed[x] & sel;
+                xs |= uint32_t(p != 0) << x;
+                u |= p;
+            }
+            if (!u) continue;
+            uint32_t ys = 0, zs = 0;
+            for (int y = 4 * qy; y < 4 * qy + 4; ++y) {
+                const uint32_t row = uint32_t((u >> (8 * y)) & 0xFFu);
+                ys |= uint32_t(row != 0) << y;
+                zs |= row;
+            }
+            out.push_back({org.offsetBy(__builtin_ctz(xs), __builtin_ctz(ys), __builtin_ctz(zs)),
+                           org.offsetBy(31 - __builtin_clz(xs), 31 - __builtin_clz(ys), 31 - __builtin_clz(zs))});
         }
     }
 
@@ -430,6 +421,53 @@ struct MarchAccel {
         }
     }
 
+    /// Per tile slot (x, y, z) of a lower node, bit z of same[x][y]: the slot and
+    /// its 7 + neighbours (x, y, z + 0/1 each; past the node's + faces, the blocks
+    /// of the next nodes or tiles, one accessor query each) are all tiles of one
+    /// sign, so every cell with a corner in the slot has that sign. By rows of
+    /// child and sign bits, not neighbour by neighbour per slot (a node has ~3,600
+    /// tile slots; the face slots' 7 accessor queries each were most of the pass).
+    static void uniformSlots(const AccT& acc, const LowerT& node, uint16_t same[16][16]) {
+        const auto* data = node.data();
+        uint32_t C[17][17], N[17][17]; // bit z: child, negative tile; index 16: the + layer
+        for (uint32_t x = 0; x < 17; ++x)
+            for (uint32_t y = 0; y < 17; ++y) C[x][y] = N[x][y] = 0;
+        for (uint32_t x = 0; x < 16; ++x)
+            for (uint32_t y = 0; y < 16; ++y) {
+                uint32_t c = 0, g = 0;
+                for (uint32_t z = 0; z < 16; ++z) {
+                    const uint32_t n = (x << 8) | (y << 4) | z;
+                    const bool child = data->isChild(n);
+                    c |= uint32_t(child) << z;
+                    g |= uint32_t(!child && data->getValue(n) < 0.0f) << z;
+                }
+                C[x][y] = c;
+                N[x][y] = g;
+            }
+        const nanovdb::Coord org = node.origin();
+        auto outside = [&](uint32_t x, uint32_t y, uint32_t z) { // a slot of the + layer
+            const nanovdb::Coord q = org.offsetBy(int(x) * 8, int(y) * 8, int(z) * 8);
+            const bool child = acc.probeLeaf(q) != nullptr;
+            C[x][y] |= uint32_t(child) << z;
+            N[x][y] |= uint32_t(!child && acc.getValue(q) < 0.0f) << z;
+        };
+        for (uint32_t x = 0; x < 17; ++x)
+            for (uint32_t y = 0; y < 17; ++y) {
+                if (x == 16 || y == 16)
+                    for (uint32_t z = 0; z < 17; ++z) outside(x, y, z);
+                else
+                    outside(x, y, 16);
+            }
+        for (uint32_t x = 0; x < 16; ++x)
+            for (uint32_t y = 0; y < 16; ++y) {
+                const uint32_t co = C[x][y] | C[x][y + 1] | C[x + 1][y] | C[x + 1][y + 1];
+                const uint32_t no = N[x][y] | N[x][y + 1] | N[x + 1][y] | N[x + 1][y + 1];
+                const uint32_t na = N[x][y] & N[x][y + 1] & N[x + 1][y] & N[x + 1][y + 1];
+                const uint32_t anyChild = co | (co >> 1), anyNeg = no | (no >> 1), allNeg = na & (na >> 1);
+                same[x][y] = uint16_t(~(anyChild | (anyNeg & ~allNeg)) & 0xFFFFu);
+            }
+    }
+
     /// threaded: TBB over leaves and lower nodes (the result does not depend on it).
     MarchAccel(const GridT& grid, bool threaded) {
         const auto& tree = grid.tree();
@@ -458,6 +496,8 @@ struct MarchAccel {
                 const LowerT* node = firstLower + i;
                 const auto* data = node->data();
                 uint16_t blocked[2][16][16] = {};
+                uint16_t same[16][16];
+                uniformSlots(acc, *node, same);
                 for (uint32_t n = 0; n < LowerT::SIZE; ++n) {
                     bool clearPos = true, clearNeg = true;
                     if (data->isChild(n)) {
@@ -473,20 +513,7 @@ struct MarchAccel {
                     } else {
                         const float v = data->getValue(n);
                         const uint32_t sx = n >> 8, sy = (n >> 4) & 15, sz = n & 15;
-                        bool same = sx < 15 && sy < 15 && sz < 15;
-                        for (uint32_t b = 1; b < 8 && same; ++b) {
-                            const uint32_t nn = n + ((b >> 2) & 1) * 256 + ((b >> 1) & 1) * 16 + (b & 1);
-                            same = !data->isChild(nn) && ((data->getValue(nn) < 0.0f) == (v < 0.0f));
-                        }
-                        if (!same) { // at the node's + faces: neighbours through the accessor
-                            const nanovdb::Coord org = node->origin().offsetBy(int(sx) * 8, int(sy) * 8, int(sz) * 8);
-                            same = true;
-                            for (int b = 1; b < 8 && same; ++b) {
-                                const nanovdb::Coord q = org.offsetBy(8 * ((b >> 2) & 1), 8 * ((b >> 1) & 1), 8 * (b & 1));
-                                same = !acc.probeLeaf(q) && ((acc.getValue(q) < 0.0f) == (v < 0.0f));
-                            }
-                        }
-                        if (same) { // every corner has the tile's sign
+                        if ((same[sx][sy] >> sz) & 1) { // every corner has the tile's sign
                             clearPos = !(v < 0.0f);
                             clearNeg = v < 0.0f;
                         } else {
