@@ -12,6 +12,7 @@ set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 option(DMAP_BUILD_TESTS "Build the doctest suite" ON)
 option(DMAP_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(DMAP_USE_CCACHE "Use ccache when it is installed" ON)
+option(DMAP_PGO "Optimise the renderer and the grid readers with the committed profile in pgo/ (GCC only; pgo/README.md)" ON)
 
 if(DMAP_USE_CCACHE)
   find_program(DMAP_CCACHE ccache)
@@ -44,6 +45,39 @@ endif()
 # folder says STATIC) and the program links only the system libraries it uses, so
 # start-up does not bind symbols it never calls.
 target_link_options(dmap_options INTERFACE -Wl,--as-needed)
+
+# Profile-guided optimisation from the committed profile (pgo/README.md): each
+# listed source of `target` gets -fprofile-use, its .gcda copied next to its
+# object file, where GCC looks. Skipped for sanitizer builds, other compilers and
+# other GCC versions than the one that wrote the profile (its format and counts
+# are GCC's own). A function changed since the training keeps its code, without
+# the profile (-Wno-coverage-mismatch); untrained code is optimised as usual
+# (-fprofile-partial-training).
+set(DMAP_PGO_ACTIVE OFF)
+if(DMAP_PGO AND NOT DMAP_SANITIZE AND CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND EXISTS ${CMAKE_SOURCE_DIR}/pgo/gcc-version)
+  file(READ ${CMAKE_SOURCE_DIR}/pgo/gcc-version DMAP_PGO_GCC)
+  string(STRIP "${DMAP_PGO_GCC}" DMAP_PGO_GCC)
+  if(DMAP_PGO_GCC VERSION_EQUAL CMAKE_CXX_COMPILER_VERSION)
+    set(DMAP_PGO_ACTIVE ON)
+  else()
+    message(STATUS "dmap: the profile in pgo/ is from GCC ${DMAP_PGO_GCC}, not ${CMAKE_CXX_COMPILER_VERSION}: built without it")
+  endif()
+endif()
+function(dmap_pgo target)
+  if(NOT DMAP_PGO_ACTIVE)
+    return()
+  endif()
+  foreach(src ${ARGN})
+    get_filename_component(name ${src} NAME)
+    set(profile ${CMAKE_SOURCE_DIR}/pgo/${target}/${name}.gcda)
+    if(EXISTS ${profile})
+      set(copy ${CMAKE_CURRENT_BINARY_DIR}/CMakeFiles/${target}.dir/${name}.gcda)
+      configure_file(${profile} ${copy} COPYONLY)
+      set_source_files_properties(${src} PROPERTIES OBJECT_DEPENDS ${copy}
+        COMPILE_OPTIONS "-fprofile-use;-fprofile-partial-training;-Wno-missing-profile;-Wno-coverage-mismatch")
+    endif()
+  endforeach()
+endfunction()
 
 add_subdirectory(core)
 add_subdirectory(vdbio)

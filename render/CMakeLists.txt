@@ -4,3 +4,4 @@ file(GLOB DMAP_RENDER_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cp
 add_library(dmap_render STATIC ${DMAP_RENDER_SOURCES})
 add_library(dmap::render ALIAS dmap_render)
 target_link_libraries(dmap_render PUBLIC dmap_vdbio dmap_core TBB::tbb)
+dmap_pgo(dmap_render ${DMAP_RENDER_SOURCES})

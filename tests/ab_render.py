@@ -8,7 +8,9 @@ order, pair after pair, and reports the median of the per-pair ratios of the
 report's render stage and of the whole process.
 
 Usage: tests/ab_render.py [-n PAIRS] [--input FILE] EXE_A EXE_B [EXE_C ...]
-(run from the folder of tests/bench_render.sh's files: s.vdb, c.vdb, ...)
+(run from the folder of tests/bench_render.sh's files: s.vdb, c.vdb, ...).
+AB_VIEW replaces the benchmark's camera and resolution flags, e.g.
+AB_VIEW="--eye 2,-1,1.5 --look-at 0.1,0,0 --fov 35 --res 1600x900".
 """
 import argparse
 import json
@@ -17,7 +19,7 @@ import statistics
 import subprocess
 import tempfile
 
-VIEW = ["--eye", "1.5,1.5,2.5", "--look-at", "0,0,0", "--fov", "44.8", "--res", "1920x1080", "--quiet"]
+VIEW = os.environ.get("AB_VIEW", "--eye 1.5,1.5,2.5 --look-at 0,0,0 --fov 44.8 --res 1920x1080").split() + ["--quiet"]
 
 
 def main():

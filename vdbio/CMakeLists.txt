@@ -21,3 +21,8 @@ target_link_libraries(dmap_vdbio PRIVATE ${DMAP_NIFTIIO} ${DMAP_ZNZ} ZLIB::ZLIB)
 # Blosc chunks of .vdb files, decoded by the direct reader (vdb_direct.cpp; libblosc-dev).
 find_library(DMAP_BLOSC blosc REQUIRED)
 target_link_libraries(dmap_vdbio PRIVATE ${DMAP_BLOSC})
+# Not vdb_direct.cpp and exr_io.cpp: GCC 12 warns "Missing counts for called
+# function" there (a function with a target attribute, an inlined NanoVDB
+# helper), a warning no option turns off; their time is page faults, LZ4 and
+# libdeflate anyway.
+dmap_pgo(dmap_vdbio ${CMAKE_CURRENT_SOURCE_DIR}/nvdb_file.cpp)
