@@ -29,6 +29,7 @@
 #include <cstring>
 #include <iostream>
 #include <optional>
+#include <memory>
 #include <sstream>
 
 namespace dmap::cli {
@@ -286,6 +287,22 @@ int runRender(const RenderArgs& a) {
     }
 
     rs.halfRgba = !a.floatOut && a.png.empty(); // the EXR's half RGBA is all that is kept
+    // Half RGBA alone: each band of tiles goes to the EXR's ZIP compressor as soon
+    // as it is done (on the worker that finished it, while its lines are in
+    // cache), and no whole-image buffer is filled; the file is the same.
+    const char* rgbaNames[4] = {"R", "G", "B", "A"};
+    static_assert(kRenderBandLines == kExrZipLines, "a band of tiles is one EXR ZIP chunk");
+    std::unique_ptr<ExrZipChunks> chunks;
+    if (rs.halfRgba && !aov.depth && !aov.normal && !aov.error && !aov.irregular) {
+        chunks = std::make_unique<ExrZipChunks>(width, height);
+        rs.halfBands = [&chunks, &rgbaNames, width](int y0, int lines, const uint16_t* bits) {
+            ExrImage band;
+            band.width = width;
+            band.height = lines;
+            for (int c = 0; c < 4; ++c) band.channels.push_back({rgbaNames[c], nullptr, 4, true, bits + c});
+            chunks->add(y0 / kExrZipLines, band);
+        };
+    }
     const bool tty = !a.quiet && isatty(2);
     if (tty)
         rs.progress = [](double f) { std::cerr << "\rdmap render: " << int(f * 100.0 + 0.5) << "%" << std::flush; };
@@ -300,9 +317,8 @@ int runRender(const RenderArgs& a) {
     ex.width = img.width;
     ex.height = img.height;
     const bool half = !a.floatOut;
-    const char* rgbaNames[4] = {"R", "G", "B", "A"};
     for (int c = 0; c < 4; ++c) {
-        if (rs.halfRgba) ex.channels.push_back({rgbaNames[c], nullptr, 4, true, img.rgbaHalf.data() + c});
+        if (rs.halfRgba) ex.channels.push_back({rgbaNames[c], nullptr, 4, true, chunks ? nullptr : img.rgbaHalf.data() + c});
         else ex.channels.push_back({rgbaNames[c], img.rgba.data() + c, 4, half});
     }
     if (aov.depth) ex.channels.push_back({"Z", img.depth.data(), 1, false});
@@ -325,7 +341,7 @@ int runRender(const RenderArgs& a) {
     ex.floats["dmapFovDeg"] = float(camera.fovDeg);
     ex.ints["samples"] = rs.samples;
     const int threads = int(tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism));
-    writeExr(a.output, ex, threads);
+    writeExr(a.output, ex, threads, chunks.get());
     if (!a.png.empty()) {
         const auto px = toSrgb8(img.rgba.data(), img.width, img.height);
         writePng(a.png, px.data(), img.width, img.height);

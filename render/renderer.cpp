@@ -14,6 +14,7 @@
 #include <chrono>
 #include <cmath>
 #include <limits>
+#include <memory>
 #include <mutex>
 
 namespace dmap {
@@ -22,7 +23,7 @@ namespace {
 using Clock = std::chrono::steady_clock;
 
 /// Pixels per tile side: coherent rays share accessor caches; <= 32 per the style guide.
-constexpr int kTileSize = 16;
+constexpr int kTileSize = kRenderBandLines;
 /// After a transparent hit the object's march restarts this far past it (voxels):
 /// beyond the root bracket (kRootToleranceVoxels), well inside one cell.
 constexpr double kRestartVoxels = 1e-4;
@@ -548,8 +549,9 @@ RenderResult render(const std::vector<RenderObject>& objects, const Camera& came
     img.width = W;
     img.height = H;
     // Unwritten (ImageBuffer): every pixel's tile writes it, touching the pages in parallel.
-    if (s.halfRgba) img.rgbaHalf.resize(size_t(pixels) * 4);
-    else img.rgba.resize(size_t(pixels) * 4);
+    const bool bands = s.halfRgba && s.halfBands;
+    if (s.halfRgba && !bands) img.rgbaHalf.resize(size_t(pixels) * 4);
+    else if (!s.halfRgba) img.rgba.resize(size_t(pixels) * 4);
     if (s.aov.depth) img.depth.resize(size_t(pixels));
     if (s.aov.normal) img.normal.resize(size_t(pixels) * 3);
     if (s.aov.error) img.error.resize(size_t(pixels));
@@ -565,6 +567,36 @@ RenderResult render(const std::vector<RenderObject>& objects, const Camera& came
     std::mutex progressMutex;
     const int progressEvery = std::max(1, nTiles / 200);
 
+    // halfBands: per band of tiles its buffer (from a pool: a few bands are in
+    // flight at a time) and the count of its tiles still to do.
+    using Band = std::vector<uint16_t, UninitAllocator<uint16_t>>;
+    std::vector<std::unique_ptr<Band>> pool, bandBuf(bands ? size_t(tilesY) : 0);
+    std::unique_ptr<std::atomic<int>[]> bandLeft(new std::atomic<int>[bands ? size_t(tilesY) : 0]);
+    for (int b = 0; bands && b < tilesY; ++b) bandLeft[size_t(b)] = tilesX;
+    std::mutex bandMutex;
+    auto bandRows = [&](int band) { // the band's buffer, from the pool on first use
+        std::lock_guard<std::mutex> lock(bandMutex);
+        std::unique_ptr<Band>& b = bandBuf[size_t(band)];
+        if (!b && pool.empty()) {
+            b = std::make_unique<Band>(size_t(W) * kTileSize * 4);
+        } else if (!b) {
+            b = std::move(pool.back());
+            pool.pop_back();
+        }
+        return b->data();
+    };
+    auto bandDone = [&](int band) { // hand over, then back to the pool
+        const Band* b;
+        {
+            std::lock_guard<std::mutex> lock(bandMutex);
+            b = bandBuf[size_t(band)].get();
+        }
+        const int y0 = band * kTileSize;
+        s.halfBands(y0, std::min(kTileSize, H - y0), b->data());
+        std::lock_guard<std::mutex> lock(bandMutex);
+        pool.push_back(std::move(bandBuf[size_t(band)]));
+    };
+
     const Accels accels = makeAccels(objects, s.threaded);
     const StartRasters starts = makeStartRasters(accels, camera, s);
     const double tanHalf = camera.tanHalfFov();
@@ -578,6 +610,7 @@ RenderResult render(const std::vector<RenderObject>& objects, const Camera& came
             const int x0 = (tile % tilesX) * kTileSize, y0 = (tile / tilesX) * kTileSize;
             const int x1 = std::min(W, x0 + kTileSize), y1 = std::min(H, y0 + kTileSize);
             float rowHalf[4 * kTileSize]; // halfRgba: the row's RGBA, converted at its end
+            uint16_t* const bandHalf = bands ? bandRows(tile / tilesX) : nullptr; // lines y0 .. y0 + 15
             for (int y = y0; y < y1; ++y) {
                 std::array<double, 4> groupC[kRaysInFlight];
                 SampleInfo groupInfo[kRaysInFlight];
@@ -631,8 +664,11 @@ RenderResult render(const std::vector<RenderObject>& objects, const Camera& came
                     if (s.aov.error) img.error[p] = float(first.errorDeg);
                     if (s.aov.irregular) img.irregular[p] = first.irregular ? 1.0f : 0.0f;
                 }
-                if (s.halfRgba) floatsToHalf(rowHalf, 1, &img.rgbaHalf[4 * (size_t(y) * W + x0)], size_t(4 * (x1 - x0)));
+                if (s.halfRgba)
+                    floatsToHalf(rowHalf, 1, bands ? bandHalf + 4 * (size_t(y - y0) * W + x0) : &img.rgbaHalf[4 * (size_t(y) * W + x0)],
+                                 size_t(4 * (x1 - x0)));
             }
+            if (bands && --bandLeft[size_t(tile / tilesX)] == 0) bandDone(tile / tilesX);
             const int d = ++done;
             if (s.progress && (d % progressEvery == 0 || d == nTiles)) {
                 std::lock_guard<std::mutex> lock(progressMutex);

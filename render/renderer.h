@@ -83,6 +83,9 @@ struct AovFlags {
     bool depth = false, normal = false, error = false, irregular = false;
 };
 
+/// Lines of one band of tiles (RenderSettings::halfBands): the tile size.
+constexpr int kRenderBandLines = 16;
+
 struct RenderSettings {
     int samples = 1;                       ///< per pixel, stratified
     std::array<double, 4> background{0.0, 0.0, 0.0, 0.0}; ///< premultiplied RGBA
@@ -96,6 +99,13 @@ struct RenderSettings {
     /// RGBA stored as half bits (RenderImage::rgbaHalf, rounded as the EXR writer
     /// rounds) instead of float: half the fresh memory when the output is half.
     bool halfRgba = false;
+    /// With halfRgba: each band of kRenderBandLines lines (fewer at the bottom) is
+    /// handed over as soon as its tiles are done, as half RGBA bits (width * lines
+    /// * 4, row-major) valid during the call, instead of being kept in
+    /// RenderImage::rgbaHalf, which stays empty: no whole-image buffer. Called from
+    /// worker threads, concurrently for distinct bands. Arguments: first line,
+    /// line count, the bits.
+    std::function<void(int, int, const uint16_t*)> halfBands;
     std::function<void(double)> progress;  ///< fraction done, called from worker threads (serialised)
 };
 

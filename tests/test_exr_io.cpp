@@ -6,7 +6,10 @@
 #include <Imath/half.h>
 #include <doctest/doctest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <fstream>
+#include <iterator>
 #include <cstring>
 #include <vector>
 #include <filesystem>
@@ -128,6 +131,60 @@ TEST_CASE("EXR: ZIP chunks that do not compress are stored, attributes and every
         }
         CHECK(bad == 0);
         if (comp == dmap::ExrCompression::Zip) CHECK(std::filesystem::file_size(path) > 7 * n); // stored, not deflated
+    }
+    std::filesystem::remove_all(dir);
+}
+
+TEST_CASE("EXR: chunks compressed band by band give the whole-image writer's file, byte for byte") {
+    // ExrZipChunks: the renderer hands over 16-line bands of half RGBA as they are
+    // done, in any order; the file must be the one writeExr makes from the whole
+    // image (same header, same chunks). Heights with and without a short last chunk.
+    const auto dir = std::filesystem::temp_directory_path() / ("dmap_exr_bands_" + std::to_string(::getpid()));
+    std::filesystem::create_directories(dir);
+    for (const int h : {1, 16, 17, 100}) {
+        CAPTURE(h);
+        const int w = 53;
+        std::vector<uint16_t> bits(size_t(w) * h * 4);
+        for (size_t i = 0; i < bits.size(); ++i) bits[i] = Imath::half(float(std::sin(0.01 * double(i)) * 2.0)).bits();
+        const char* names[4] = {"R", "G", "B", "A"};
+        dmap::ExrImage whole;
+        whole.width = w;
+        whole.height = h;
+        whole.strings["software"] = "test";
+        whole.floats["renderTime"] = 1.5f;
+        for (int c = 0; c < 4; ++c) whole.channels.push_back({names[c], nullptr, 4, true, bits.data() + c});
+        dmap::ExrZipChunks chunks(w, h);
+        const int n = (h + dmap::kExrZipLines - 1) / dmap::kExrZipLines;
+        for (int k = n - 1; k >= 0; --k) { // last band first
+            CHECK_FALSE(chunks.complete());
+            const int y0 = k * dmap::kExrZipLines;
+            dmap::ExrImage band;
+            band.width = w;
+            band.height = std::min(dmap::kExrZipLines, h - y0);
+            for (int c = 0; c < 4; ++c) band.channels.push_back({names[c], nullptr, 4, true, bits.data() + size_t(y0) * w * 4 + c});
+            chunks.add(k, band);
+        }
+        CHECK(chunks.complete());
+        dmap::ExrImage header = whole; // the pixels come from the chunks
+        for (auto& c : header.channels) c.halfBits = nullptr;
+        dmap::writeExr(dir / "whole.exr", whole, 2);
+        dmap::writeExr(dir / "bands.exr", header, 2, &chunks);
+        auto bytes = [](const std::filesystem::path& p) {
+            std::ifstream in(p, std::ios::binary);
+            return std::vector<char>(std::istreambuf_iterator<char>(in), {});
+        };
+        const auto a = bytes(dir / "whole.exr"), b = bytes(dir / "bands.exr");
+        CHECK(a.size() > 100);
+        CHECK(a == b);
+        // A band of the wrong size, and chunks that do not match the image, are refused.
+        dmap::ExrImage wrong;
+        wrong.width = w + 1;
+        wrong.height = 1;
+        CHECK_THROWS(chunks.add(0, wrong));
+        dmap::ExrImage other = header;
+        other.height = h + 16;
+        CHECK_THROWS(dmap::writeExr(dir / "other.exr", other, 2, &chunks));
+        CHECK_FALSE(std::filesystem::exists(dir / "other.exr"));
     }
     std::filesystem::remove_all(dir);
 }

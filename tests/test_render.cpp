@@ -9,8 +9,11 @@
 #include <doctest/doctest.h>
 #include <tbb/global_control.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <mutex>
+#include <vector>
 
 using namespace dmap;
 
@@ -426,6 +429,44 @@ TEST_CASE("the one-opaque-object path changes no pixel") {
         CHECK(a.image.normal == b.image.normal);
         CHECK(a.image.error == b.image.error);
         CHECK(a.image.irregular == b.image.irregular);
+    }
+}
+
+TEST_CASE("half RGBA handed over band by band equals the stored half image, for 1 and 2 threads") {
+    // RenderSettings::halfBands: every 16-line band exactly once, with its first
+    // line and line count, the bits of the whole-image half storage; the image's
+    // own buffer stays empty. A height with a short last band, and one band.
+    std::vector<RenderObject> objs;
+    objs.push_back(makeObject(Sphere{Vec3d(0.3, -0.2, 0.1), 4.0}, 0.25));
+    for (const int height : {37, 16, 5}) {
+        for (const bool threaded : {false, true}) {
+            CAPTURE(height);
+            CAPTURE(threaded);
+            const Camera cam = lookCamera(Vec3d(3, 4, 25), Vec3d(0), 83, height, 40.0);
+            RenderSettings h;
+            h.halfRgba = true;
+            h.threaded = threaded;
+            const auto whole = render(objs, cam, h);
+            std::vector<uint16_t> got(whole.image.rgbaHalf.size(), 0);
+            std::vector<int> calls((height + kRenderBandLines - 1) / kRenderBandLines, 0);
+            std::mutex m;
+            h.halfBands = [&](int y0, int lines, const uint16_t* bits) {
+                std::lock_guard<std::mutex> lock(m);
+                REQUIRE(y0 % kRenderBandLines == 0);
+                REQUIRE(lines == std::min(kRenderBandLines, height - y0));
+                ++calls[size_t(y0 / kRenderBandLines)];
+                std::copy(bits, bits + size_t(83) * lines * 4, got.begin() + std::ptrdiff_t(size_t(y0) * 83 * 4));
+            };
+            const auto banded = render(objs, cam, h);
+            CHECK(banded.image.rgbaHalf.empty());
+            CHECK(banded.image.rgba.empty());
+            for (const int c : calls) CHECK(c == 1);
+            CHECK(got == std::vector<uint16_t>(whole.image.rgbaHalf.begin(), whole.image.rgbaHalf.end()));
+            CHECK(banded.stats.objects[0].hits == whole.stats.objects[0].hits);
+            size_t lit = 0;
+            for (size_t i = 3; i < got.size(); i += 4) lit += got[i] != 0;
+            CHECK(lit > 50);
+        }
     }
 }
 

@@ -23,6 +23,7 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cstring>
 #include <memory>
 #include <numeric>
@@ -69,8 +70,7 @@ void floatsToHalf(const float* src, size_t stride, uint16_t* dst, size_t n) {
 
 namespace {
 
-/// Scanlines per ZIP chunk (the EXR format's).
-constexpr int kZipLines = 16;
+constexpr int kZipLines = kExrZipLines;
 /// libdeflate level for ZIP chunks: level 2 compresses the benchmark render 2x
 /// faster than zlib's level 1 and 30% smaller (docs/performance.md).
 constexpr int kDeflateLevel = 2;
@@ -159,9 +159,25 @@ void check(exr_result_t r, const char* what) {
     if (r != EXR_ERR_SUCCESS) throw std::runtime_error(std::string(what) + ": " + exr_get_default_error_message(r));
 }
 
+/// Per thread: one compressor, reused buffers.
+struct ZipScratch {
+    std::unique_ptr<libdeflate_compressor, void (*)(libdeflate_compressor*)> comp{
+        libdeflate_alloc_compressor(kDeflateLevel), libdeflate_free_compressor};
+    std::vector<unsigned char> raw, tmp, z;
+};
+
+/// Chunk data lists channels in the file's order: sorted by name.
+std::vector<size_t> fileOrder(const ExrImage& im) {
+    std::vector<size_t> order(im.channels.size());
+    std::iota(order.begin(), order.end(), size_t(0));
+    std::sort(order.begin(), order.end(), [&](size_t a, size_t b) { return im.channels[a].name < im.channels[b].name; });
+    return order;
+}
+
 /// ZIP files through OpenEXRCore, each 16-line chunk compressed by zipChunk() in
-/// parallel (TBB) and written in order.
-void writeZipCore(const std::string& file, const ExrImage& im, bool threaded) {
+/// parallel (TBB) and written in order; or the chunks given, already compressed.
+void writeZipCore(const std::string& file, const ExrImage& im, bool threaded,
+                  const std::vector<std::vector<unsigned char>>* given) {
     exr_context_initializer_t init = EXR_DEFAULT_CONTEXT_INITIALIZER;
     init.error_handler_fn = [](exr_const_context_t, exr_result_t, const char*) {}; // errors come back as codes
     exr_context_t ctx = nullptr;
@@ -178,44 +194,81 @@ void writeZipCore(const std::string& file, const ExrImage& im, bool threaded) {
     for (const auto& [k, v] : im.floats) check(exr_attr_set_float(ctx, part, k.c_str(), v), k.c_str());
     for (const auto& [k, v] : im.ints) check(exr_attr_set_int(ctx, part, k.c_str(), v), k.c_str());
     check(exr_write_header(ctx), "write header");
-    // Chunk data lists channels in the file's order: sorted by name.
-    std::vector<size_t> order(im.channels.size());
-    std::iota(order.begin(), order.end(), size_t(0));
-    std::sort(order.begin(), order.end(), [&](size_t a, size_t b) { return im.channels[a].name < im.channels[b].name; });
     const int chunks = (im.height + kZipLines - 1) / kZipLines;
-    std::vector<std::vector<unsigned char>> packed(static_cast<size_t>(chunks));
-    struct Scratch { // per thread: one compressor, reused buffers
-        std::unique_ptr<libdeflate_compressor, void (*)(libdeflate_compressor*)> comp{
-            libdeflate_alloc_compressor(kDeflateLevel), libdeflate_free_compressor};
-        std::vector<unsigned char> raw, tmp, z;
-    };
-    tbb::enumerable_thread_specific<Scratch> scratch;
-    auto compress = [&](int first, int last) {
-        Scratch& sc = scratch.local();
-        if (!sc.comp) throw std::bad_alloc();
-        for (int i = first; i < last; ++i)
-            zipChunk(im, order, i * kZipLines, std::min(kZipLines, im.height - i * kZipLines), sc.comp.get(), sc.raw, sc.tmp,
-                     sc.z, packed[size_t(i)]);
-    };
-    if (threaded)
-        tbb::parallel_for(tbb::blocked_range<int>(0, chunks, 2), [&](const tbb::blocked_range<int>& r) { compress(r.begin(), r.end()); });
-    else
-        compress(0, chunks);
+    std::vector<std::vector<unsigned char>> packed;
+    if (!given) {
+        const std::vector<size_t> order = fileOrder(im);
+        packed.resize(static_cast<size_t>(chunks));
+        tbb::enumerable_thread_specific<ZipScratch> scratch;
+        auto compress = [&](int first, int last) {
+            ZipScratch& sc = scratch.local();
+            if (!sc.comp) throw std::bad_alloc();
+            for (int i = first; i < last; ++i)
+                zipChunk(im, order, i * kZipLines, std::min(kZipLines, im.height - i * kZipLines), sc.comp.get(), sc.raw, sc.tmp,
+                         sc.z, packed[size_t(i)]);
+        };
+        if (threaded)
+            tbb::parallel_for(tbb::blocked_range<int>(0, chunks, 2), [&](const tbb::blocked_range<int>& r) { compress(r.begin(), r.end()); });
+        else
+            compress(0, chunks);
+        given = &packed;
+    }
     for (int i = 0; i < chunks; ++i)
-        check(exr_write_scanline_chunk(ctx, part, i * kZipLines, packed[size_t(i)].data(), packed[size_t(i)].size()), "write chunk");
+        check(exr_write_scanline_chunk(ctx, part, i * kZipLines, (*given)[size_t(i)].data(), (*given)[size_t(i)].size()),
+              "write chunk");
     guard.release();
     check(exr_finish(&ctx), "finish");
 }
 
 } // namespace
 
-void writeExr(const std::filesystem::path& path, const ExrImage& im, int threads) {
+struct ExrZipChunks::Impl {
+    int width, height;
+    std::vector<std::vector<unsigned char>> packed;
+    std::unique_ptr<std::atomic<bool>[]> done;
+    tbb::enumerable_thread_specific<ZipScratch> scratch;
+};
+
+ExrZipChunks::ExrZipChunks(int width, int height) : impl_(new Impl) {
+    impl_->width = width;
+    impl_->height = height;
+    const int chunks = height > 0 ? (height + kZipLines - 1) / kZipLines : 0;
+    impl_->packed.resize(size_t(chunks));
+    impl_->done.reset(new std::atomic<bool>[size_t(chunks)]);
+    for (int i = 0; i < chunks; ++i) impl_->done[size_t(i)] = false;
+}
+ExrZipChunks::~ExrZipChunks() = default;
+int ExrZipChunks::width() const { return impl_->width; }
+int ExrZipChunks::height() const { return impl_->height; }
+
+void ExrZipChunks::add(int index, const ExrImage& lines) {
+    const int chunks = int(impl_->packed.size());
+    if (index < 0 || index >= chunks || lines.width != impl_->width ||
+        lines.height != std::min(kZipLines, impl_->height - index * kZipLines))
+        throw std::logic_error("ExrZipChunks::add: chunk " + std::to_string(index) + " of " + std::to_string(lines.width) +
+                               "x" + std::to_string(lines.height) + " lines does not fit the image");
+    ZipScratch& sc = impl_->scratch.local();
+    if (!sc.comp) throw std::bad_alloc();
+    zipChunk(lines, fileOrder(lines), 0, lines.height, sc.comp.get(), sc.raw, sc.tmp, sc.z, impl_->packed[size_t(index)]);
+    impl_->done[size_t(index)] = true;
+}
+
+bool ExrZipChunks::complete() const {
+    for (size_t i = 0; i < impl_->packed.size(); ++i)
+        if (!impl_->done[i]) return false;
+    return true;
+}
+
+void writeExr(const std::filesystem::path& path, const ExrImage& im, int threads, const ExrZipChunks* chunks) {
     if (im.width < 1 || im.height < 1) throw UserError(path.string() + ": cannot write an empty image");
+    if (chunks && (im.compression != ExrCompression::Zip || chunks->width() != im.width || chunks->height() != im.height ||
+                   !chunks->complete()))
+        throw std::logic_error("writeExr: the compressed chunks do not match the image");
     AtomicFile file(path);
     try {
         if (threads <= 0) threads = int(std::max(1u, std::thread::hardware_concurrency()));
         if (im.compression == ExrCompression::Zip) {
-            writeZipCore(file.tempPath().string(), im, threads > 1);
+            writeZipCore(file.tempPath().string(), im, threads > 1, chunks ? &chunks->impl()->packed : nullptr);
             file.commit();
             return;
         }

@@ -13,6 +13,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <map>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -39,8 +40,37 @@ struct ExrImage {
     ExrCompression compression = ExrCompression::Zip;
 };
 
+/// Lines per ZIP chunk (the EXR format's).
+constexpr int kExrZipLines = 16;
+
+/// ZIP chunks compressed while an image is still being produced (a renderer's
+/// band of lines at a time), so no whole-image buffer is needed; writeExr then
+/// writes them. Thread-safe for distinct chunks.
+class ExrZipChunks {
+public:
+    ExrZipChunks(int width, int height);
+    ~ExrZipChunks();
+    ExrZipChunks(const ExrZipChunks&) = delete;
+    ExrZipChunks& operator=(const ExrZipChunks&) = delete;
+    /// Compresses chunk `index` (lines 16 index .. ) from `lines`: an image of that
+    /// chunk's lines only (the image's width, the chunk's line count, the
+    /// channels the file will have; data or halfBits).
+    void add(int index, const ExrImage& lines);
+    int width() const;
+    int height() const;
+    bool complete() const; ///< every chunk added
+    struct Impl;
+    const Impl* impl() const { return impl_.get(); }
+
+private:
+    std::unique_ptr<Impl> impl_;
+};
+
 /// Writes atomically (UserError naming the path on failure; no partial file).
-void writeExr(const std::filesystem::path& path, const ExrImage& image, int threads = 0);
+/// chunks: the image's pixels already compressed (then the image gives the size,
+/// channel names and types and the attributes, not the data; ZIP only).
+void writeExr(const std::filesystem::path& path, const ExrImage& image, int threads = 0,
+              const ExrZipChunks* chunks = nullptr);
 
 struct ExrContents {
     int width = 0, height = 0;
