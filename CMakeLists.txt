@@ -51,8 +51,11 @@ target_link_options(dmap_options INTERFACE -Wl,--as-needed)
 # object file, where GCC looks. Skipped for sanitizer builds, other compilers and
 # other GCC versions than the one that wrote the profile (its format and counts
 # are GCC's own). A function changed since the training keeps its code, without
-# the profile (-Wno-coverage-mismatch); untrained code is optimised as usual
-# (-fprofile-partial-training).
+# the profile (-Wno-coverage-mismatch, which also quiets "source locations have
+# changed" in a checkout at another path: edge counts do not depend on it);
+# untrained code is optimised as usual (-fprofile-partial-training). No value
+# profiles (-fno-profile-values, in training too): their ids of local functions
+# hash the source path, so another checkout got "Missing counts" warnings.
 set(DMAP_PGO_ACTIVE OFF)
 if(DMAP_PGO AND NOT DMAP_SANITIZE AND CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND EXISTS ${CMAKE_SOURCE_DIR}/pgo/gcc-version)
   file(READ ${CMAKE_SOURCE_DIR}/pgo/gcc-version DMAP_PGO_GCC)
@@ -74,7 +77,7 @@ function(dmap_pgo target)
       set(copy ${CMAKE_CURRENT_BINARY_DIR}/CMakeFiles/${target}.dir/${name}.gcda)
       configure_file(${profile} ${copy} COPYONLY)
       set_source_files_properties(${src} PROPERTIES OBJECT_DEPENDS ${copy}
-        COMPILE_OPTIONS "-fprofile-use;-fprofile-partial-training;-Wno-missing-profile;-Wno-coverage-mismatch")
+        COMPILE_OPTIONS "-fprofile-use;-fno-profile-values;-fprofile-partial-training;-Wno-missing-profile;-Wno-coverage-mismatch")
     endif()
   endforeach()
 endfunction()

@@ -13,7 +13,7 @@ tmp=${1:-/tmp/dmap-pgo-train}
 rm -rf "$tmp"
 mkdir -p "$tmp/data" "$tmp/out"
 cmake -S "$src" -B "$tmp/build" -DCMAKE_BUILD_TYPE=Release -DDMAP_PGO=OFF -DDMAP_BUILD_TESTS=OFF \
-  -DDMAP_USE_CCACHE=OFF -DCMAKE_CXX_FLAGS="-fprofile-generate -fprofile-update=atomic" \
+  -DDMAP_USE_CCACHE=OFF -DCMAKE_CXX_FLAGS="-fprofile-generate -fno-profile-values -fprofile-update=atomic" \
   -DCMAKE_EXE_LINKER_FLAGS=-fprofile-generate >/dev/null
 cmake --build "$tmp/build" -j2 --target dmap
 D=$tmp/build/dmap
