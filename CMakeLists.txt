@@ -53,9 +53,11 @@ target_link_options(dmap_options INTERFACE -Wl,--as-needed)
 # are GCC's own). A function changed since the training keeps its code, without
 # the profile (-Wno-coverage-mismatch, which also quiets "source locations have
 # changed" in a checkout at another path: edge counts do not depend on it);
-# untrained code is optimised as usual (-fprofile-partial-training). No value
-# profiles (-fno-profile-values, in training too): their ids of local functions
-# hash the source path, so another checkout got "Missing counts" warnings.
+# untrained code is optimised as usual (-fprofile-partial-training). Edge counts
+# only (-fno-profile-values, in training too): value profiles gained nothing
+# measurable. A checkout at another path prints a few "Missing counts for called
+# function" notes for lambdas handed to TBB (GCC hashes the source path into
+# local functions' ids); the hot code's counts match (pgo/README.md).
 set(DMAP_PGO_ACTIVE OFF)
 if(DMAP_PGO AND NOT DMAP_SANITIZE AND CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND EXISTS ${CMAKE_SOURCE_DIR}/pgo/gcc-version)
   file(READ ${CMAKE_SOURCE_DIR}/pgo/gcc-version DMAP_PGO_GCC)
