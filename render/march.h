@@ -96,6 +96,17 @@ inline int ifloor(double x) {
     return i - (double(i) > x);
 }
 
+/// The axis of the smallest of three face parameters, as if/else would pick it
+/// (ties: 1 over 0, 2 over both), by selects: which axis a DDA crosses next is
+/// not predictable. tMin: that parameter.
+inline int nearestFace(double t0, double t1, double t2, double& tMin) {
+    const int a01 = !(t0 < t1);
+    const double m01 = a01 ? t1 : t0;
+    const bool z = !(m01 < t2);
+    tMin = z ? t2 : m01;
+    return z ? 2 : a01;
+}
+
 /// Per-axis reciprocal of a direction (0 where the component is +-0, never used
 /// there), so cell and node exits cost multiplications, not divisions.
 struct InvDir {
@@ -148,7 +159,8 @@ inline double trilinear(const double c[8], double x, double y, double z) {
 /// First parameter in [0, len] where the cubic A t^3 + B t^2 + C t + D leaves the
 /// sign s0 (D has sign s0). Splits at the cubic's extrema, so each piece is
 /// monotone, then refines the first bracket by Illinois regula falsi.
-inline bool firstRoot(double A, double B, double C, double D, double len, int s0, double tol, double& root) {
+/// fLen: f(len), which the caller has already evaluated (the same expression).
+inline bool firstRoot(double A, double B, double C, double D, double len, double fLen, int s0, double tol, double& root) {
     auto f = [&](double t) { return ((A * t + B) * t + C) * t + D; };
     double cuts[4];
     int n = 0;
@@ -169,9 +181,8 @@ inline bool firstRoot(double A, double B, double C, double D, double len, int s0
         // below guarantees of its result, without its two more evaluations, its
         // second division and its probe (cells of a smooth surface: about 1e-9
         // voxel after the step). Otherwise the loop below, with the same bracket.
-        const double fb = f(len);
-        if (signOf(fb) == s0) return false;
-        const double x0 = D * len / (D - fb);
+        if (signOf(fLen) == s0) return false;
+        const double x0 = D * len / (D - fLen);
         if (x0 > 0.0 && x0 < len) {
             const double f0 = f(x0), d0 = (qa * x0 + qb) * x0 + qc;
             const double x1 = x0 - f0 / d0;
@@ -202,7 +213,7 @@ inline bool firstRoot(double A, double B, double C, double D, double len, int s0
     double a = 0.0, fa = D;
     for (int i = 0; i < n; ++i) {
         const double b = cuts[i];
-        const double fb = f(b);
+        const double fb = i == n - 1 ? fLen : f(b); // the last cut is len
         if (signOf(fb) != s0) {
             // Bracket [a, b]: fa has sign s0, fb the other. Newton from the regula falsi
             // point, kept inside the bracket (bisection otherwise); once its step is below
@@ -429,9 +440,7 @@ struct MarchAccel {
     /// tile slots; the face slots' 7 accessor queries each were most of the pass).
     static void uniformSlots(const AccT& acc, const LowerT& node, uint16_t same[16][16]) {
         const auto* data = node.data();
-        uint32_t C[17][17], N[17][17]; // bit z: child, negative tile; index 16: the + layer
-        for (uint32_t x = 0; x < 17; ++x)
-            for (uint32_t y = 0; y < 17; ++y) C[x][y] = N[x][y] = 0;
+        uint32_t C[17][17] = {}, N[17][17] = {}; // bit z: child, negative tile; index 16: the + layer
         for (uint32_t x = 0; x < 16; ++x)
             for (uint32_t y = 0; y < 16; ++y) {
                 uint32_t c = 0, g = 0;
@@ -789,15 +798,11 @@ public:
     void marchN(int n, const Vec3d o[], const Vec3d d[], const double t0[], const double t1[], MarchHit hit[],
                 bool got[]) const {
         Walk w[N];
-        bool active[N];
-        for (int i = 0; i < n; ++i) {
-            begin(w[i], o[i], d[i], t0[i], t1[i], 0, nullptr);
-            active[i] = w[i].state == Walk::Stepping;
-        }
-        for (bool any = true; any;) {
+        for (int i = 0; i < n; ++i) begin(w[i], o[i], d[i], t0[i], t1[i], 0, nullptr);
+        for (bool any = true; any;) { // nearStep() is true exactly while the walk stays Stepping
             any = false;
             for (int i = 0; i < n; ++i)
-                if (active[i]) any |= active[i] = nearStep(w[i]);
+                if (w[i].state == Walk::Stepping) any |= nearStep(w[i]);
         }
         for (int i = 0; i < n; ++i) got[i] = finish(w[i], hit[i]);
     }
@@ -836,7 +841,7 @@ private:
         w.t1 = t1;
         w.c = c0;
         w.leaf = leaf0;
-        w.p = o + d * t0;
+        w.p = p0;
         w.k = 0;
         w.state = leaf0 ? Walk::Stepping : Walk::Full; // in a tile: the full march
     }
@@ -1174,7 +1179,7 @@ private:
             if (sameSign & bounded) return false;
         }
         double root;
-        if (firstRoot(A, B, C, D, len, r.s0, kRootTolVoxels * r.perVoxel, root)) {
+        if (firstRoot(A, B, C, D, len, fe, r.s0, kRootTolVoxels * r.perVoxel, root)) {
             hit = {t + root, r.o + r.d * (t + root), r.s0};
             if (r.log) *r.log << "  hit   t=" << hit.t << " field there " << sample(hit.ijk) << " vox\n";
             return true;
@@ -1246,12 +1251,9 @@ private:
         }
         const uint64_t* mask = mAccel.cells(leaf, r.s0);
         for (int k = 0; k < kNearCells; ++k) {
-            // The axis of the nearest face, as the if/else (ties: 1 over 0, 2 over
-            // both) but by selects: which axis comes next is not predictable.
-            const int a01 = !(tMax[0] < tMax[1]);
-            const double m01 = a01 ? tMax[1] : tMax[0];
-            const int a = m01 < tMax[2] ? a01 : 2;
-            const double te = std::max(tMax[a], t);
+            double tFace;
+            const int a = nearestFace(tMax[0], tMax[1], tMax[2], tFace);
+            const double te = std::max(tFace, t);
             const uint32_t n = LeafT::CoordToOffset(c);
             if ((mask[n >> 6] >> (n & 63)) & 1) {
                 if (solveCell(c, leaf, r, t, te, hit, true)) return Near::Hit;
@@ -1333,10 +1335,8 @@ private:
                 tMax[ax] = face(ax);
                 continue;
             }
-            const int a01 = !(tMax[0] < tMax[1]);
-            const double m01 = a01 ? tMax[1] : tMax[0];
-            const int a = m01 < tMax[2] ? a01 : 2;
-            const double te = tMax[a];
+            double te;
+            const int a = nearestFace(tMax[0], tMax[1], tMax[2], te);
             if (k == 0) {
                 const nanovdb::Coord so = org.offsetBy(8 * s[0], 8 * s[1], 8 * s[2]);
                 const LeafT* leaf = data->isChild(n) ? data->getChild(n) : nullptr;
@@ -1386,14 +1386,8 @@ private:
         long it = r.iterations;
         for (;;) {
             ++it;
-            int a;
             double te;
-            { // as nearCells: the nearest face's axis by selects
-                const int a01 = !(tx < ty);
-                const double m01 = a01 ? ty : tx;
-                a = m01 < tz ? a01 : 2;
-                te = m01 < tz ? m01 : tz;
-            }
+            const int a = nearestFace(tx, ty, tz, te);
             te = std::max(te, t);
             if (!mask || ((mask[cx] >> (cy * 8 + cz)) & 1)) {
                 r.iterations = it;
