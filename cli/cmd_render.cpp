@@ -300,7 +300,7 @@ int runRender(const RenderArgs& a) {
             band.width = width;
             band.height = lines;
             for (int c = 0; c < 4; ++c) band.channels.push_back({rgbaNames[c], nullptr, 4, true, bits + c});
-            chunks->add(y0 / kExrZipLines, band);
+            chunks->add(y0 / kExrZipLines, band, y0);
         };
     }
     const bool tty = !a.quiet && isatty(2);

@@ -162,7 +162,7 @@ TEST_CASE("EXR: chunks compressed band by band give the whole-image writer's fil
             band.width = w;
             band.height = std::min(dmap::kExrZipLines, h - y0);
             for (int c = 0; c < 4; ++c) band.channels.push_back({names[c], nullptr, 4, true, bits.data() + size_t(y0) * w * 4 + c});
-            chunks.add(k, band);
+            chunks.add(k, band, y0);
         }
         CHECK(chunks.complete());
         dmap::ExrImage header = whole; // the pixels come from the chunks
@@ -180,7 +180,10 @@ TEST_CASE("EXR: chunks compressed band by band give the whole-image writer's fil
         dmap::ExrImage wrong;
         wrong.width = w + 1;
         wrong.height = 1;
-        CHECK_THROWS(chunks.add(0, wrong));
+        CHECK_THROWS(chunks.add(0, wrong, 0));
+        dmap::ExrImage shortBand = whole; // fewer lines than the chunk needs
+        shortBand.height = std::min(h, dmap::kExrZipLines) - 1;
+        CHECK_THROWS(chunks.add(0, shortBand, 0));
         dmap::ExrImage other = header;
         other.height = h + 16;
         CHECK_THROWS(dmap::writeExr(dir / "other.exr", other, 2, &chunks));

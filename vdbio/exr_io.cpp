@@ -174,10 +174,8 @@ std::vector<size_t> fileOrder(const ExrImage& im) {
     return order;
 }
 
-/// ZIP files through OpenEXRCore, each 16-line chunk compressed by zipChunk() in
-/// parallel (TBB) and written in order; or the chunks given, already compressed.
-void writeZipCore(const std::string& file, const ExrImage& im, bool threaded,
-                  const std::vector<std::vector<unsigned char>>* given) {
+/// ZIP files through OpenEXRCore: the header, then the compressed chunks in order.
+void writeZipCore(const std::string& file, const ExrImage& im, const std::vector<std::vector<unsigned char>>& packed) {
     exr_context_initializer_t init = EXR_DEFAULT_CONTEXT_INITIALIZER;
     init.error_handler_fn = [](exr_const_context_t, exr_result_t, const char*) {}; // errors come back as codes
     exr_context_t ctx = nullptr;
@@ -194,28 +192,8 @@ void writeZipCore(const std::string& file, const ExrImage& im, bool threaded,
     for (const auto& [k, v] : im.floats) check(exr_attr_set_float(ctx, part, k.c_str(), v), k.c_str());
     for (const auto& [k, v] : im.ints) check(exr_attr_set_int(ctx, part, k.c_str(), v), k.c_str());
     check(exr_write_header(ctx), "write header");
-    const int chunks = (im.height + kZipLines - 1) / kZipLines;
-    std::vector<std::vector<unsigned char>> packed;
-    if (!given) {
-        const std::vector<size_t> order = fileOrder(im);
-        packed.resize(static_cast<size_t>(chunks));
-        tbb::enumerable_thread_specific<ZipScratch> scratch;
-        auto compress = [&](int first, int last) {
-            ZipScratch& sc = scratch.local();
-            if (!sc.comp) throw std::bad_alloc();
-            for (int i = first; i < last; ++i)
-                zipChunk(im, order, i * kZipLines, std::min(kZipLines, im.height - i * kZipLines), sc.comp.get(), sc.raw, sc.tmp,
-                         sc.z, packed[size_t(i)]);
-        };
-        if (threaded)
-            tbb::parallel_for(tbb::blocked_range<int>(0, chunks, 2), [&](const tbb::blocked_range<int>& r) { compress(r.begin(), r.end()); });
-        else
-            compress(0, chunks);
-        given = &packed;
-    }
-    for (int i = 0; i < chunks; ++i)
-        check(exr_write_scanline_chunk(ctx, part, i * kZipLines, (*given)[size_t(i)].data(), (*given)[size_t(i)].size()),
-              "write chunk");
+    for (size_t i = 0; i < packed.size(); ++i)
+        check(exr_write_scanline_chunk(ctx, part, int(i) * kZipLines, packed[i].data(), packed[i].size()), "write chunk");
     guard.release();
     check(exr_finish(&ctx), "finish");
 }
@@ -241,15 +219,16 @@ ExrZipChunks::~ExrZipChunks() = default;
 int ExrZipChunks::width() const { return impl_->width; }
 int ExrZipChunks::height() const { return impl_->height; }
 
-void ExrZipChunks::add(int index, const ExrImage& lines) {
+void ExrZipChunks::add(int index, const ExrImage& lines, int firstLine) {
     const int chunks = int(impl_->packed.size());
-    if (index < 0 || index >= chunks || lines.width != impl_->width ||
-        lines.height != std::min(kZipLines, impl_->height - index * kZipLines))
-        throw std::logic_error("ExrZipChunks::add: chunk " + std::to_string(index) + " of " + std::to_string(lines.width) +
-                               "x" + std::to_string(lines.height) + " lines does not fit the image");
+    const int y0 = index * kZipLines - firstLine, n = std::min(kZipLines, impl_->height - index * kZipLines);
+    if (index < 0 || index >= chunks || lines.width != impl_->width || y0 < 0 || y0 + n > lines.height)
+        throw std::logic_error("ExrZipChunks::add: chunk " + std::to_string(index) + " is not in the " +
+                               std::to_string(lines.width) + "x" + std::to_string(lines.height) + " lines from line " +
+                               std::to_string(firstLine));
     ZipScratch& sc = impl_->scratch.local();
     if (!sc.comp) throw std::bad_alloc();
-    zipChunk(lines, fileOrder(lines), 0, lines.height, sc.comp.get(), sc.raw, sc.tmp, sc.z, impl_->packed[size_t(index)]);
+    zipChunk(lines, fileOrder(lines), y0, n, sc.comp.get(), sc.raw, sc.tmp, sc.z, impl_->packed[size_t(index)]);
     impl_->done[size_t(index)] = true;
 }
 
@@ -268,7 +247,20 @@ void writeExr(const std::filesystem::path& path, const ExrImage& im, int threads
     try {
         if (threads <= 0) threads = int(std::max(1u, std::thread::hardware_concurrency()));
         if (im.compression == ExrCompression::Zip) {
-            writeZipCore(file.tempPath().string(), im, threads > 1, chunks ? &chunks->impl()->packed : nullptr);
+            std::unique_ptr<ExrZipChunks> own; // the whole image's chunks, compressed here (in parallel)
+            if (!chunks) {
+                own = std::make_unique<ExrZipChunks>(im.width, im.height);
+                const int n = (im.height + kZipLines - 1) / kZipLines;
+                auto compress = [&](int first, int last) {
+                    for (int i = first; i < last; ++i) own->add(i, im, 0);
+                };
+                if (threads > 1)
+                    tbb::parallel_for(tbb::blocked_range<int>(0, n, 2), [&](const tbb::blocked_range<int>& r) { compress(r.begin(), r.end()); });
+                else
+                    compress(0, n);
+                chunks = own.get();
+            }
+            writeZipCore(file.tempPath().string(), im, chunks->impl()->packed);
             file.commit();
             return;
         }

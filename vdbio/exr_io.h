@@ -52,10 +52,11 @@ public:
     ~ExrZipChunks();
     ExrZipChunks(const ExrZipChunks&) = delete;
     ExrZipChunks& operator=(const ExrZipChunks&) = delete;
-    /// Compresses chunk `index` (lines 16 index .. ) from `lines`: an image of that
-    /// chunk's lines only (the image's width, the chunk's line count, the
-    /// channels the file will have; data or halfBits).
-    void add(int index, const ExrImage& lines);
+    /// Compresses chunk `index` (lines 16 index .. ) from `lines`: the image's lines
+    /// from firstLine on (the image's width, the channels the file will have; data
+    /// or halfBits), holding at least that chunk's lines: a band of a render
+    /// (firstLine its first line) or the whole image (0).
+    void add(int index, const ExrImage& lines, int firstLine);
     int width() const;
     int height() const;
     bool complete() const; ///< every chunk added
