@@ -118,22 +118,24 @@ std::vector<RenderObject> loadGridFile(const RenderArgs& a, const SceneObject& p
             throw UserError(a.input.string() + ": grid \"" + g.name + "\" has non-uniform voxels; dmap renders uniform voxels only");
         return true;
     };
-    auto add = [&](NanoHandle h, const std::string& name) {
+    auto add = [&](NanoHandle h, const std::string& name, std::shared_ptr<LazyLeaves> lazy = nullptr) {
         SceneObject so = proto;
         so.name = name;
-        out.push_back(prepareObject(std::move(h), so));
+        out.push_back(prepareObject(std::move(h), so, std::move(lazy)));
     };
     if (gridFileKind(a.input) == GridFileKind::Vdb) {
         // Float .vdb (the default): decoded straight into NanoVDB by the direct
         // reader (vdbio/vdb_direct.h), so "read" holds it all and "to_nano" is 0.
         // fp16/fp8 and files the direct reader declines take OpenVDB's reader +
-        // toNano, which converts only the grids take() accepts.
+        // toNano, which converts only the grids take() accepts. Leaves are decoded
+        // as rays reach them (core/lazy_leaves.h): a view of a closed surface
+        // reaches about a third of them.
         std::optional<std::vector<DirectGrid>> grids;
-        if (vdbEncoding == Encoding::Float) grids = readVdbDirect(a.input);
+        if (vdbEncoding == Encoding::Float) grids = readVdbDirect(a.input, true, true);
         if (!grids) grids = readVdbWithOpenVdb(a.input, vdbEncoding, take, convertSeconds);
         for (auto& g : *grids) {
             note(g.name, g.valueType, g.gridClass);
-            if (g.nano && take(g)) add(std::move(*g.nano), g.name); // (take() holds for what OpenVDB's path converted)
+            if (g.nano && take(g)) add(std::move(*g.nano), g.name, g.lazy); // (take() holds for what OpenVDB's path converted)
         }
     } else {
         for (auto& h : readNvdb(a.input)) {
@@ -364,7 +366,12 @@ int runRender(const RenderArgs& a) {
     report["rays_per_second"] = rr.stats.seconds > 0 ? double(rr.stats.rays) / rr.stats.seconds : 0.0;
     report["camera"] = camText.str();
     json objs = json::array();
-    for (const auto& o : rr.stats.objects) objs.push_back(errorJson(o));
+    for (size_t k = 0; k < rr.stats.objects.size(); ++k) {
+        objs.push_back(errorJson(rr.stats.objects[k]));
+        // Grids read with lazily decoded leaves: how many the rays reached.
+        if (const auto& lazy = objects[k].lazyLeaves)
+            objs.back()["leaves"] = {{"total", lazy->count()}, {"decoded", lazy->decodedCount()}};
+    }
     report["objects"] = objs;
     json st = json::object();
     for (const auto& [k, v] : stages) st[k] = v;

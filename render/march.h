@@ -37,8 +37,12 @@
 //     first bracket refined by safeguarded Newton to kRootToleranceVoxels.
 // Thin features (a 1-voxel plate) cannot be stepped over: every cell with a
 // corner of the other sign that the ray passes through is solved.
+// Lazily decoded leaves (core/lazy_leaves.h, float grids from the direct .vdb
+// reader): MarchAccel takes their signs; the marcher makes every leaf it looks up
+// ready (Marcher::ready, probe) and reads values through nodeOf / nodeAt.
 #pragma once
 
+#include "core/lazy_leaves.h"
 #include "core/shapes.h"
 
 #include <nanovdb/NanoVDB.h>
@@ -365,13 +369,18 @@ struct MarchAccel {
     std::vector<Neighbour> leafNeighbours;
     const Neighbour* neighbours(const LeafT* leaf) const { return &leafNeighbours[size_t(leaf - firstLeaf) * 8]; }
 
-    /// nbOut: if not null, the 7 neighbours found (indices from firstLeaf).
+    /// first: the grid's first leaf; lazy: its leaves' signs, if they are decoded
+    /// lazily (then no leaf value is read). nbOut: if not null, the 7 neighbours
+    /// found (indices from first).
     static void blockSigns(const AccT& acc, const nanovdb::Coord& org, const LeafT* leaf, float tile, uint16_t rows[9][9],
-                           const LeafT* firstLeafPtr = nullptr, Neighbour* nbOut = nullptr) {
+                           const LeafT* first, const LazyLeaves* lazy, Neighbour* nbOut = nullptr) {
+        const uint64_t* own = lazy && leaf ? lazy->signs(size_t(leaf - first)) : nullptr;
         for (int x = 0; x < 8; ++x) // every one of the 81 rows is assigned once below
             for (int y = 0; y < 8; ++y) {
                 uint16_t r = 0;
-                if (leaf) {
+                if (own) {
+                    r = uint16_t((own[x] >> (8 * y)) & 0xFFu);
+                } else if (leaf) {
 #if defined(__SSE2__)
                     if constexpr (std::is_same_v<BuildT, float>) { // 8 compares and two sign masks
                         const float* q = leaf->data()->mValues + (x * 64 + y * 8);
@@ -394,10 +403,12 @@ struct MarchAccel {
             nl[b] = acc.probeLeaf(q);
             const float tv = nl[b] ? 0.0f : float(acc.getValue(q));
             nneg[b] = !nl[b] && tv < 0.0f;
-            if (nbOut) nbOut[b] = nl[b] ? Neighbour{int32_t(nl[b] - firstLeafPtr), 0.0f} : Neighbour{-1, tv};
+            if (nbOut) nbOut[b] = nl[b] ? Neighbour{int32_t(nl[b] - first), 0.0f} : Neighbour{-1, tv};
         }
         auto neg = [&](int b, uint32_t x, uint32_t y, uint32_t z) {
-            return nl[b] ? nl[b]->getValue((x << 6) | (y << 3) | z) < 0.0f : nneg[b];
+            if (!nl[b]) return nneg[b];
+            if (lazy) return bool((lazy->signs(size_t(nl[b] - first))[x] >> ((y << 3) | z)) & 1u);
+            return nl[b]->getValue((x << 6) | (y << 3) | z) < 0.0f;
         };
         for (uint32_t x = 0; x < 8; ++x)
             for (uint32_t y = 0; y < 8; ++y) rows[x][y] |= uint16_t(neg(1, x, y, 0)) << 8; // +z face
@@ -477,13 +488,20 @@ struct MarchAccel {
             }
     }
 
+    /// The grid's lazily decoded leaves (core/lazy_leaves.h), or null.
+    LazyLeaves* lazy = nullptr;
+
     /// threaded: TBB over leaves and lower nodes (the result does not depend on it).
-    MarchAccel(const GridT& grid, bool threaded) {
+    /// lazyLeaves: the grid's leaves are decoded on first use (float grids only);
+    /// the masks then come from their signs.
+    MarchAccel(const GridT& grid, bool threaded, LazyLeaves* lazyLeaves = nullptr) : lazy(lazyLeaves) {
         const auto& tree = grid.tree();
         leafCount = tree.nodeCount(0);
         lowerCount = tree.nodeCount(1);
         if (leafCount) firstLeaf = tree.getFirstLeaf();
         if (lowerCount) firstLower = tree.getFirstLower();
+        if (lazy && (!std::is_same_v<BuildT, float> || lazy->count() != leafCount))
+            throw std::logic_error("MarchAccel: lazy leaves of another grid");
         leafCells.assign(leafCount * 16, 0);
         leafNeighbours.assign(leafCount * 8, Neighbour{});
         lowerDist.assign(lowerCount * 2 * LowerT::SIZE, 0);
@@ -493,7 +511,14 @@ struct MarchAccel {
             uint16_t rows[9][9];
             for (size_t i = r.begin(); i != r.end(); ++i) {
                 const LeafT* leaf = firstLeaf + i;
-                blockSigns(acc, leaf->origin(), leaf, 0.0f, rows, firstLeaf, &leafNeighbours[i * 8]);
+                nanovdb::Coord org;
+                if (lazy) { // the node is not written yet
+                    const auto o = lazy->origin(i);
+                    org = nanovdb::Coord(o[0], o[1], o[2]);
+                } else {
+                    org = leaf->origin();
+                }
+                blockSigns(acc, org, leaf, 0.0f, rows, firstLeaf, lazy, &leafNeighbours[i * 8]);
                 cellMasks(rows, &leafCells[i * 16]);
             }
         };
@@ -518,7 +543,8 @@ struct MarchAccel {
                             clearPos &= leafCells[li * 16 + w] == 0;
                             clearNeg &= leafCells[li * 16 + 8 + w] == 0;
                         }
-                        mixedBoxes(leaf->origin(), &leafCells[li * 16], lowerBoxes[i]);
+                        mixedBoxes(node->origin().offsetBy(int(n >> 8) * 8, int((n >> 4) & 15) * 8, int(n & 15) * 8),
+                                   &leafCells[li * 16], lowerBoxes[i]);
                     } else {
                         const float v = data->getValue(n);
                         const uint32_t sx = n >> 8, sy = (n >> 4) & 15, sz = n & 15;
@@ -527,7 +553,7 @@ struct MarchAccel {
                             clearNeg = v < 0.0f;
                         } else {
                             const nanovdb::Coord org = node->origin().offsetBy(int(sx) * 8, int(sy) * 8, int(sz) * 8);
-                            blockSigns(acc, org, nullptr, v, rows);
+                            blockSigns(acc, org, nullptr, v, rows, firstLeaf, lazy);
                             cellMasks(rows, m);
                             mixedBoxes(org, m, lowerBoxes[i]);
                             for (int w = 0; w < 8; ++w) {
@@ -593,22 +619,27 @@ public:
     using LowerT = typename GridT::TreeType::Node1;
     using UpperT = typename GridT::TreeType::Node2;
 
-    /// quantVoxels: worst-case error of the stored distances (voxels).
+    /// quantVoxels: worst-case error of the stored distances (voxels). Lazily
+    /// decoded leaves: those of accel.lazy.
     Marcher(const GridT& grid, const MarchAccel<BuildT>& accel, double quantVoxels)
-        : mGrid(grid), mAccel(accel), mAcc(grid.getAccessor()), mInvVs(1.0 / grid.voxelSize()[0]), mQuant(quantVoxels) {}
+        : mGrid(grid), mAccel(accel), mAcc(grid.getAccessor()), mLazy(accel.lazy), mInvVs(1.0 / grid.voxelSize()[0]),
+          mQuant(quantVoxels) {}
 
     const GridT& grid() const { return mGrid; }
 
     /// Stored distance at a voxel, in voxels.
-    double value(const nanovdb::Coord& c) const { return double(mAcc.getValue(c)) * mInvVs; }
+    double value(const nanovdb::Coord& c) const {
+        const LeafT* leaf = probe(c);
+        return double(leaf ? nodeOf(leaf)->getValue(c) : mAcc.getValue(c)) * mInvVs;
+    }
 
     /// The 8 cell corners from c to c + (1,1,1), in voxels.
-    void fetchCell(const nanovdb::Coord& c, double v[8]) const { fetchCell(c, mAcc.probeLeaf(c), v); }
+    void fetchCell(const nanovdb::Coord& c, double v[8]) const { fetchCell(c, probe(c), v); }
 
     /// Trilinearly interpolated distance (voxels) at an index-space point.
     double sample(const Vec3d& p) const {
         const nanovdb::Coord c(ifloor(p[0]), ifloor(p[1]), ifloor(p[2]));
-        return sample(p, c, mAcc.probeLeaf(c));
+        return sample(p, c, probe(c));
     }
     /// The same with p's cell c and its leaf (or null) already known.
     double sample(const Vec3d& p, const nanovdb::Coord& c, const LeafT* leaf) const {
@@ -623,7 +654,7 @@ public:
     int signAt(const Vec3d& p, const nanovdb::Coord& c, const LeafT* leaf) const {
         if (leaf) {
             const uint32_t n = LeafT::CoordToOffset(c);
-            const int s = signOf(double(leaf->getValue(n)));
+            const int s = signOf(double(nodeOf(leaf)->getValue(n)));
             if (!((mAccel.cells(leaf, s)[n >> 6] >> (n & 63)) & 1)) return s;
         }
         return signOf(sample(p, c, leaf));
@@ -645,8 +676,9 @@ public:
             for (int j = 0; j <= ny; ++j)
                 for (int k = 0; k <= nz; ++k) {
                     const nanovdb::Coord q = lo.offsetBy(8 * i, 8 * j, 8 * k);
-                    leaves[i][j][k] = mAcc.probeLeaf(q);
-                    tiles[i][j][k] = leaves[i][j][k] ? 0.0 : double(mAcc.getValue(q)) * scale;
+                    const LeafT* leaf = probe(q);
+                    leaves[i][j][k] = leaf ? nodeOf(leaf) : nullptr;
+                    tiles[i][j][k] = leaf ? 0.0 : double(mAcc.getValue(q)) * scale;
                 }
         for (int x = 0; x < N; ++x) {
             const int gx = base[0] + x, i = (gx & ~int(LeafT::MASK)) != lo[0];
@@ -671,7 +703,7 @@ public:
                                                 {3, 1}, {3, 2}, {1, 0}, {2, 0}, {1, 3}, {2, 3}};
     void gatherStencil(const nanovdb::Coord& c, float rows[12][4]) const {
         const nanovdb::Coord base = c.offsetBy(-1, -1, -1);
-        const LeafT* leaf = mAcc.probeLeaf(base);
+        const LeafT* leaf = probe(base);
         if (!leaf) { // c - 1 in a tile: a lookup per leaf the block touches
             double out[64];
             gather<4>(base, out, 1.0);
@@ -681,13 +713,13 @@ public:
         }
         const uint32_t bx = uint32_t(base[0] & 7), by = uint32_t(base[1] & 7), bz = uint32_t(base[2] & 7);
         // Leaf b = 4 * (x crosses) + 2 * (y crosses) + (z crosses).
-        const LeafT* leaves[8] = {leaf};
+        const LeafT* leaves[8] = {nodeOf(leaf)}; // where their values are
         float tiles[8][8]; // a tile neighbour's value, as a row any z offset can read
         { // all 7 (those the block does not reach are not read): no unpredictable branch
             const auto* nb = mAccel.neighbours(leaf);
             for (uint32_t b = 1; b < 8; ++b) {
-                leaves[b] = nb[b].leaf >= 0 ? mAccel.firstLeaf + nb[b].leaf : nullptr;
-                if (!leaves[b]) std::fill(tiles[b], tiles[b] + 8, nb[b].tile);
+                leaves[b] = nb[b].leaf >= 0 ? nodeAt(nb[b].leaf) : nullptr;
+                std::fill(tiles[b], tiles[b] + 8, nb[b].tile); // (read only for a tile; filled always: no branch)
             }
         }
         // Per axis offset e = 0..3 of the block: the leaf bit and the offset in the leaf.
@@ -834,7 +866,7 @@ private:
         w.r = RayState{o, d, InvDir(d), 1.0 / d.length(), 0, 0, log};
         const Vec3d p0 = o + d * t0;
         const nanovdb::Coord c0(ifloor(p0[0]), ifloor(p0[1]), ifloor(p0[2]));
-        const LeafT* leaf0 = mAcc.probeLeaf(c0);
+        const LeafT* leaf0 = probe(c0);
         w.r.s0 = startSign != 0 ? startSign : signAt(p0, c0, leaf0);
         w.nudge = kFaceNudgeVoxels * w.r.perVoxel;
         w.t = t0;
@@ -863,7 +895,7 @@ private:
         w.p = w.r.o + w.r.d * w.t;
         const nanovdb::Coord cn(ifloor(w.p[0]), ifloor(w.p[1]), ifloor(w.p[2]));
         if ((cn & ~int(LeafT::MASK)) != org) {
-            w.leaf = mAcc.probeLeaf(cn);
+            w.leaf = probe(cn);
             if (!w.leaf) {
                 w.state = Walk::Full;
                 return false;
@@ -1004,11 +1036,43 @@ public:
 private:
     static constexpr double kRootTolVoxels = 1e-6; // == kRootToleranceVoxels (renderer.h)
 
+    /// Every leaf the marcher reads comes through here (or probe()): with lazily
+    /// decoded leaves it is made ready first, i.e. it and the + side neighbours
+    /// its cells and stencils read are decoded. One flag test once ready.
+    const LeafT* ready(const LeafT* leaf) const {
+        if (mLazy && leaf) {
+            const size_t i = size_t(leaf - mAccel.firstLeaf);
+            if (__builtin_expect(!mLazy->ready(i), 0)) makeReady(i);
+        }
+        return leaf;
+    }
+    const LeafT* probe(const nanovdb::Coord& c) const { return ready(mAcc.probeLeaf(c)); }
+    /// Where a ready leaf's values are: the grid's node, or its lazily decoded copy.
+    /// Leaf pointers stay the grid's (they index MarchAccel's tables).
+    const LeafT* nodeOf(const LeafT* leaf) const {
+        if constexpr (std::is_same_v<BuildT, float>)
+            if (mLazy) return static_cast<const LeafT*>(mLazy->node(size_t(leaf - mAccel.firstLeaf)));
+        return leaf;
+    }
+    /// nodeOf() the leaf of index i (from firstLeaf).
+    const LeafT* nodeAt(int32_t i) const {
+        if constexpr (std::is_same_v<BuildT, float>)
+            if (mLazy) return static_cast<const LeafT*>(mLazy->node(size_t(i)));
+        return mAccel.firstLeaf + i;
+    }
+    __attribute__((noinline)) void makeReady(size_t i) const {
+        mLazy->decode(i);
+        const auto* nb = mAccel.neighbours(mAccel.firstLeaf + i);
+        for (uint32_t b = 1; b < 8; ++b)
+            if (nb[b].leaf >= 0) mLazy->decode(size_t(nb[b].leaf));
+        mLazy->setReady(i);
+    }
+
     /// Stored value at offset off of block b (MarchAccel::neighbours' numbering, 0: the
     /// leaf itself) of `leaf`, whose neighbour table is nb: a leaf's value or a tile's.
     float blockValue(const LeafT* leaf, const typename MarchAccel<BuildT>::Neighbour* nb, uint32_t b, uint32_t off) const {
-        if (b == 0) return float(leaf->getValue(off));
-        return nb[b].leaf >= 0 ? float(mAccel.firstLeaf[nb[b].leaf].getValue(off)) : nb[b].tile;
+        if (b == 0) return float(nodeOf(leaf)->getValue(off));
+        return nb[b].leaf >= 0 ? float(nodeAt(nb[b].leaf)->getValue(off)) : nb[b].tile;
     }
 
     /// The 8 corners of the cell at c; leaf: the leaf holding c, or null.
@@ -1017,7 +1081,8 @@ private:
             const uint32_t o = LeafT::CoordToOffset(c);
             constexpr uint32_t X = 64, Y = 8, Z = 1;
             const uint32_t off[8] = {o, o + Z, o + Y, o + Y + Z, o + X, o + X + Z, o + X + Y, o + X + Y + Z};
-            for (int i = 0; i < 8; ++i) v[i] = double(leaf->getValue(off[i])) * mInvVs;
+            const LeafT* node = nodeOf(leaf);
+            for (int i = 0; i < 8; ++i) v[i] = double(node->getValue(off[i])) * mInvVs;
             return;
         }
         if (leaf) { // a cell on the leaf's + faces: corners in the neighbours MarchAccel found
@@ -1055,7 +1120,7 @@ private:
                 return;
             }
             if (leaf) {
-                const float* q = leaf->data()->mValues;
+                const float* q = nodeOf(leaf)->data()->mValues;
                 if (lx != 7 && ly != 7) {
                     const uint32_t o = LeafT::CoordToOffset(c);
                     V[0] = _mm_mul_pd(load2(q + o), s);
@@ -1070,7 +1135,7 @@ private:
                     const uint32_t b = ((x >> 3) << 2) | ((y >> 3) << 1);
                     const uint32_t off = ((x & 7) << 6) | ((y & 7) << 3) | lz;
                     if (b == 0) V[k] = load2(q + off);
-                    else if (nb[b].leaf >= 0) V[k] = load2(mAccel.firstLeaf[nb[b].leaf].data()->mValues + off);
+                    else if (nb[b].leaf >= 0) V[k] = load2(nodeAt(nb[b].leaf)->data()->mValues + off);
                     else V[k] = _mm_set1_pd(double(nb[b].tile));
                     V[k] = _mm_mul_pd(V[k], s);
                 }
@@ -1208,7 +1273,7 @@ private:
     /// kMinSphereStepVoxels under `tag`.
     double stepFrom(const RayState& r, const LeafT* leaf, const nanovdb::Coord& v, const Vec3d& p, double t,
                     const char* tag) const {
-        const double dv = double(leaf->getValue(v)) * mInvVs;
+        const double dv = double(nodeOf(leaf)->getValue(v)) * mInvVs;
         const double st = safeStep(r, dv, p - Vec3d(v[0], v[1], v[2]));
         if (r.log && st >= kMinSphereStepVoxels)
             *r.log << "  " << tag << " t=" << t << " voxel " << v[0] << "," << v[1] << "," << v[2] << " d=" << dv
@@ -1265,7 +1330,7 @@ private:
             c[a] += step[a];
             tMax[a] = (c[a] + (step[a] > 0) - r.o[a]) * r.id.inv[a];
             if ((c[a] & int(LeafT::MASK)) == (step[a] > 0 ? 0 : int(LeafT::MASK))) { // into the next leaf
-                leaf = mAcc.probeLeaf(c);
+                leaf = probe(c);
                 if (!leaf) {
                     t += nudge;
                     return Near::Continue;
@@ -1339,7 +1404,7 @@ private:
             const int a = nearestFace(tMax[0], tMax[1], tMax[2], te);
             if (k == 0) {
                 const nanovdb::Coord so = org.offsetBy(8 * s[0], 8 * s[1], 8 * s[2]);
-                const LeafT* leaf = data->isChild(n) ? data->getChild(n) : nullptr;
+                const LeafT* leaf = data->isChild(n) ? ready(data->getChild(n)) : nullptr;
                 r.iterations = it;
                 if (marchBlock(so, leaf, r, std::max(tEntry, t), te, t1, hit)) return true;
                 it = r.iterations;
@@ -1441,6 +1506,7 @@ private:
     const GridT& mGrid;
     const MarchAccel<BuildT>& mAccel;
     AccT mAcc;
+    LazyLeaves* mLazy; ///< shared by every thread's Marcher (decode() is thread-safe)
     /// The lower node the last lookup went through (one Marcher per thread and task).
     mutable const LowerT* mLastLower = nullptr;
     mutable nanovdb::Coord mLastLowerOrigin{std::numeric_limits<int>::min()};

@@ -61,7 +61,7 @@ template <typename BuildT>
 struct AccelT final : Accel {
     const nanovdb::NanoGrid<BuildT>& grid;
     detail::MarchAccel<BuildT> a;
-    AccelT(const nanovdb::NanoGrid<BuildT>& g, bool threaded) : grid(g), a(g, threaded) {}
+    AccelT(const nanovdb::NanoGrid<BuildT>& g, bool threaded, LazyLeaves* lazy) : grid(g), a(g, threaded, lazy) {}
     size_t startBoxCount() const override { return a.startBoxes.size(); }
     bool startDepths(const Camera& cam, bool threaded, std::vector<float>& out) const override {
         if (!a.startBoxesValid) return false;
@@ -132,7 +132,7 @@ struct TracerT final : Tracer {
 
 template <typename BuildT>
 std::unique_ptr<Accel> makeAccelT(const RenderObject& o, bool threaded) {
-    return std::make_unique<AccelT<BuildT>>(*o.handle.grid<BuildT>(), threaded);
+    return std::make_unique<AccelT<BuildT>>(*o.handle.grid<BuildT>(), threaded, o.lazyLeaves.get());
 }
 
 std::unique_ptr<Accel> makeAccel(const RenderObject& o, bool threaded) {
@@ -511,7 +511,7 @@ BBoxd sceneBounds(const std::vector<RenderObject>& objects) {
     return box;
 }
 
-RenderObject prepareObject(NanoHandle handle, const SceneObject& spec) {
+RenderObject prepareObject(NanoHandle handle, const SceneObject& spec, std::shared_ptr<LazyLeaves> lazy) {
     RenderObject r;
     r.encoding = nanoEncoding(handle);
     const auto* meta = handle.gridMetaData();
@@ -523,6 +523,11 @@ RenderObject prepareObject(NanoHandle handle, const SceneObject& spec) {
     r.material = spec.material;
     r.normals = spec.normals;
     r.handle = std::move(handle);
+    if (lazy && (r.encoding != Encoding::Float || !r.handle.grid<float>() ||
+                 lazy->count() != r.handle.grid<float>()->tree().nodeCount(0)))
+        throw std::logic_error("prepareObject: lazy leaves of another grid");
+    if (lazy && r.normals.kind != NormalsSpec::Kind::Distance) lazy->completeGrid(); // the field reads every voxel
+    else r.lazyLeaves = std::move(lazy);
     if (r.normals.kind != NormalsSpec::Kind::Distance) r.normalField = buildNormalField(r.handle, r.normals);
     return r;
 }

@@ -20,6 +20,7 @@
 #include "camera.h"
 #include "normal_field.h"
 
+#include "core/lazy_leaves.h"
 #include "core/nano_handle.h"
 #include "core/shapes.h"
 #include "vdbio/scene.h"
@@ -61,14 +62,19 @@ struct RenderObject {
     NormalsSpec normals;
     std::optional<AnalyticSdf> exact; ///< analytic sources: errors are measured against it
     std::shared_ptr<const NormalField> normalField; ///< binary / gaussian estimators only
+    /// The grid's leaves, decoded as rays reach them (float grids from dmap's
+    /// direct .vdb reader; core/lazy_leaves.h), or null: the grid is complete.
+    std::shared_ptr<LazyLeaves> lazyLeaves;
 };
 
 /// Converts a built object (FloatGrid) to a render object: NanoVDB in the object's
 /// encoding (half storage renders as float), the normal field if the object asks.
 /// Needs libopenvdb (prepare_built.cpp); the other functions here do not.
 RenderObject prepareObject(const BuiltObject& built, const SceneObject& spec);
-/// Wraps a NanoVDB grid read from a .nvdb file (no copy of the grid).
-RenderObject prepareObject(NanoHandle handle, const SceneObject& spec);
+/// Wraps a NanoVDB grid read from a file (no copy of the grid). lazy: its leaves
+/// decode on first use (the direct .vdb reader's); decoded at once if the object's
+/// normal estimator reads the whole grid.
+RenderObject prepareObject(NanoHandle handle, const SceneObject& spec, std::shared_ptr<LazyLeaves> lazy = nullptr);
 
 struct Light {
     Vec3d direction{-1.0, -1.0, -1.0}; ///< the way the light travels, unit length

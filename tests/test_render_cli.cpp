@@ -80,6 +80,11 @@ TEST_CASE("dmap render --float, --samples, orthographic flags and a .vdb input")
     const auto rep = nlohmann::json::parse(rf);
     CHECK(rep["rays"] == 800);
     CHECK(rep["objects"][0]["normal_error_deg"].is_null()); // a grid file: no exact surface
+    // Its leaves decode as rays reach them: the side facing the camera only.
+    const auto& leaves = rep["objects"][0]["leaves"];
+    REQUIRE(leaves.is_object());
+    CHECK(leaves["decoded"].get<long>() > 0);
+    CHECK(leaves["decoded"].get<long>() < leaves["total"].get<long>());
     const auto d = runDmap("render " + tmp / "s.vdb" + " -o " + tmp / "d.exr --res 20x10 --debug-pixel 10,5");
     CHECK(d.status == 0);
     CHECK(d.output.find("hit ") != std::string::npos);

@@ -7,10 +7,10 @@
 
 #include "core/errors.h"
 #include "core/huge_pages.h"
+#include "core/lazy_leaves.h"
 
 #include <blosc.h>
 #include <nanovdb/NanoVDB.h>
-#include <nanovdb/util/GridStats.h>
 #include <openvdb/math/Coord.h>
 #include <openvdb/math/Mat3.h>
 #include <openvdb/math/Mat4.h>
@@ -376,6 +376,9 @@ Vec3d voxelSize(const Mat4d& m) {
 struct LeafRef {
     Coord origin;
     uint64_t record = 0; // file offset of its buffer (mask, then values); parsed again when decoding
+    // Filled by the leaf pass from the file's value mask (LeafNode::updateBBox):
+    uint8_t bboxMin[3] = {0, 0, 0}, bboxDif[3] = {0, 0, 0}; // active voxels' box, relative to origin
+    uint16_t activeCount = 0;
 };
 struct LowerRef {
     Coord origin;
@@ -413,8 +416,195 @@ Coord childOrigin(const Coord& origin, uint32_t i, int log2, int childTotal) {
     return origin + Coord(x << childTotal, y << childTotal, z << childTotal);
 }
 
+/// LeafNode::updateBBox (NanoVDB.h) and the active count, from a leaf's value
+/// mask as the file stores it: what gridStats(StatsMode::BBox) would compute
+/// from the node, without touching the node (a lazily decoded leaf is not written
+/// yet).
+void leafBBox(const uint8_t* mask, LeafRef& lf) {
+    uint64_t w[8];
+    std::memcpy(w, mask, sizeof w);
+    lf.activeCount = uint16_t(popcount(mask, 8));
+    if (!lf.activeCount) return;
+    uint64_t word64 = w[0];
+    uint32_t xmin = word64 ? 0u : 8u, xmax = xmin;
+    for (uint32_t i = 1; i < 8; ++i)
+        if (w[i]) {
+            word64 |= w[i];
+            if (xmin == 8) xmin = i;
+            xmax = i;
+        }
+    uint32_t byte = 0; // bit z: some voxel with that z is active
+    for (int b = 0; b < 8; ++b) byte |= uint32_t(word64 >> (8 * b)) & 0xFFu;
+    const uint32_t ymin = uint32_t(__builtin_ctzll(word64)) >> 3, ymax = uint32_t(63 - __builtin_clzll(word64)) >> 3;
+    const uint32_t zmin = uint32_t(__builtin_ctz(byte)), zmax = uint32_t(31 - __builtin_clz(byte));
+    lf.bboxMin[0] = uint8_t(xmin), lf.bboxMin[1] = uint8_t(ymin), lf.bboxMin[2] = uint8_t(zmin);
+    lf.bboxDif[0] = uint8_t(xmax - xmin), lf.bboxDif[1] = uint8_t(ymax - ymin), lf.bboxDif[2] = uint8_t(zmax - zmin);
+}
+
+/// What decoding a leaf needs: the file (bounded cursor) and the grid's format.
+struct LeafCodec {
+    const Cursor* file;
+    uint32_t compression;
+    bool half;
+    float background;
+    /// Leaf lf's 512 values into dst; returns its value mask (file bytes).
+    const uint8_t* values(const LeafRef& lf, float* dst) const {
+        Cursor lc(*file, lf.record); // a bounded cursor of its own (bounds checked by the scan)
+        const uint8_t* mask = lc.take(64);
+        const ValueRecord v = scanValues(lc, 512, mask, compression, half);
+        decodeValues(v, dst, 512, mask, compression, half, background, *file);
+        return mask;
+    }
+    /// The whole node, as OpenToNanoVDB::processLeafs then gridStats(BBox) write it.
+    void write(const LeafRef& lf, NLeaf* leaf) const {
+        auto* d = leaf->data();
+        const uint8_t* mask = values(lf, d->mValues);
+        d->mBBoxMin = nanovdb::Coord(lf.origin[0] + lf.bboxMin[0], lf.origin[1] + lf.bboxMin[1], lf.origin[2] + lf.bboxMin[2]);
+        for (int a = 0; a < 3; ++a) d->mBBoxDif[a] = lf.bboxDif[a];
+        d->mFlags = lf.activeCount ? 2u : 0u; // bit 2: the leaf has a bbox of active values
+        d->mMaximum = d->mMinimum = 0.f;
+        d->mStdDevi = d->mAverage = 0.f;
+        std::memcpy(static_cast<void*>(&d->mValueMask), mask, 64);
+    }
+};
+
+/// Signs of 512 leaf values (LazyLeaves::signs' layout: word x, bit y * 8 + z).
+void signMasks(const float* v, uint64_t out[8]) {
+    for (int x = 0; x < 8; ++x) {
+        uint64_t w = 0;
+        for (int y = 0; y < 8; ++y) {
+            const float* q = v + x * 64 + y * 8;
+#if defined(__SSE2__)
+            const __m128 zero = _mm_setzero_ps();
+            const uint32_t r = uint32_t(_mm_movemask_ps(_mm_cmplt_ps(_mm_loadu_ps(q), zero)) |
+                                        (_mm_movemask_ps(_mm_cmplt_ps(_mm_loadu_ps(q + 4), zero)) << 4));
+#else
+            uint32_t r = 0;
+            for (int z = 0; z < 8; ++z) r |= uint32_t(q[z] < 0.0f) << z;
+#endif
+            w |= uint64_t(r) << (8 * y);
+        }
+        out[x] = w;
+    }
+}
+
+/// The leaves of one grid of a mapped .vdb file, decoded on first use.
+class VdbLazyLeaves final : public LazyLeaves {
+public:
+    VdbLazyLeaves(std::shared_ptr<const MappedFile> file, const std::filesystem::path& path, std::vector<LeafRef> leaves,
+                  std::vector<uint64_t> signs, uint32_t compression, bool half, float background, NLeaf* first)
+        : LazyLeaves(leaves.size(), std::move(signs), sizeof(NLeaf), first), mFile(std::move(file)), mPath(path),
+          mCursor(*mFile, mPath), mLeaves(std::move(leaves)), mCodec{&mCursor, compression, half, background} {}
+
+    std::array<int32_t, 3> origin(size_t i) const override {
+        const Coord& o = mLeaves[i].origin;
+        return {o[0], o[1], o[2]};
+    }
+
+private:
+    void fill(size_t i, void* dst) const override { mCodec.write(mLeaves[i], static_cast<NLeaf*>(dst)); }
+    std::shared_ptr<const MappedFile> mFile;
+    std::filesystem::path mPath;
+    Cursor mCursor;
+    std::vector<LeafRef> mLeaves;
+    LeafCodec mCodec;
+};
+
+/// nanovdb::gridStats(grid, StatsMode::BBox) (util/GridStats.h) from the leaves'
+/// boxes the leaf pass computed, so that leaves need not be written yet: per
+/// internal node the union of its active tiles and its children's boxes, flag 1
+/// (empty) or 2 (has a box); the root's union; the world box and the grid's flags.
+template <class LowerAt, class UpperAt>
+void bboxStats(NGrid* grid, const std::vector<LeafRef>& leaves, const std::vector<LowerRef>& lowers,
+               const std::vector<UpperRef>& uppers, const std::vector<RootEntry>& root, LowerAt lowerAt, UpperAt upperAt,
+               bool threaded) {
+    using nanovdb::CoordBBox;
+    auto grow = [](CoordBBox& b, const nanovdb::Coord& lo, const nanovdb::Coord& hi) {
+        b[0].minComponent(lo);
+        b[1].maxComponent(hi);
+    };
+    auto tiles = [&](CoordBBox& b, const auto& ref, uint32_t dim3, int log2, int childTotal) {
+        for (uint32_t n = 0; n < dim3; ++n)
+            if (bitOn(ref.valueMask, n)) {
+                const Coord o = childOrigin(ref.origin, n, log2, childTotal);
+                grow(b, nanovdb::Coord(o[0], o[1], o[2]), nanovdb::Coord(o[0], o[1], o[2]).offsetBy((1 << childTotal) - 1));
+            }
+    };
+    auto finish = [](auto* node, const CoordBBox& b) {
+        auto* d = node->data();
+        d->mBBox = b;
+        d->mFlags = b.empty() ? 1u : 2u; // (the node was zeroed)
+    };
+    auto lowerRange = [&](size_t i0, size_t i1) {
+        for (size_t i = i0; i < i1; ++i) {
+            CoordBBox b;
+            tiles(b, lowers[i], 1u << 12, 4, 3);
+            const size_t end = i + 1 < lowers.size() ? lowers[i + 1].firstLeaf : leaves.size();
+            for (size_t j = lowers[i].firstLeaf; j < end; ++j) {
+                const LeafRef& lf = leaves[j];
+                if (!lf.activeCount) continue;
+                const nanovdb::Coord lo(lf.origin[0] + lf.bboxMin[0], lf.origin[1] + lf.bboxMin[1], lf.origin[2] + lf.bboxMin[2]);
+                grow(b, lo, lo.offsetBy(lf.bboxDif[0], lf.bboxDif[1], lf.bboxDif[2]));
+            }
+            finish(lowerAt(i), b);
+        }
+    };
+    if (threaded)
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, lowers.size(), 4),
+                          [&](const tbb::blocked_range<size_t>& r) { lowerRange(r.begin(), r.end()); });
+    else
+        lowerRange(0, lowers.size());
+    std::vector<CoordBBox> upperBox(uppers.size());
+    for (size_t i = 0; i < uppers.size(); ++i) {
+        CoordBBox& b = upperBox[i];
+        tiles(b, uppers[i], 1u << 15, 5, 7);
+        const size_t end = i + 1 < uppers.size() ? uppers[i + 1].firstLower : lowers.size();
+        for (size_t j = uppers[i].firstLower; j < end; ++j) {
+            const CoordBBox& lb = lowerAt(j)->data()->mBBox;
+            grow(b, lb[0], lb[1]);
+        }
+        finish(upperAt(i), b);
+    }
+    auto* rd = grid->tree().root().data();
+    CoordBBox total;
+    for (const auto& e : root) {
+        if (e.child) {
+            grow(total, upperBox[e.upper][0], upperBox[e.upper][1]);
+        } else if (e.active) {
+            const nanovdb::Coord k(e.key[0], e.key[1], e.key[2]);
+            grow(total, k, k.offsetBy(int(NUpper::DIM) - 1));
+        }
+    }
+    rd->mBBox = total; // (an empty table: CoordBBox() too; min, max and background are set)
+    // GridStats::process(Grid).
+    auto& gd = *grid->data();
+    if (total.empty()) {
+        gd.mWorldBBox = nanovdb::BBox<nanovdb::Vec3R>();
+        gd.setBBoxOn(false);
+    } else {
+        const nanovdb::Coord mn = total[0], mx = total[1] + nanovdb::Coord(1);
+        const auto& m = grid->map();
+        auto& wb = gd.mWorldBBox;
+        wb[0] = wb[1] = m.applyMap(nanovdb::Vec3d(mn[0], mn[1], mn[2]));
+        wb.expand(m.applyMap(nanovdb::Vec3d(mn[0], mn[1], mx[2])));
+        wb.expand(m.applyMap(nanovdb::Vec3d(mn[0], mx[1], mn[2])));
+        wb.expand(m.applyMap(nanovdb::Vec3d(mx[0], mn[1], mn[2])));
+        wb.expand(m.applyMap(nanovdb::Vec3d(mx[0], mx[1], mn[2])));
+        wb.expand(m.applyMap(nanovdb::Vec3d(mx[0], mn[1], mx[2])));
+        wb.expand(m.applyMap(nanovdb::Vec3d(mn[0], mx[1], mx[2])));
+        wb.expand(m.applyMap(nanovdb::Vec3d(mx[0], mx[1], mx[2])));
+        gd.setBBoxOn(true);
+    }
+    gd.setMinMaxOn(false);
+    gd.setAverageOn(false);
+    gd.setStdDeviationOn(false);
+}
+
+/// lazy: the leaves are left unwritten and *lazyOut decodes them (see
+/// core/lazy_leaves.h); else every leaf is written here.
 NanoHandle readFloatGrid(Cursor& c, uint32_t compression, bool half, const std::string& name, const std::string& cls,
-                         const LinearMap& map, bool threaded) {
+                         const LinearMap& map, bool threaded, const std::shared_ptr<const MappedFile>& file,
+                         std::shared_ptr<LazyLeaves>* lazyOut) {
     if (c.get<int32_t>() != 1) throw Unsupported{}; // buffer count: always 1 since OpenVDB 3
     const float background = c.get<float>();
     const uint32_t numTiles = c.get<uint32_t>(), numChildren = c.get<uint32_t>();
@@ -495,7 +685,8 @@ NanoHandle readFloatGrid(Cursor& c, uint32_t compression, bool half, const std::
                       "render a smaller grid or raise DMAP_MEMORY_LIMIT_MB");
     auto buffer = nanovdb::HostBuffer::create(total);
     // First touch of fresh pages dominates the decode on this VM: huge pages cut the
-    // leaf stage of the 57 MiB sphere grid from ~55-100 ms to ~25-45 ms.
+    // leaf stage of the 57 MiB sphere grid from ~55-100 ms to ~25-45 ms. (Lazily
+    // decoded leaves go to an arena: their part of the buffer stays untouched.)
     adviseHugePages(buffer.data(), total);
     uint8_t* base = buffer.data();
     auto* grid = reinterpret_cast<NGrid*>(base);
@@ -505,20 +696,21 @@ NanoHandle readFloatGrid(Cursor& c, uint32_t compression, bool half, const std::
     auto lowerAt = [&](size_t i) { return reinterpret_cast<NLower*>(base + oLower + i * NLower::memUsage()); };
     auto leafAt = [&](size_t i) { return reinterpret_cast<NLeaf*>(base + oLeaf + i * sizeof(NLeaf)); };
 
-    // Leaves (processLeafs): all 512 values, decoded in parallel.
+    // Leaves (processLeafs): all 512 values, decoded in parallel; lazily, only
+    // their signs (from values decoded into a scratch that stays in cache).
+    const LeafCodec codec{&c, compression, half, background};
+    std::vector<uint64_t> signs(lazyOut ? leaves.size() * 8 : 0);
     auto leafRange = [&](size_t b, size_t e) {
+        alignas(16) float scratch[512];
         for (size_t i = b; i < e; ++i) {
-            const LeafRef& lf = leaves[i];
-            Cursor lc(c, lf.record); // a bounded cursor of its own (bounds checked by the scan)
-            const uint8_t* mask = lc.take(64);
-            const ValueRecord values = scanValues(lc, 512, mask, compression, half);
-            auto* d = leafAt(i)->data();
-            d->mBBoxMin = nanovdb::Coord(lf.origin[0], lf.origin[1], lf.origin[2]);
-            d->mFlags = d->mBBoxDif[2] = d->mBBoxDif[1] = d->mBBoxDif[0] = 0u;
-            d->mMaximum = d->mMinimum = 0.f;
-            d->mStdDevi = d->mAverage = 0.f;
-            std::memcpy(static_cast<void*>(&d->mValueMask), mask, 64);
-            decodeValues(values, d->mValues, 512, mask, compression, half, background, c);
+            LeafRef& lf = leaves[i];
+            leafBBox(c.base() + lf.record, lf);
+            if (lazyOut) {
+                codec.values(lf, scratch);
+                signMasks(scratch, &signs[i * 8]);
+            } else {
+                codec.write(lf, leafAt(i));
+            }
         }
     };
     // Internal nodes (processNodes): zeroed (the tile union then has no stray
@@ -582,7 +774,7 @@ NanoHandle readFloatGrid(Cursor& c, uint32_t compression, bool half, const std::
         for (const auto& l : lowers) lowerTiles += popcount(l.valueMask, lowerDim3 / 64);
         for (const auto& u : uppers) upperTiles += popcount(u.valueMask, upperDim3 / 64);
         uint64_t voxels = 0;
-        for (size_t i = 0; i < leaves.size(); ++i) voxels += leafAt(i)->data()->mValueMask.countOn();
+        for (const auto& lf : leaves) voxels += lf.activeCount;
         td->mTileCount[0] = lowerTiles;
         td->mTileCount[1] = upperTiles;
         td->mTileCount[2] = activeRootTiles;
@@ -611,7 +803,7 @@ NanoHandle readFloatGrid(Cursor& c, uint32_t compression, bool half, const std::
         else gd->mVoxelSize = vs;
         gd->mMap.set(map.matrix, map.matrix.inverse(), 1.0);
 
-        nanovdb::gridStats(*grid, nanovdb::StatsMode::BBox);
+        bboxStats(grid, leaves, lowers, uppers, root, lowerAt, upperAt, threaded);
     };
     if (threaded) {
         run();
@@ -619,11 +811,17 @@ NanoHandle readFloatGrid(Cursor& c, uint32_t compression, bool half, const std::
         tbb::task_arena one(1);
         one.execute(run);
     }
+    if (lazyOut) {
+        auto lazy = std::make_shared<VdbLazyLeaves>(file, c.path(), std::move(leaves), std::move(signs), compression, half,
+                                                    background, leafAt(0));
+        *lazyOut = std::move(lazy);
+    }
     return NanoHandle(std::move(buffer));
 }
 
-std::vector<DirectGrid> parse(const MappedFile& file, const std::filesystem::path& path, bool threaded) {
-    Cursor c(file, path);
+std::vector<DirectGrid> parse(const std::shared_ptr<const MappedFile>& file, const std::filesystem::path& path, bool threaded,
+                              bool lazy) {
+    Cursor c(*file, path);
     if (c.get<int64_t>() != kVdbMagic) throw Unsupported{}; // not a VDB file: readVdb says so
     if (c.get<uint32_t>() != kFileVersion) throw Unsupported{};
     c.get<uint32_t>(); // library major version
@@ -670,7 +868,7 @@ std::vector<DirectGrid> parse(const MappedFile& file, const std::filesystem::pat
         }
         const LinearMap map = readMap(c, c.str());
         dg.uniformVoxels = map.uniformScale;
-        dg.nano = readFloatGrid(c, compression, half, dg.name, dg.gridClass, map, threaded);
+        dg.nano = readFloatGrid(c, compression, half, dg.name, dg.gridClass, map, threaded, file, lazy ? &dg.lazy : nullptr);
         if (hasOffsets && c.pos() != size_t(endPos)) c.damaged("grid ends at byte " + std::to_string(c.pos()) + ", its descriptor says " + std::to_string(endPos));
         out.push_back(std::move(dg));
     }
@@ -730,10 +928,10 @@ float halfToFloat(uint16_t h) {
 
 } // namespace vdbformat
 
-std::optional<std::vector<DirectGrid>> readVdbDirect(const std::filesystem::path& path, bool threaded) {
-    MappedFile file(path);
+std::optional<std::vector<DirectGrid>> readVdbDirect(const std::filesystem::path& path, bool threaded, bool lazyLeaves) {
+    const auto file = std::make_shared<const MappedFile>(path);
     try {
-        return parse(file, path, threaded);
+        return parse(file, path, threaded, lazyLeaves);
     } catch (const Unsupported&) {
         return std::nullopt;
     }

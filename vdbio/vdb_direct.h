@@ -13,8 +13,15 @@
 // OpenVDB reads: same topology, all 512 values of every leaf (inactive ones too),
 // masks, tile values, index/world/node bounding boxes, active voxel count, name,
 // class, map and voxel size; no checksum (as NanoUse::Render). The byte layout
-// follows nanovdb/util/OpenToNanoVDB.h and the node bounding boxes come from
-// nanovdb::gridStats(StatsMode::BBox), as there.
+// follows nanovdb/util/OpenToNanoVDB.h; the bounding boxes and node flags are
+// what nanovdb::gridStats(StatsMode::BBox) writes, computed from the file's
+// masks (bboxStats) so that they need no written leaf.
+//
+// For the renderer the leaves can stay unwritten (lazyLeaves; files without zip or
+// blosc compression): each leaf's values
+// are decoded once into a scratch for their signs, and a leaf's node is decoded
+// again, into an arena, when a ray first reaches it (core/lazy_leaves.h). The
+// benchmark sphere's render reaches 8,049 of its 25,853 leaves.
 //
 // Handled: file format version 224 (what OpenVDB 6-10's io::File/io::Stream,
 // vdb_tool and dmap's writeVdb write), grid compression none / zip / active mask /
@@ -33,10 +40,12 @@
 // against OpenVDB).
 #pragma once
 
+#include "core/lazy_leaves.h"
 #include "core/nano_handle.h"
 
 #include <cstdint>
 #include <filesystem>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
@@ -53,6 +62,9 @@ struct DirectGrid {
     std::string gridClass; ///< as GridBase::gridClassToString(), e.g. "level set"
     bool uniformVoxels = true;       ///< the map has a uniform scale (float grids)
     std::optional<NanoHandle> nano;  ///< NanoVDB float grid; only for FloatGrids
+    /// With lazyLeaves: nano's leaves, unwritten until decoded (keeps the file
+    /// mapped). The grid is complete once lazy->completeGrid() has run.
+    std::shared_ptr<LazyLeaves> lazy;
 };
 
 /// Reads every grid of a .vdb file; FloatGrids (Tree_float_5_4_3, also with
@@ -62,7 +74,13 @@ struct DirectGrid {
 /// the path for missing, truncated or damaged files; never reads past the end of
 /// the file. Refuses (ResourceError) grids whose buffer would exceed the memory
 /// budget, before allocating.
-std::optional<std::vector<DirectGrid>> readVdbDirect(const std::filesystem::path& path, bool threaded = true);
+/// lazyLeaves: the leaves of float grids stored without zip or blosc compression
+/// are left unwritten, their signs known (core/lazy_leaves.h): the renderer
+/// decodes the leaves its rays reach (DirectGrid::lazy; null for the others). The
+/// file is still read whole (each leaf's values are decoded once for its signs),
+/// so damaged files are refused here all the same.
+std::optional<std::vector<DirectGrid>> readVdbDirect(const std::filesystem::path& path, bool threaded = true,
+                                                     bool lazyLeaves = false);
 
 /// What OpenVDB's library would compute while reading, done without it.
 namespace vdbformat {
