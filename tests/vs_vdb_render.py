@@ -7,7 +7,11 @@ two programs, pair after pair (vdb_render first in even pairs, dmap first in odd
 ones), and reports the median wall time of each and the median of the per-pair
 ratios. The same files, resolution, sample count and view as bench_render.sh.
 
-Usage: tests/vs_vdb_render.py [-n PAIRS] [--input FILE ...] DMAP_EXE
+With --idle S every run is preceded by S seconds of idle: this VM hands memory
+freed by the last process back to the host after ~2 s (free page reporting), so
+that measures both programs with cold memory, as a user's single render meets it.
+
+Usage: tests/vs_vdb_render.py [-n PAIRS] [--idle S] [--input FILE ...] DMAP_EXE
 (run from the folder of tests/bench_render.sh's files: s.vdb, c.vdb, ...)
 """
 import argparse
@@ -21,7 +25,12 @@ DMAP_VIEW = ["--eye", "1.5,1.5,2.5", "--look-at", "0,0,0", "--fov", "44.8", "--r
 VDB_RENDER_VIEW = ["-translate", "1.5,1.5,2.5", "-lookat", "0,0,0", "-res", "1920x1080"]
 
 
+IDLE = 0.0
+
+
 def wall(cmd):
+    if IDLE > 0:
+        time.sleep(IDLE)
     t0 = time.perf_counter()
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
     return time.perf_counter() - t0
@@ -31,8 +40,11 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("-n", type=int, default=10, help="pairs per input (default 10)")
     ap.add_argument("--input", nargs="+", default=["s.vdb", "c.vdb"], help="grid files (default s.vdb c.vdb)")
+    ap.add_argument("--idle", type=float, default=0.0, help="seconds of idle before every run (cold memory)")
     ap.add_argument("dmap")
     a = ap.parse_args()
+    global IDLE
+    IDLE = a.idle
     tmp = tempfile.mkdtemp(prefix="dmap_vs_")
     for f in a.input:
         peer = ["vdb_render", f, os.path.join(tmp, "vr.exr")] + VDB_RENDER_VIEW
