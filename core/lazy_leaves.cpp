@@ -42,18 +42,27 @@ LazyLeaves::~LazyLeaves() {
 }
 
 void LazyLeaves::decodeSlow(size_t i) {
-    uint8_t s = kTodo;
-    if (mState[i].compare_exchange_strong(s, kBusy, std::memory_order_acq_rel)) {
-        uint8_t* dst = mArena ? mArena + mNext.fetch_add(1, std::memory_order_relaxed) * mNodeBytes : mGridLeaves + i * mNodeBytes;
-        fill(i, dst);
-        mNode[i] = dst;
-        mState[i].store(kDone, std::memory_order_release);
-        return;
-    }
-    while (mState[i].load(std::memory_order_acquire) != kDone) { // another thread is writing it (~2 us)
+    for (;;) {
+        uint8_t s = kTodo;
+        if (mState[i].compare_exchange_strong(s, kBusy, std::memory_order_acq_rel)) {
+            uint8_t* dst = mArena ? mArena + mNext.fetch_add(1, std::memory_order_relaxed) * mNodeBytes
+                                  : mGridLeaves + i * mNodeBytes;
+            try {
+                fill(i, dst);
+            } catch (...) { // (out of memory): waiting threads take it over, this one reports it
+                mState[i].store(kTodo, std::memory_order_release);
+                throw;
+            }
+            mNode[i] = dst;
+            mState[i].store(kDone, std::memory_order_release);
+            return;
+        }
+        if (s == kDone) return;
+        while (mState[i].load(std::memory_order_acquire) == kBusy) { // another thread is writing it (~2 us)
 #if defined(__SSE2__)
-        _mm_pause();
+            _mm_pause();
 #endif
+        }
     }
 }
 

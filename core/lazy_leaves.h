@@ -22,6 +22,7 @@
 // is thread-safe and idempotent, and gives the same bytes whichever thread runs it.
 #pragma once
 
+#include <algorithm>
 #include <array>
 #include <atomic>
 #include <cstddef>

@@ -68,21 +68,12 @@ bool allFinite(const RenderImage& im) {
 
 TEST_CASE("lazy leaves: signs, origins and decoded nodes equal the eager read; the completed grid is byte-identical") {
     using namespace openvdb::io;
-    // Zip and blosc leaves are decoded at once (a second decompression would cost more than it saves).
-    for (uint32_t c : {uint32_t(COMPRESS_ZIP | COMPRESS_ACTIVE_MASK), uint32_t(COMPRESS_BLOSC)}) {
-        CAPTURE(c);
-        TmpFile f("zip.vdb");
-        writeSphere(f.path, 10.0, c, false);
-        const auto a = readVdbDirect(f.path, true, true), b = readVdbDirect(f.path);
-        REQUIRE(a.has_value());
-        REQUIRE(b.has_value());
-        CHECK(a->front().lazy == nullptr);
-        CHECK(std::memcmp(a->front().nano->data(), b->front().nano->data(), b->front().nano->size()) == 0);
-    }
-    for (uint32_t c : {uint32_t(COMPRESS_ACTIVE_MASK), uint32_t(COMPRESS_NONE)}) {
+    // Every compression (zip is kept only for a grid that is not a level set).
+    for (uint32_t c : {uint32_t(COMPRESS_ACTIVE_MASK), uint32_t(COMPRESS_NONE), uint32_t(COMPRESS_ZIP | COMPRESS_ACTIVE_MASK),
+                       uint32_t(COMPRESS_BLOSC)}) {
         CAPTURE(c);
         TmpFile f("signs.vdb");
-        writeSphere(f.path, 25.0, c);
+        writeSphere(f.path, 25.0, c, !(c & COMPRESS_ZIP));
         const auto eager = readVdbDirect(f.path);
         auto lazyRead = readVdbDirect(f.path, true, true);
         REQUIRE(eager.has_value());

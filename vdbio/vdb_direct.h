@@ -17,11 +17,11 @@
 // what nanovdb::gridStats(StatsMode::BBox) writes, computed from the file's
 // masks (bboxStats) so that they need no written leaf.
 //
-// For the renderer the leaves can stay unwritten (lazyLeaves; files without zip or
-// blosc compression): each leaf's values
+// For the renderer the leaves can stay unwritten (lazyLeaves): each leaf's values
 // are decoded once into a scratch for their signs, and a leaf's node is decoded
-// again, into an arena, when a ray first reaches it (core/lazy_leaves.h). The
-// benchmark sphere's render reaches 8,049 of its 25,853 leaves.
+// again (a zip or blosc leaf decompressed again), into an arena, when a ray first
+// reaches it (core/lazy_leaves.h). The benchmark sphere's render reaches 8,049 of
+// its 25,853 leaves.
 //
 // Handled: file format version 224 (what OpenVDB 6-10's io::File/io::Stream,
 // vdb_tool and dmap's writeVdb write), grid compression none / zip / active mask /
@@ -74,9 +74,8 @@ struct DirectGrid {
 /// the path for missing, truncated or damaged files; never reads past the end of
 /// the file. Refuses (ResourceError) grids whose buffer would exceed the memory
 /// budget, before allocating.
-/// lazyLeaves: the leaves of float grids stored without zip or blosc compression
-/// are left unwritten, their signs known (core/lazy_leaves.h): the renderer
-/// decodes the leaves its rays reach (DirectGrid::lazy; null for the others). The
+/// lazyLeaves: every float grid's leaves are left unwritten, their signs known
+/// (core/lazy_leaves.h): the renderer decodes the leaves its rays reach. The
 /// file is still read whole (each leaf's values are decoded once for its signs),
 /// so damaged files are refused here all the same.
 std::optional<std::vector<DirectGrid>> readVdbDirect(const std::filesystem::path& path, bool threaded = true,
