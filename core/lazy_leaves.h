@@ -22,15 +22,31 @@
 // is thread-safe and idempotent, and gives the same bytes whichever thread runs it.
 #pragma once
 
-#include <algorithm>
 #include <array>
 #include <atomic>
 #include <cstddef>
 #include <cstdint>
 #include <memory>
 #include <vector>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 namespace dmap {
+
+/// Bit z set where q[z] < 0 for the 8 values q[0..7] (a leaf row along z): the
+/// rows LazyLeaves::signs packs and MarchAccel's masks are built from.
+inline uint32_t negativeBits8(const float* q) {
+#if defined(__SSE2__)
+    const __m128 zero = _mm_setzero_ps();
+    return uint32_t(_mm_movemask_ps(_mm_cmplt_ps(_mm_loadu_ps(q), zero)) |
+                    (_mm_movemask_ps(_mm_cmplt_ps(_mm_loadu_ps(q + 4), zero)) << 4));
+#else
+    uint32_t r = 0;
+    for (int z = 0; z < 8; ++z) r |= uint32_t(q[z] < 0.0f) << z;
+    return r;
+#endif
+}
 
 class LazyLeaves {
 public:
@@ -62,7 +78,7 @@ public:
     /// Leaves decoded so far (for tests and the report).
     size_t decodedCount() const;
     /// Bytes of the arena in use (decoded leaves' nodes).
-    size_t arenaBytes() const { return std::min(mNext.load(), mCount) * mNodeBytes; }
+    size_t arenaBytes() const { return mNext.load() * mNodeBytes; }
 
     bool ready(size_t i) const { return mReady[i].load(std::memory_order_acquire) != 0; }
     void setReady(size_t i) { mReady[i].store(1, std::memory_order_release); }

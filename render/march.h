@@ -381,15 +381,11 @@ struct MarchAccel {
                 if (own) {
                     r = uint16_t((own[x] >> (8 * y)) & 0xFFu);
                 } else if (leaf) {
-#if defined(__SSE2__)
                     if constexpr (std::is_same_v<BuildT, float>) { // 8 compares and two sign masks
-                        const float* q = leaf->data()->mValues + (x * 64 + y * 8);
-                        const __m128 zero = _mm_setzero_ps();
-                        r = uint16_t(_mm_movemask_ps(_mm_cmplt_ps(_mm_loadu_ps(q), zero)) |
-                                     (_mm_movemask_ps(_mm_cmplt_ps(_mm_loadu_ps(q + 4), zero)) << 4));
-                    } else
-#endif
-                    for (int z = 0; z < 8; ++z) r |= uint16_t(leaf->getValue(uint32_t(x * 64 + y * 8 + z)) < 0.0f) << z;
+                        r = uint16_t(negativeBits8(leaf->data()->mValues + (x * 64 + y * 8)));
+                    } else {
+                        for (int z = 0; z < 8; ++z) r |= uint16_t(leaf->getValue(uint32_t(x * 64 + y * 8 + z)) < 0.0f) << z;
+                    }
                 } else if (tile < 0.0f) {
                     r = 0xFF;
                 }
@@ -626,12 +622,6 @@ public:
           mQuant(quantVoxels) {}
 
     const GridT& grid() const { return mGrid; }
-
-    /// Stored distance at a voxel, in voxels.
-    double value(const nanovdb::Coord& c) const {
-        const LeafT* leaf = probe(c);
-        return double(leaf ? nodeOf(leaf)->getValue(c) : mAcc.getValue(c)) * mInvVs;
-    }
 
     /// The 8 cell corners from c to c + (1,1,1), in voxels.
     void fetchCell(const nanovdb::Coord& c, double v[8]) const { fetchCell(c, probe(c), v); }

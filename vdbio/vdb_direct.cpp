@@ -472,18 +472,7 @@ struct LeafCodec {
 void signMasks(const float* v, uint64_t out[8]) {
     for (int x = 0; x < 8; ++x) {
         uint64_t w = 0;
-        for (int y = 0; y < 8; ++y) {
-            const float* q = v + x * 64 + y * 8;
-#if defined(__SSE2__)
-            const __m128 zero = _mm_setzero_ps();
-            const uint32_t r = uint32_t(_mm_movemask_ps(_mm_cmplt_ps(_mm_loadu_ps(q), zero)) |
-                                        (_mm_movemask_ps(_mm_cmplt_ps(_mm_loadu_ps(q + 4), zero)) << 4));
-#else
-            uint32_t r = 0;
-            for (int z = 0; z < 8; ++z) r |= uint32_t(q[z] < 0.0f) << z;
-#endif
-            w |= uint64_t(r) << (8 * y);
-        }
+        for (int y = 0; y < 8; ++y) w |= uint64_t(negativeBits8(v + x * 64 + y * 8)) << (8 * y);
         out[x] = w;
     }
 }
