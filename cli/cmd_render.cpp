@@ -15,6 +15,7 @@
 #include "vdbio/vdb_direct.h"
 
 #include <tbb/global_control.h>
+#include <tbb/task_scheduler_observer.h>
 
 #include <malloc.h>
 #include <unistd.h>
@@ -192,24 +193,86 @@ constexpr const char* kMallocTunables =
 /// tuneMallocInProcess(): more than a 4K render's main-thread buffers need.
 constexpr size_t kHugeHeapBytes = size_t(1) << 30;
 
+/// The pads below, kept (volatile: an allocation never used may be optimised away).
+void* volatile gHeapPad = nullptr;
+thread_local void* volatile gWorkerHeapPad = nullptr;
+
 /// kMallocTunables without restarting (a restart costs 60-100 ms of dynamic
 /// linking here): blocks up to 32 MiB from the heap, no trimming, and the main
 /// heap grown by kHugeHeapBytes of untouched memory marked for transparent huge
-/// pages, which the main thread's later allocations (image, rasters) reuse.
+/// pages, which the main thread's later allocations (grid, image, rasters) reuse.
+/// On the benchmark VM a 4 KiB page costs ~11 us on first touch, 20x a huge
+/// page's cost per byte, and a 2 MiB range that already has a 4 KiB page mapped
+/// stays at 4 KiB pages. So the heap is grown by one block (mmap disabled
+/// meanwhile), whose header is the only page it touches, before it is marked; and
+/// the rest of the huge page the heap's free top starts in is taken by a pad that
+/// is never touched, so the next allocation starts on a huge page boundary.
+/// (Before: 31 MiB blocks, each header a 4 KiB page in its own 2 MiB range, and
+/// an unaligned start: ~1100 of the benchmark sphere's 2000 faults.)
 bool tuneMallocInProcess() {
-    constexpr size_t kChunk = size_t(31) << 20; // below the mmap threshold: from the heap
     if (mallopt(M_MMAP_THRESHOLD, 32 << 20) != 1 || mallopt(M_TRIM_THRESHOLD, INT_MAX) != 1) return false;
-    std::vector<void*> chunks;
-    const uintptr_t lo = reinterpret_cast<uintptr_t>(sbrk(0));
-    for (size_t n = 0; n < kHugeHeapBytes / kChunk; ++n) {
-        void* p = std::malloc(kChunk);
-        if (!p) break;
-        chunks.push_back(p);
-    }
+    mallopt(M_MMAP_MAX, 0); // the block below from the heap, not mmap
+    void* grow = std::malloc(kHugeHeapBytes);
+    mallopt(M_MMAP_MAX, 65536); // glibc's default
+    if (!grow) return false;
+    const uintptr_t top = reinterpret_cast<uintptr_t>(grow); // where the heap's free top starts
     const uintptr_t hi = reinterpret_cast<uintptr_t>(sbrk(0));
-    for (void* p : chunks) std::free(p);
-    return adviseHugePages(reinterpret_cast<const void*>(lo), hi - lo);
+    std::free(grow);
+    const uintptr_t aligned = (top + kHugePageBytes - 1) & ~(kHugePageBytes - 1);
+    if (aligned - top >= 64) {
+        // A chunk of request n spans n + 8 rounded up to 16 bytes from its 16-byte
+        // header: n = gap - 24 ends the pad (and puts the next header) 16 bytes
+        // before the boundary. Never freed or written: its pages stay unmapped.
+        gHeapPad = std::malloc(aligned - top - 24);
+    }
+    return adviseHugePages(reinterpret_cast<const void*>(aligned), hi - aligned);
 }
+
+/// glibc's thread arenas live in mmapped heaps of this size, aligned to it
+/// (HEAP_MAX_SIZE on 64-bit: twice the largest mmap threshold).
+constexpr uintptr_t kThreadHeapBytes = uintptr_t(64) << 20;
+/// What a worker's heap is grown by at once (more than a worker of a 4K render
+/// allocates; untouched memory costs nothing).
+constexpr size_t kThreadHeapGrowBytes = size_t(24) << 20;
+
+/// Marks each TBB worker's malloc arena for huge pages as the worker joins. A
+/// worker allocates from its own arena (the EXR chunks of the bands it finishes,
+/// the acceleration build's boxes, blosc's scratch), an mmapped heap that THP in
+/// madvise mode leaves at 4 KiB pages: ~800 faults of ~11 us each on the
+/// benchmark sphere. (One arena for all threads, M_ARENA_MAX 1, was measured
+/// instead: blosc allocates per leaf, and the shared lock made the read 2x
+/// slower.) As for the main heap, the rest of the huge page its top starts in is
+/// taken by a pad never touched.
+class HugePageWorkerHeaps final : public tbb::task_scheduler_observer {
+public:
+    HugePageWorkerHeaps() : mMainLo(reinterpret_cast<uintptr_t>(sbrk(0))) { observe(true); }
+    ~HugePageWorkerHeaps() override { observe(false); }
+    void on_scheduler_entry(bool worker) override {
+        thread_local bool done = false;
+        if (!worker || done) return;
+        done = true;
+        void* probe = std::malloc(64);
+        if (!probe) return;
+        const uintptr_t a = reinterpret_cast<uintptr_t>(probe);
+        std::free(probe);
+        if (a < mMainLo) return; // the main arena's heap (sbrk): tuneMallocInProcess's
+        const uintptr_t heap = a & ~(kThreadHeapBytes - 1);
+        if (::madvise(reinterpret_cast<void*>(heap), kThreadHeapBytes, MADV_HUGEPAGE) != 0) return;
+        // A huge page needs its whole 2 MiB inside the heap's writable part, which
+        // glibc grows 128 KiB at a time: grow it once by one untouched block (not
+        // given back: tuneMallocInProcess's trim threshold), so the huge pages
+        // ahead of the allocations are whole.
+        void* volatile grow = std::malloc(kThreadHeapGrowBytes); // volatile: kept by the optimiser
+        if (!grow) return;
+        const uintptr_t top = reinterpret_cast<uintptr_t>(grow);
+        std::free(grow);
+        const uintptr_t aligned = (top + kHugePageBytes - 1) & ~(kHugePageBytes - 1);
+        if (aligned - top >= 64) gWorkerHeapPad = std::malloc(aligned - top - 24); // as tuneMallocInProcess's pad
+    }
+
+private:
+    uintptr_t mMainLo;
+};
 
 void reexecWithHugePages(int argc, char** argv) {
     if (std::getenv("GLIBC_TUNABLES")) return; // the user's choice, or already restarted
@@ -232,6 +295,7 @@ void reexecWithHugePages(int argc, char** argv) {
 
 int runRender(const RenderArgs& a) {
     const auto t0 = Clock::now();
+    HugePageWorkerHeaps workerHeaps;
     const bool debug = !a.debugPixel.empty();
     if (!debug) checkOutputPath(a.output, ".exr", "-o");
     if (!a.png.empty()) checkOutputPath(a.png, ".png", "--png");

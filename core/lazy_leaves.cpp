@@ -27,18 +27,24 @@ LazyLeaves::LazyLeaves(size_t leafCount, std::vector<uint64_t> signs, size_t nod
         mReady[i].store(0, std::memory_order_relaxed);
     }
     // Address space for every leaf, touched slot by slot: its own mapping, marked
-    // for huge pages (the decoded leaves fill it from the start, densely).
+    // for huge pages (the decoded leaves fill it from the start, densely). The
+    // arena starts on a huge page boundary: the mapping's unaligned head would be
+    // 4 KiB pages, the first ones every render touches (~11 us each on the
+    // benchmark VM, 20x a huge page's cost per byte).
     mArenaBytes = leafCount * nodeBytes;
     if (mArenaBytes) {
-        void* m = ::mmap(nullptr, mArenaBytes, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS | MAP_NORESERVE, -1, 0);
+        mMapBytes = mArenaBytes + kHugePageBytes;
+        void* m = ::mmap(nullptr, mMapBytes, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS | MAP_NORESERVE, -1, 0);
         if (m == MAP_FAILED) throw std::bad_alloc();
-        mArena = static_cast<uint8_t*>(m);
+        mMap = m;
+        const uintptr_t a = (reinterpret_cast<uintptr_t>(m) + kHugePageBytes - 1) & ~(kHugePageBytes - 1);
+        mArena = reinterpret_cast<uint8_t*>(a);
         adviseHugePages(mArena, mArenaBytes);
     }
 }
 
 LazyLeaves::~LazyLeaves() {
-    if (mArena) ::munmap(mArena, mArenaBytes);
+    if (mMap) ::munmap(mMap, mMapBytes);
 }
 
 void LazyLeaves::decodeSlow(size_t i) {
@@ -83,7 +89,8 @@ void LazyLeaves::completeGrid(bool threaded) {
         });
     else
         for (size_t i = 0; i < mCount; ++i) one(i);
-    if (mArena) ::munmap(mArena, mArenaBytes);
+    if (mMap) ::munmap(mMap, mMapBytes);
+    mMap = nullptr;
     mArena = nullptr;
 }
 

@@ -95,6 +95,8 @@ private:
     uint8_t* mGridLeaves;
     uint8_t* mArena = nullptr; ///< mCount nodes of address space; touched as slots are taken
     size_t mArenaBytes = 0;
+    void* mMap = nullptr; ///< the arena's mapping: the arena from its first huge page boundary
+    size_t mMapBytes = 0;
     std::atomic<size_t> mNext{0}; ///< next free arena slot
     std::unique_ptr<const void*[]> mNode;
     std::unique_ptr<std::atomic<uint8_t>[]> mState, mReady;
