@@ -184,8 +184,8 @@ std::string fmt(const Vec3d& v) {
 /// Huge pages for malloc; blocks up to 32 MiB (glibc's largest mmap threshold)
 /// from the heap and no trimming, so memory freed by one stage (the OpenVDB tree
 /// after its NanoVDB conversion) serves the next instead of fresh pages, which
-/// cost about 2.5 ms per MiB on first touch on the benchmark machine
-/// (docs/performance.md).
+/// cost 1.7-3 ms per MiB on first touch on the benchmark machine
+/// (core/huge_pages.h, docs/performance.md).
 constexpr const char* kMallocTunables =
     "glibc.malloc.hugetlb=1:glibc.malloc.mmap_threshold=33554432:glibc.malloc.trim_threshold=17179869184";
 

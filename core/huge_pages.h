@@ -1,6 +1,10 @@
 // huge_pages.h: marking memory for transparent huge pages (THP is in madvise mode
-// on Debian 12). On the benchmark VM the first touch of fresh 4 KiB pages costs
-// ~2.5 ms/MiB; huge pages cut that by more than half (docs/performance.md).
+// on Debian 12). On the benchmark VM a 4 KiB page costs ~11 us on first touch
+// (2.8-3.0 ms/MiB, with warm or cold memory); huge pages 0.14 ms/MiB when the
+// memory was freed moments ago, 1.7-2.0 ms/MiB once the host has taken it back
+// (docs/performance.md). A 2 MiB range that already holds one 4 KiB page stays
+// at 4 KiB pages: mark memory before its first touch, and start it on a huge page
+// boundary.
 #pragma once
 
 #include <sys/mman.h>
