@@ -119,3 +119,31 @@ TEST_CASE("dmap render refuses bad input and leaves nothing behind") {
     for (const auto& e : std::filesystem::directory_iterator(tmp.path)) (void)e, ++n;
     CHECK(n == 2); // s.json and old.exr only: no temporaries left
 }
+
+TEST_CASE("dmap render: the ways malloc is set up change no pixel") {
+    // In-process tuning with the workers' heaps marked as they join (the default),
+    // one thread (no workers), and the user's own GLIBC_TUNABLES (no in-process
+    // tuning: cmd_render.cpp's reexecWithHugePages leaves it to glibc).
+    TempDir tmp;
+    writeText(tmp / "s.json", kSphereScene);
+    REQUIRE(runDmap("convert " + tmp / "s.json" + " -o " + tmp / "s.vdb --quiet").status == 0);
+    const std::string args = " --float --aov depth,normal --res 96x64 --eye 3,4,25 --look-at 0,0,0 --fov 35 --quiet";
+    const auto a = runDmap("render " + tmp / "s.vdb" + " -o " + tmp / "a.exr" + args);
+    const auto b = runDmap("--threads 1 render " + tmp / "s.vdb" + " -o " + tmp / "b.exr" + args);
+    const auto c = dmap::test::runProgram("env GLIBC_TUNABLES=glibc.malloc.hugetlb=1 " + std::string(DMAP_EXE),
+                                          "render " + tmp / "s.vdb" + " -o " + tmp / "c.exr" + args);
+    REQUIRE_MESSAGE(a.status == 0, a.output);
+    REQUIRE_MESSAGE(b.status == 0, b.output);
+    REQUIRE_MESSAGE(c.status == 0, c.output);
+    const auto ea = dmap::readExr(tmp / "a.exr"), eb = dmap::readExr(tmp / "b.exr"), ec = dmap::readExr(tmp / "c.exr");
+    size_t hits = 0;
+    for (const auto& [name, v] : ea.channels) {
+        REQUIRE(eb.channels.count(name) == 1);
+        REQUIRE(ec.channels.count(name) == 1);
+        CHECK_MESSAGE(v == eb.channels.at(name), name);
+        CHECK_MESSAGE(v == ec.channels.at(name), name);
+        if (name == "A")
+            for (float x : v) hits += x > 0.5f;
+    }
+    CHECK(hits > 500); // the sphere covers a good part of the image
+}
