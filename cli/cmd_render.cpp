@@ -274,6 +274,12 @@ private:
     uintptr_t mMainLo;
 };
 
+/// The observer, for the whole process: workers outlive runRender, and a
+/// deactivated observer's proxy stays with the workers that last saw it (which
+/// LeakSanitizer reports). Volatile: the pointer is never read, and without it
+/// the store, the object's only root, may be optimised away.
+HugePageWorkerHeaps* volatile gWorkerHeaps = nullptr;
+
 void reexecWithHugePages(int argc, char** argv) {
     if (std::getenv("GLIBC_TUNABLES")) return; // the user's choice, or already restarted
     bool render = false, convert = false;
@@ -295,7 +301,7 @@ void reexecWithHugePages(int argc, char** argv) {
 
 int runRender(const RenderArgs& a) {
     const auto t0 = Clock::now();
-    HugePageWorkerHeaps workerHeaps;
+    if (!gWorkerHeaps) gWorkerHeaps = new HugePageWorkerHeaps;
     const bool debug = !a.debugPixel.empty();
     if (!debug) checkOutputPath(a.output, ".exr", "-o");
     if (!a.png.empty()) checkOutputPath(a.png, ".png", "--png");
