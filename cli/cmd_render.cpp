@@ -197,6 +197,23 @@ constexpr size_t kHugeHeapBytes = size_t(1) << 30;
 void* volatile gHeapPad = nullptr;
 thread_local void* volatile gWorkerHeapPad = nullptr;
 
+/// Grows the calling thread's malloc heap by one untouched block of `bytes`
+/// (malloc, then free: its header is the only page it touches), then takes the
+/// rest of the huge page the heap's free top starts in with `pad`, a block never
+/// written, so the next allocation starts on a huge page boundary. A chunk of
+/// request n spans n + 8 rounded up to 16 bytes from its 16-byte header: n = gap
+/// - 24 ends the pad (and puts the next header) 16 bytes before the boundary.
+/// Returns that boundary, or 0 if the block could not be allocated.
+uintptr_t growHeapToHugePage(size_t bytes, void* volatile& pad) {
+    void* volatile grow = std::malloc(bytes); // volatile: kept by the optimiser
+    if (!grow) return 0;
+    const uintptr_t top = reinterpret_cast<uintptr_t>(grow); // where the heap's free top starts
+    std::free(grow);
+    const uintptr_t aligned = hugePageCeil(top);
+    if (aligned - top >= 64) pad = std::malloc(aligned - top - 24);
+    return aligned;
+}
+
 /// kMallocTunables without restarting (a restart costs 60-100 ms of dynamic
 /// linking here): blocks up to 32 MiB from the heap, no trimming, and the main
 /// heap grown by kHugeHeapBytes of untouched memory marked for transparent huge
@@ -211,20 +228,11 @@ thread_local void* volatile gWorkerHeapPad = nullptr;
 /// an unaligned start: ~1100 of the benchmark sphere's 2000 faults.)
 bool tuneMallocInProcess() {
     if (mallopt(M_MMAP_THRESHOLD, 32 << 20) != 1 || mallopt(M_TRIM_THRESHOLD, INT_MAX) != 1) return false;
-    mallopt(M_MMAP_MAX, 0); // the block below from the heap, not mmap
-    void* grow = std::malloc(kHugeHeapBytes);
+    mallopt(M_MMAP_MAX, 0); // the block from the heap, not mmap
+    const uintptr_t aligned = growHeapToHugePage(kHugeHeapBytes, gHeapPad);
     mallopt(M_MMAP_MAX, 65536); // glibc's default
-    if (!grow) return false;
-    const uintptr_t top = reinterpret_cast<uintptr_t>(grow); // where the heap's free top starts
-    const uintptr_t hi = reinterpret_cast<uintptr_t>(sbrk(0));
-    std::free(grow);
-    const uintptr_t aligned = (top + kHugePageBytes - 1) & ~(kHugePageBytes - 1);
-    if (aligned - top >= 64) {
-        // A chunk of request n spans n + 8 rounded up to 16 bytes from its 16-byte
-        // header: n = gap - 24 ends the pad (and puts the next header) 16 bytes
-        // before the boundary. Never freed or written: its pages stay unmapped.
-        gHeapPad = std::malloc(aligned - top - 24);
-    }
+    if (!aligned) return false;
+    const uintptr_t hi = reinterpret_cast<uintptr_t>(sbrk(0)); // (no trimming: the freed block stays)
     return adviseHugePages(reinterpret_cast<const void*>(aligned), hi - aligned);
 }
 
@@ -259,15 +267,10 @@ public:
         const uintptr_t heap = a & ~(kThreadHeapBytes - 1);
         if (::madvise(reinterpret_cast<void*>(heap), kThreadHeapBytes, MADV_HUGEPAGE) != 0) return;
         // A huge page needs its whole 2 MiB inside the heap's writable part, which
-        // glibc grows 128 KiB at a time: grow it once by one untouched block (not
-        // given back: tuneMallocInProcess's trim threshold), so the huge pages
-        // ahead of the allocations are whole.
-        void* volatile grow = std::malloc(kThreadHeapGrowBytes); // volatile: kept by the optimiser
-        if (!grow) return;
-        const uintptr_t top = reinterpret_cast<uintptr_t>(grow);
-        std::free(grow);
-        const uintptr_t aligned = (top + kHugePageBytes - 1) & ~(kHugePageBytes - 1);
-        if (aligned - top >= 64) gWorkerHeapPad = std::malloc(aligned - top - 24); // as tuneMallocInProcess's pad
+        // glibc grows 128 KiB at a time: grow it once (not given back:
+        // tuneMallocInProcess's trim threshold), so the huge pages ahead of the
+        // allocations are whole.
+        growHeapToHugePage(kThreadHeapGrowBytes, gWorkerHeapPad);
     }
 
 private:

@@ -17,11 +17,14 @@ namespace dmap {
 /// x86-64 transparent huge page (bytes).
 constexpr uintptr_t kHugePageBytes = uintptr_t(2) << 20;
 
+/// The first huge page boundary at or above address a.
+inline uintptr_t hugePageCeil(uintptr_t a) { return (a + kHugePageBytes - 1) & ~(kHugePageBytes - 1); }
+
 /// madvise(MADV_HUGEPAGE) on the whole huge pages inside [p, p + bytes); false if
 /// there are none or the kernel refuses. Only a hint: without THP, pages stay 4 KiB.
 inline bool adviseHugePages(const void* p, size_t bytes) {
     const uintptr_t lo = reinterpret_cast<uintptr_t>(p);
-    const uintptr_t a = (lo + kHugePageBytes - 1) & ~(kHugePageBytes - 1), b = (lo + bytes) & ~(kHugePageBytes - 1);
+    const uintptr_t a = hugePageCeil(lo), b = (lo + bytes) & ~(kHugePageBytes - 1);
     return b > a && ::madvise(reinterpret_cast<void*>(a), b - a, MADV_HUGEPAGE) == 0;
 }
 

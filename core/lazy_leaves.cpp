@@ -37,8 +37,7 @@ LazyLeaves::LazyLeaves(size_t leafCount, std::vector<uint64_t> signs, size_t nod
         void* m = ::mmap(nullptr, mMapBytes, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS | MAP_NORESERVE, -1, 0);
         if (m == MAP_FAILED) throw std::bad_alloc();
         mMap = m;
-        const uintptr_t a = (reinterpret_cast<uintptr_t>(m) + kHugePageBytes - 1) & ~(kHugePageBytes - 1);
-        mArena = reinterpret_cast<uint8_t*>(a);
+        mArena = reinterpret_cast<uint8_t*>(hugePageCeil(reinterpret_cast<uintptr_t>(m)));
         adviseHugePages(mArena, mArenaBytes);
     }
 }

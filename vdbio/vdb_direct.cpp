@@ -575,13 +575,8 @@ void bboxStats(NGrid* grid, const std::vector<LeafRef>& leaves, const std::vecto
         const auto& m = grid->map();
         auto& wb = gd.mWorldBBox;
         wb[0] = wb[1] = m.applyMap(nanovdb::Vec3d(mn[0], mn[1], mn[2]));
-        wb.expand(m.applyMap(nanovdb::Vec3d(mn[0], mn[1], mx[2])));
-        wb.expand(m.applyMap(nanovdb::Vec3d(mn[0], mx[1], mn[2])));
-        wb.expand(m.applyMap(nanovdb::Vec3d(mx[0], mn[1], mn[2])));
-        wb.expand(m.applyMap(nanovdb::Vec3d(mx[0], mx[1], mn[2])));
-        wb.expand(m.applyMap(nanovdb::Vec3d(mx[0], mn[1], mx[2])));
-        wb.expand(m.applyMap(nanovdb::Vec3d(mn[0], mx[1], mx[2])));
-        wb.expand(m.applyMap(nanovdb::Vec3d(mx[0], mx[1], mx[2])));
+        for (int k = 1; k < 8; ++k) // the other 7 corners (min and max: the order does not matter)
+            wb.expand(m.applyMap(nanovdb::Vec3d((k & 4 ? mx : mn)[0], (k & 2 ? mx : mn)[1], (k & 1 ? mx : mn)[2])));
         gd.setBBoxOn(true);
     }
     gd.setMinMaxOn(false);
