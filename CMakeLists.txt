@@ -1,18 +1,25 @@
-cmake_minimum_required(VERSION 3.20)
+cmake_minimum_required(VERSION 3.24)
 project(dmap VERSION 0.1.0 LANGUAGES CXX)
 
 # dmap: sparse narrow-band distance maps (OpenVDB level sets) and their renderer.
-# Targets, one per folder, dependencies one way: core <- vdbio <- render <- cli.
+# One static library per concept (dmap_component below), dependencies one way:
+#   core/base <- core/grid, core/analytic <- core/scene          (no libopenvdb)
+#   core/levelset <- core/mesh <- core/mask                      (OpenVDB)
+#   render <- core/scene, core/grid                              (no libopenvdb)
+#   vdbio <- core/...;  cli <- everything (the dmap program)
+# docs/sources.md maps every file.
 
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 set(CMAKE_CXX_EXTENSIONS OFF)
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
 
-option(DMAP_BUILD_TESTS "Build the doctest suite" ON)
+option(DMAP_BUILD_TESTS "Build the doctest suites" ON)
 option(DMAP_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(DMAP_USE_CCACHE "Use ccache when it is installed" ON)
-option(DMAP_PGO "Optimise the renderer and the grid readers with the committed profile in pgo/ (GCC only; pgo/README.md)" ON)
 
 if(DMAP_USE_CCACHE)
   find_program(DMAP_CCACHE ccache)
@@ -21,15 +28,27 @@ if(DMAP_USE_CCACHE)
   endif()
 endif()
 
-list(APPEND CMAKE_MODULE_PATH /usr/lib/x86_64-linux-gnu/cmake/OpenVDB /usr/lib/cmake/OpenVDB)
-find_package(TBB REQUIRED)
+# Packages. OpenEXR and TBB from their CMake configs; OpenVDB from the Find module
+# it installs beside its libraries; NIfTI from cmake/FindNIFTI.cmake.
+list(APPEND CMAKE_MODULE_PATH ${PROJECT_SOURCE_DIR}/cmake)
+find_package(OpenEXR 3 CONFIG REQUIRED)
+find_package(TBB CONFIG REQUIRED)
+find_path(DMAP_OPENVDB_MODULE_DIR FindOpenVDB.cmake
+  PATH_SUFFIXES lib/${CMAKE_LIBRARY_ARCHITECTURE}/cmake/OpenVDB lib/cmake/OpenVDB lib64/cmake/OpenVDB share/OpenVDB/cmake)
+if(NOT DMAP_OPENVDB_MODULE_DIR)
+  message(FATAL_ERROR "dmap: FindOpenVDB.cmake not found; install OpenVDB (Debian: libopenvdb-dev) or set DMAP_OPENVDB_MODULE_DIR")
+endif()
+list(APPEND CMAKE_MODULE_PATH ${DMAP_OPENVDB_MODULE_DIR})
 find_package(OpenVDB REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(CLI11 REQUIRED)
-find_package(OpenEXR REQUIRED)
 find_package(PNG REQUIRED)
 find_package(OpenMesh REQUIRED)
 find_package(ZLIB REQUIRED)
+find_package(NIFTI REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(DEFLATE REQUIRED IMPORTED_TARGET libdeflate)
+pkg_check_modules(BLOSC REQUIRED IMPORTED_TARGET blosc)
 
 # Warnings and sanitizer flags live on an INTERFACE target every dmap target links.
 add_library(dmap_options INTERFACE)
@@ -40,53 +59,32 @@ if(DMAP_SANITIZE)
     -fno-sanitize-recover=undefined)
   target_link_options(dmap_options INTERFACE -fsanitize=address,undefined)
 endif()
-
-# FindOpenVDB turns BUILD_SHARED_LIBS on; dmap's own libraries are static (each
-# folder says STATIC) and the program links only the system libraries it uses, so
-# start-up does not bind symbols it never calls.
+# The program links only the shared libraries it calls.
 target_link_options(dmap_options INTERFACE -Wl,--as-needed)
 
-# Profile-guided optimisation from the committed profile (pgo/README.md): each
-# listed source of `target` gets -fprofile-use, its .gcda copied next to its
-# object file, where GCC looks. Skipped for sanitizer builds, other compilers and
-# other GCC versions than the one that wrote the profile (its format and counts
-# are GCC's own). A function changed since the training keeps its code, without
-# the profile (-Wno-coverage-mismatch, which also quiets "source locations have
-# changed" in a checkout at another path: edge counts do not depend on it);
-# untrained code is optimised as usual (-fprofile-partial-training). Edge counts
-# only (-fno-profile-values, in training too): value profiles gained nothing
-# measurable. A checkout at another path prints a few "Missing counts for called
-# function" notes for lambdas handed to TBB (GCC hashes the source path into
-# local functions' ids); the hot code's counts match (pgo/README.md).
-set(DMAP_PGO_ACTIVE OFF)
-if(DMAP_PGO AND NOT DMAP_SANITIZE AND CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND EXISTS ${CMAKE_SOURCE_DIR}/pgo/gcc-version)
-  file(READ ${CMAKE_SOURCE_DIR}/pgo/gcc-version DMAP_PGO_GCC)
-  string(STRIP "${DMAP_PGO_GCC}" DMAP_PGO_GCC)
-  if(DMAP_PGO_GCC VERSION_EQUAL CMAKE_CXX_COMPILER_VERSION)
-    set(DMAP_PGO_ACTIVE ON)
-  else()
-    message(STATUS "dmap: the profile in pgo/ is from GCC ${DMAP_PGO_GCC}, not ${CMAKE_CXX_COMPILER_VERSION}: built without it")
+# dmap_component(NAME FOLDER [SOURCES ...] [DEPENDS targets] [LINKS targets] [PRIVATE_LINKS targets])
+# A static library of FOLDER's .cpp files. Its headers are included as
+# "FOLDER/x.h" through an include folder holding FOLDER alone (a symbolic link),
+# handed on to the targets that depend on it: including a header of a folder the
+# target does not depend on is a compile error ("No such file").
+function(dmap_component name folder)
+  cmake_parse_arguments(C "" "" "SOURCES;DEPENDS;LINKS;PRIVATE_LINKS" ${ARGN})
+  if(NOT C_SOURCES)
+    file(GLOB C_SOURCES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/${folder}/*.cpp)
   endif()
-endif()
-function(dmap_pgo target)
-  if(NOT DMAP_PGO_ACTIVE)
-    return()
-  endif()
-  foreach(src ${ARGN})
-    get_filename_component(name ${src} NAME)
-    set(profile ${CMAKE_SOURCE_DIR}/pgo/${target}/${name}.gcda)
-    if(EXISTS ${profile})
-      set(copy ${CMAKE_CURRENT_BINARY_DIR}/CMakeFiles/${target}.dir/${name}.gcda)
-      configure_file(${profile} ${copy} COPYONLY)
-      set_source_files_properties(${src} PROPERTIES OBJECT_DEPENDS ${copy}
-        COMPILE_OPTIONS "-fprofile-use;-fno-profile-values;-fprofile-partial-training;-Wno-missing-profile;-Wno-coverage-mismatch")
-    endif()
-  endforeach()
+  add_library(${name} STATIC ${C_SOURCES})
+  add_library(dmap::${name} ALIAS ${name})
+  set(view ${PROJECT_BINARY_DIR}/include-views/${name})
+  get_filename_component(parent ${view}/${folder} DIRECTORY)
+  file(MAKE_DIRECTORY ${parent})
+  file(CREATE_LINK ${PROJECT_SOURCE_DIR}/${folder} ${view}/${folder} SYMBOLIC)
+  target_include_directories(${name} PUBLIC $<BUILD_INTERFACE:${view}>)
+  target_link_libraries(${name} PUBLIC dmap_options ${C_DEPENDS} ${C_LINKS} PRIVATE ${C_PRIVATE_LINKS})
 endfunction()
 
 add_subdirectory(core)
-add_subdirectory(vdbio)
 add_subdirectory(render)
+add_subdirectory(vdbio)
 add_subdirectory(cli)
 
 if(DMAP_BUILD_TESTS)

@@ -1,10 +1,10 @@
 // dmap convert: scene / mesh / mask / grid -> .vdb or .nvdb, with an error report.
-#include "commands.h"
+#include "cli/commands.h"
 
-#include "core/error_metrics.h"
-#include "core/errors.h"
-#include "core/nano.h"
-#include "vdbio/build.h"
+#include "core/levelset/error_metrics.h"
+#include "core/base/errors.h"
+#include "core/levelset/nano.h"
+#include "cli/build.h"
 #include "vdbio/vdb_file.h"
 
 #include <tbb/global_control.h>

@@ -1,7 +1,7 @@
 // dmap info: what a .vdb / .nvdb file holds, as text or JSON.
-#include "commands.h"
+#include "cli/commands.h"
 
-#include "core/errors.h"
+#include "core/base/errors.h"
 #include "vdbio/vdb_file.h"
 
 #include <nanovdb/NanoVDB.h>

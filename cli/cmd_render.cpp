@@ -3,11 +3,9 @@
 // Scene objects are built in memory (vdbio/build.h) and converted to NanoVDB for
 // the marcher (buildRenderObjects, render_openvdb.cpp); .vdb/.nvdb inputs render
 // every level-set grid (or --grid NAME), .nvdb Fp16/Fp8 grids as they are stored.
-// Shared by both programs: nothing here needs libopenvdb (commands.h).
-#include "commands.h"
+#include "cli/commands.h"
 
-#include "core/errors.h"
-#include "core/huge_pages.h"
+#include "core/base/errors.h"
 #include "render/renderer.h"
 #include "vdbio/exr_io.h"
 #include "vdbio/nvdb_file.h"
@@ -15,12 +13,9 @@
 #include "vdbio/vdb_direct.h"
 
 #include <tbb/global_control.h>
-#include <tbb/task_scheduler_observer.h>
 
-#include <malloc.h>
 #include <unistd.h>
 
-#include <climits>
 #include <cstdint>
 
 #include <algorithm>
@@ -181,130 +176,8 @@ std::string fmt(const Vec3d& v) {
 
 } // namespace
 
-/// Huge pages for malloc; blocks up to 32 MiB (glibc's largest mmap threshold)
-/// from the heap and no trimming, so memory freed by one stage (the OpenVDB tree
-/// after its NanoVDB conversion) serves the next instead of fresh pages, which
-/// cost 1.7-3 ms per MiB on first touch on the benchmark machine
-/// (core/huge_pages.h, docs/performance.md).
-constexpr const char* kMallocTunables =
-    "glibc.malloc.hugetlb=1:glibc.malloc.mmap_threshold=33554432:glibc.malloc.trim_threshold=17179869184";
-
-/// Heap grown once, untouched, and marked for transparent huge pages by
-/// tuneMallocInProcess(): more than a 4K render's main-thread buffers need.
-constexpr size_t kHugeHeapBytes = size_t(1) << 30;
-
-/// The pads below, kept (volatile: an allocation never used may be optimised away).
-void* volatile gHeapPad = nullptr;
-thread_local void* volatile gWorkerHeapPad = nullptr;
-
-/// Grows the calling thread's malloc heap by one untouched block of `bytes`
-/// (malloc, then free: its header is the only page it touches), then takes the
-/// rest of the huge page the heap's free top starts in with `pad`, a block never
-/// written, so the next allocation starts on a huge page boundary. A chunk of
-/// request n spans n + 8 rounded up to 16 bytes from its 16-byte header: n = gap
-/// - 24 ends the pad (and puts the next header) 16 bytes before the boundary.
-/// Returns that boundary, or 0 if the block could not be allocated.
-uintptr_t growHeapToHugePage(size_t bytes, void* volatile& pad) {
-    void* volatile grow = std::malloc(bytes); // volatile: kept by the optimiser
-    if (!grow) return 0;
-    const uintptr_t top = reinterpret_cast<uintptr_t>(grow); // where the heap's free top starts
-    std::free(grow);
-    const uintptr_t aligned = hugePageCeil(top);
-    if (aligned - top >= 64) pad = std::malloc(aligned - top - 24);
-    return aligned;
-}
-
-/// kMallocTunables without restarting (a restart costs 60-100 ms of dynamic
-/// linking here): blocks up to 32 MiB from the heap, no trimming, and the main
-/// heap grown by kHugeHeapBytes of untouched memory marked for transparent huge
-/// pages, which the main thread's later allocations (grid, image, rasters) reuse.
-/// On the benchmark VM a 4 KiB page costs ~11 us on first touch, 20x a huge
-/// page's cost per byte, and a 2 MiB range that already has a 4 KiB page mapped
-/// stays at 4 KiB pages. So the heap is grown by one block (mmap disabled
-/// meanwhile), whose header is the only page it touches, before it is marked; and
-/// the rest of the huge page the heap's free top starts in is taken by a pad that
-/// is never touched, so the next allocation starts on a huge page boundary.
-/// (Before: 31 MiB blocks, each header a 4 KiB page in its own 2 MiB range, and
-/// an unaligned start: ~1100 of the benchmark sphere's 2000 faults.)
-bool tuneMallocInProcess() {
-    if (mallopt(M_MMAP_THRESHOLD, 32 << 20) != 1 || mallopt(M_TRIM_THRESHOLD, INT_MAX) != 1) return false;
-    mallopt(M_MMAP_MAX, 0); // the block from the heap, not mmap
-    const uintptr_t aligned = growHeapToHugePage(kHugeHeapBytes, gHeapPad);
-    mallopt(M_MMAP_MAX, 65536); // glibc's default
-    if (!aligned) return false;
-    const uintptr_t hi = reinterpret_cast<uintptr_t>(sbrk(0)); // (no trimming: the freed block stays)
-    return adviseHugePages(reinterpret_cast<const void*>(aligned), hi - aligned);
-}
-
-/// glibc's thread arenas live in mmapped heaps of this size, aligned to it
-/// (HEAP_MAX_SIZE on 64-bit: twice the largest mmap threshold).
-constexpr uintptr_t kThreadHeapBytes = uintptr_t(64) << 20;
-/// What a worker's heap is grown by at once (more than a worker of a 4K render
-/// allocates; untouched memory costs nothing).
-constexpr size_t kThreadHeapGrowBytes = size_t(24) << 20;
-
-/// Marks each TBB worker's malloc arena for huge pages as the worker joins. A
-/// worker allocates from its own arena (the EXR chunks of the bands it finishes,
-/// the acceleration build's boxes, blosc's scratch), an mmapped heap that THP in
-/// madvise mode leaves at 4 KiB pages: ~800 faults of ~11 us each on the
-/// benchmark sphere. (One arena for all threads, M_ARENA_MAX 1, was measured
-/// instead: blosc allocates per leaf, and the shared lock made the read 2x
-/// slower.) As for the main heap, the rest of the huge page its top starts in is
-/// taken by a pad never touched.
-class HugePageWorkerHeaps final : public tbb::task_scheduler_observer {
-public:
-    HugePageWorkerHeaps() : mMainLo(reinterpret_cast<uintptr_t>(sbrk(0))) { observe(true); }
-    ~HugePageWorkerHeaps() override { observe(false); }
-    void on_scheduler_entry(bool worker) override {
-        thread_local bool done = false;
-        if (!worker || done) return;
-        done = true;
-        void* probe = std::malloc(64);
-        if (!probe) return;
-        const uintptr_t a = reinterpret_cast<uintptr_t>(probe);
-        std::free(probe);
-        if (a < mMainLo) return; // the main arena's heap (sbrk): tuneMallocInProcess's
-        const uintptr_t heap = a & ~(kThreadHeapBytes - 1);
-        if (::madvise(reinterpret_cast<void*>(heap), kThreadHeapBytes, MADV_HUGEPAGE) != 0) return;
-        // A huge page needs its whole 2 MiB inside the heap's writable part, which
-        // glibc grows 128 KiB at a time: grow it once (not given back:
-        // tuneMallocInProcess's trim threshold), so the huge pages ahead of the
-        // allocations are whole.
-        growHeapToHugePage(kThreadHeapGrowBytes, gWorkerHeapPad);
-    }
-
-private:
-    uintptr_t mMainLo;
-};
-
-/// The observer, for the whole process: workers outlive runRender, and a
-/// deactivated observer's proxy stays with the workers that last saw it (which
-/// LeakSanitizer reports). Volatile: the pointer is never read, and without it
-/// the store, the object's only root, may be optimised away.
-HugePageWorkerHeaps* volatile gWorkerHeaps = nullptr;
-
-void reexecWithHugePages(int argc, char** argv) {
-    if (std::getenv("GLIBC_TUNABLES")) return; // the user's choice, or already restarted
-    bool render = false, convert = false;
-    for (int i = 1; i < argc; ++i) {
-        render |= std::strcmp(argv[i], "render") == 0;
-        convert |= std::strcmp(argv[i], "convert") == 0;
-    }
-    if (!render && !convert) return;
-    // render allocates its big buffers in the main thread (the NanoVDB buffer asks
-    // for huge pages itself): tuning in place saves the restart (hyperfine: 788 vs
-    // 834 ms on the benchmark sphere). convert's mesh and mask engines allocate in
-    // worker threads, whose arenas only the tunables reach: restart.
-    if (render && tuneMallocInProcess()) return;
-    if (setenv("GLIBC_TUNABLES", kMallocTunables, 1) != 0) return;
-    if (!kFullProgram && !render) return; // convert: the hand-over's execv passes it on, no restart here
-    execv("/proc/self/exe", argv); // returns only on failure: carry on without
-    unsetenv("GLIBC_TUNABLES");
-}
-
 int runRender(const RenderArgs& a) {
     const auto t0 = Clock::now();
-    if (!gWorkerHeaps) gWorkerHeaps = new HugePageWorkerHeaps;
     const bool debug = !a.debugPixel.empty();
     if (!debug) checkOutputPath(a.output, ".exr", "-o");
     if (!a.png.empty()) checkOutputPath(a.png, ".png", "--png");

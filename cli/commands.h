@@ -1,16 +1,9 @@
 // commands.h: the dmap subcommands; each returns the process exit status.
-//
-// Two programs share this code (cli/CMakeLists.txt). dmap-openvdb is the complete
-// program. dmap, the one users run, does not link libopenvdb (loading it costs
-// ~67 ms at start-up): it renders .vdb files the direct reader takes and .nvdb
-// files itself, and for everything else links handover.cpp, whose definitions of
-// the functions marked "needs OpenVDB" below replace the process by dmap-openvdb
-// (same folder, same argv) before anything is written.
 #pragma once
 
 #include "render/renderer.h"
-#include "vdbio/build_options.h"
-#include "vdbio/scene.h"
+#include "cli/build_options.h"
+#include "vdbio/scene_file.h"
 #include "vdbio/vdb_direct.h"
 
 #include <nlohmann/json.hpp>
@@ -61,43 +54,24 @@ struct RenderArgs {
     InputFlags flags;
 };
 
-/// main()'s argv, which the front end hands over unchanged.
-extern char** mainArgv;
-
-/// true in dmap-openvdb; false in the front end, whose convert is always handed
-/// over (handover.cpp), so it sets GLIBC_TUNABLES for dmap-openvdb to inherit
-/// instead of restarting itself first.
-extern const bool kFullProgram;
-
 /// Seconds per stage of a command, for its report.
 using Stages = std::vector<std::pair<std::string, double>>;
 
-int runConvert(const ConvertArgs& args); ///< needs OpenVDB
+int runConvert(const ConvertArgs& args);
 int runRender(const RenderArgs& args);
-int runInfo(const InfoArgs& args); ///< needs OpenVDB
+int runInfo(const InfoArgs& args);
 
-/// render of a scene, mesh or mask input (needs OpenVDB): parses the input into
+/// render of a scene, mesh or mask input: parses the input into
 /// `scene`, builds its objects for the renderer (stage "build"), reports their
 /// warnings (unless --quiet) and adds them to `warnings`.
 std::vector<RenderObject> buildRenderObjects(const RenderArgs& args, Scene& scene, nlohmann::json& warnings,
                                              Stages& stages);
 
-/// render of a .vdb file the direct reader declines, or re-encoded (needs
-/// OpenVDB): every grid through OpenVDB's reader, described as the direct reader
+/// render of a .vdb file the direct reader declines, or re-encoded: every grid through OpenVDB's reader, described as the direct reader
 /// describes them; the float grids `take` accepts are converted to NanoVDB in
 /// `encoding` (Float, Fp16 or Fp8), their conversion time added to convertSeconds.
 std::vector<DirectGrid> readVdbWithOpenVdb(const std::filesystem::path& path, Encoding encoding,
                                            const std::function<bool(const DirectGrid&)>& take, double& convertSeconds);
-
-/// For `render` and `convert`, unless GLIBC_TUNABLES is set: glibc's malloc with
-/// transparent huge pages, heap-served blocks up to 32 MiB and no trimming. render
-/// tunes it in place (mallopt, a pre-grown heap marked MADV_HUGEPAGE); convert
-/// restarts the process once with GLIBC_TUNABLES (kMallocTunables in
-/// cmd_render.cpp; the front end only sets it, see kFullProgram); returns if
-/// neither is possible. The grid,
-/// NanoVDB buffer and image take ~43k page faults otherwise, a 1M-triangle mesh
-/// conversion 171k (8.5k with huge pages; docs/performance.md).
-void reexecWithHugePages(int argc, char** argv);
 
 /// What INPUT is, by extension; throws UserError listing the valid kinds.
 enum class InputKind { Scene, Grid, Mesh, Mask };

@@ -1,6 +1,6 @@
-#include "commands.h"
+#include "cli/commands.h"
 
-#include "core/errors.h"
+#include "core/base/errors.h"
 #include "vdbio/atomic_file.h"
 
 #include <algorithm>

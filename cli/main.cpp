@@ -1,9 +1,9 @@
-// dmap: the command-line program (both dmap and dmap-openvdb; commands.h). Parses
+// dmap: the command-line program (commands.h). Parses
 // arguments (CLI11), runs a subcommand, maps exceptions to exit codes: 0 success,
 // 1 user error, 2 internal error.
-#include "commands.h"
+#include "cli/commands.h"
 
-#include "core/errors.h"
+#include "core/base/errors.h"
 
 #include <CLI/CLI.hpp>
 #include <tbb/global_control.h>
@@ -35,11 +35,7 @@ void addBuildFlags(CLI::App* c, dmap::BuildOptions& b, std::string& encoding) {
 
 } // namespace
 
-char** dmap::cli::mainArgv = nullptr;
-
 int main(int argc, char** argv) {
-    dmap::cli::mainArgv = argv;
-    dmap::cli::reexecWithHugePages(argc, argv);
     CLI::App app{"dmap: sparse narrow-band distance maps (OpenVDB level sets) and their renderer"};
     app.set_version_flag("--version", std::string("dmap ") + DMAP_VERSION);
     app.require_subcommand(1);

@@ -1,18 +1,15 @@
-// The parts of dmap render that need libopenvdb (commands.h), in the full program
-// (dmap-openvdb) only: scene, mesh and mask inputs built as OpenVDB grids, and
-// .vdb files through OpenVDB's reader. The front end links handover.cpp instead.
-#include "commands.h"
+// The inputs of dmap render that are built or read with OpenVDB: scene, mesh and
+// mask inputs built as OpenVDB grids, and .vdb files through OpenVDB's reader.
+#include "cli/commands.h"
 
-#include "core/errors.h"
-#include "core/nano.h"
-#include "vdbio/build.h"
+#include "core/base/errors.h"
+#include "core/levelset/nano.h"
+#include "cli/build.h"
 #include "vdbio/vdb_file.h"
 
 #include <chrono>
 
 namespace dmap::cli {
-
-const bool kFullProgram = true;
 
 std::vector<RenderObject> buildRenderObjects(const RenderArgs& a, Scene& scene, nlohmann::json& warnings,
                                              Stages& stages) {

@@ -1,7 +1,10 @@
-# dmap::core: analytic SDFs, narrow-band sampling, mesh distances, surface nets,
-# encodings, error metrics. Every .cpp in this folder belongs to it.
-file(GLOB DMAP_CORE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
-add_library(dmap_core STATIC ${DMAP_CORE_SOURCES})
-add_library(dmap::core ALIAS dmap_core)
-target_include_directories(dmap_core PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(dmap_core PUBLIC OpenVDB::openvdb TBB::tbb dmap_options ZLIB::ZLIB)
+# core/: algorithms on in-memory data, no file formats; one library per concept.
+# base, grid, analytic and scene use NanoVDB and OpenVDB's header-only math but
+# not libopenvdb (checked by the dmap_openvdb_free link below).
+dmap_component(dmap_base core/base LINKS TBB::tbb PRIVATE_LINKS Imath::Imath)
+dmap_component(dmap_grid core/grid DEPENDS dmap_base)
+dmap_component(dmap_analytic core/analytic DEPENDS dmap_base)
+dmap_component(dmap_scene core/scene DEPENDS dmap_analytic dmap_grid)
+dmap_component(dmap_levelset core/levelset DEPENDS dmap_analytic dmap_grid LINKS OpenVDB::openvdb)
+dmap_component(dmap_mesh core/mesh DEPENDS dmap_levelset)
+dmap_component(dmap_mask core/mask DEPENDS dmap_mesh)

@@ -1,7 +1,12 @@
-# dmap::render: camera, ray marcher with empty-space leaping, shading, compositing,
-# AOVs (issue 3). Every .cpp in this folder belongs to it.
-file(GLOB DMAP_RENDER_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
-add_library(dmap_render STATIC ${DMAP_RENDER_SOURCES})
-add_library(dmap::render ALIAS dmap_render)
-target_link_libraries(dmap_render PUBLIC dmap_vdbio dmap_core TBB::tbb)
-dmap_pgo(dmap_render ${DMAP_RENDER_SOURCES})
+# render/: camera, ray marcher with empty-space leaping, shading, compositing,
+# AOVs. NanoVDB grids only: it does not link libopenvdb and includes nothing from
+# vdbio/ (finished bands of the image leave through RenderSettings::halfBands).
+dmap_component(dmap_render render DEPENDS dmap_scene dmap_grid dmap_analytic dmap_base)
+
+# Every object of the OpenVDB-free libraries linked into a program without
+# libopenvdb: one of them that uses libopenvdb fails this link.
+add_executable(dmap_openvdb_free ${PROJECT_SOURCE_DIR}/cmake/openvdb_free_main.cpp
+  $<TARGET_OBJECTS:dmap_render> $<TARGET_OBJECTS:dmap_scene> $<TARGET_OBJECTS:dmap_grid>
+  $<TARGET_OBJECTS:dmap_analytic> $<TARGET_OBJECTS:dmap_base>)
+target_link_libraries(dmap_openvdb_free PRIVATE dmap_options TBB::tbb Imath::Imath)
+target_link_options(dmap_openvdb_free PRIVATE -Wl,--no-undefined)

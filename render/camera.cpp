@@ -1,6 +1,6 @@
-#include "camera.h"
+#include "render/camera.h"
 
-#include "core/errors.h"
+#include "core/base/errors.h"
 
 #include <algorithm>
 #include <cmath>

@@ -8,8 +8,8 @@
 // origin (1e5 world units and more) keep sub-voxel precision.
 #pragma once
 
-#include "core/shapes.h"
-#include "vdbio/scene.h"
+#include "core/analytic/shapes.h"
+#include "core/scene/scene.h"
 
 namespace dmap {
 

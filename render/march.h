@@ -42,8 +42,9 @@
 // ready (Marcher::ready, probe) and reads values through nodeOf / nodeAt.
 #pragma once
 
-#include "core/lazy_leaves.h"
-#include "core/shapes.h"
+#include "core/grid/lazy_leaves.h"
+#include "core/grid/nanovdb_layout.h"
+#include "core/analytic/shapes.h"
 
 #include <nanovdb/NanoVDB.h>
 

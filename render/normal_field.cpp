@@ -1,8 +1,8 @@
-#include "normal_field.h"
+#include "render/normal_field.h"
 
-#include "march.h"
+#include "render/march.h"
 
-#include "core/errors.h"
+#include "core/base/errors.h"
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>

@@ -10,9 +10,9 @@
 // voxels; outside it the mask is 0. Built only for objects that ask for it.
 #pragma once
 
-#include "core/nano_handle.h"
-#include "core/shapes.h"
-#include "vdbio/scene.h"
+#include "core/grid/nano_handle.h"
+#include "core/analytic/shapes.h"
+#include "core/scene/scene.h"
 
 #include <array>
 #include <memory>

@@ -1,10 +1,10 @@
-#include "renderer.h"
+#include "render/renderer.h"
 
-#include "march.h"
-#include "start_depth.h"
+#include "render/march.h"
+#include "render/start_depth.h"
 
-#include "core/errors.h"
-#include "vdbio/exr_io.h"
+#include "core/base/errors.h"
+#include "core/base/half.h"
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>

@@ -17,13 +17,13 @@
 // images and reports.
 #pragma once
 
-#include "camera.h"
-#include "normal_field.h"
+#include "render/camera.h"
+#include "render/normal_field.h"
 
-#include "core/lazy_leaves.h"
-#include "core/nano_handle.h"
-#include "core/shapes.h"
-#include "vdbio/scene.h"
+#include "core/grid/lazy_leaves.h"
+#include "core/grid/nano_handle.h"
+#include "core/analytic/shapes.h"
+#include "core/scene/scene.h"
 
 #include <cstdint>
 #include <functional>
@@ -50,8 +50,6 @@ constexpr double kFallbackAcceptTolerance = 0.02;
 /// The trilinear zero crossing is refined until the bracket is this small (voxels).
 constexpr double kRootToleranceVoxels = 1e-6;
 
-struct BuiltObject; // vdbio/build.h
-
 /// One object ready to render: its NanoVDB grid plus how to shade it.
 struct RenderObject {
     std::string name;
@@ -67,10 +65,6 @@ struct RenderObject {
     std::shared_ptr<LazyLeaves> lazyLeaves;
 };
 
-/// Converts a built object (FloatGrid) to a render object: NanoVDB in the object's
-/// encoding (half storage renders as float), the normal field if the object asks.
-/// Needs libopenvdb (prepare_built.cpp); the other functions here do not.
-RenderObject prepareObject(const BuiltObject& built, const SceneObject& spec);
 /// Wraps a NanoVDB grid read from a file (no copy of the grid). lazy: its leaves
 /// decode on first use (the direct .vdb reader's); decoded at once if the object's
 /// normal estimator reads the whole grid.

@@ -1,4 +1,4 @@
-#include "start_depth.h"
+#include "render/start_depth.h"
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>

@@ -18,7 +18,7 @@
 // empty-space traversal in front of the surface and starts next to it.
 #pragma once
 
-#include "camera.h"
+#include "render/camera.h"
 
 #include <functional>
 #include <vector>

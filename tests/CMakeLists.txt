@@ -1,18 +1,37 @@
-# doctest suite: every tests/test_*.cpp joins one executable, run through ctest.
+# doctest suites: every tests/test_*.cpp joins one executable; ctest runs each
+# file as its own test, labelled
+#   unit: in-process tests of the libraries (ctest -L unit: seconds),
+#   cli:  tests that run the dmap program (process, files, exit statuses).
 # Tests find the dmap program and data through these definitions.
 file(GLOB DMAP_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test_*.cpp)
 add_executable(dmap_tests ${DMAP_TEST_SOURCES})
-target_link_libraries(dmap_tests PRIVATE dmap_render dmap_vdbio dmap_core)
+target_include_directories(dmap_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(dmap_tests PRIVATE dmap_cli)
 target_compile_definitions(dmap_tests PRIVATE
-  DMAP_EXE="$<TARGET_FILE:dmap>" DMAP_FULL_EXE="$<TARGET_FILE:dmap-openvdb>" DMAP_TESTS_DIR="${CMAKE_CURRENT_SOURCE_DIR}"
+  DMAP_EXE="$<TARGET_FILE:dmap>" DMAP_TESTS_DIR="${CMAKE_CURRENT_SOURCE_DIR}"
   DMAP_SCENES_DIR="${PROJECT_SOURCE_DIR}/scenes")
-# DMAP_EXE is the front end, which hands convert, info and scene renders to
-# dmap-openvdb: the CLI tests exercise both programs.
-add_dependencies(dmap_tests dmap dmap-openvdb)
-add_test(NAME unit COMMAND dmap_tests WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
-# Python checks with Debian's independent readers live beside the unit tests.
+add_dependencies(dmap_tests dmap)
+
+set(DMAP_CLI_TEST_FILES test_cli_convert test_mesh_cli test_program test_render_cli)
+foreach(src ${DMAP_TEST_SOURCES})
+  get_filename_component(name ${src} NAME_WE)
+  if(name STREQUAL "test_main")
+    continue()
+  endif()
+  string(REPLACE "test_" "" short ${name})
+  set(label unit)
+  if(name IN_LIST DMAP_CLI_TEST_FILES)
+    set(label cli)
+  endif()
+  add_test(NAME ${label}.${short} COMMAND dmap_tests --source-file=*/${name}.cpp
+    WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+  set_tests_properties(${label}.${short} PROPERTIES LABELS ${label})
+endforeach()
+
+# Python checks with Debian's independent readers.
 file(GLOB DMAP_PY_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/check_*.py)
 foreach(py ${DMAP_PY_TESTS})
   get_filename_component(name ${py} NAME_WE)
-  add_test(NAME ${name} COMMAND /usr/bin/python3 ${py} $<TARGET_FILE:dmap> ${CMAKE_CURRENT_BINARY_DIR}/${name})
+  add_test(NAME cli.${name} COMMAND /usr/bin/python3 ${py} $<TARGET_FILE:dmap> ${CMAKE_CURRENT_BINARY_DIR}/${name})
+  set_tests_properties(cli.${name} PROPERTIES LABELS cli)
 endforeach()

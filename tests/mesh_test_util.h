@@ -1,8 +1,8 @@
 // mesh_test_util.h: triangle meshes for the mesh tests (test_mesh.cpp, test_mesh_band.cpp).
 #pragma once
 
-#include "core/mesh_sdf.h"
-#include "core/shapes.h"
+#include "core/mesh/mesh_sdf.h"
+#include "core/analytic/shapes.h"
 
 namespace dmap::test {
 

@@ -1,10 +1,10 @@
 // Encodings: measured errors lie within the documented bounds, and are not zero
 // where the encoding is lossy (so the measurement itself is exercised).
-#include "core/encoding.h"
-#include "core/error_metrics.h"
-#include "core/errors.h"
-#include "core/nano.h"
-#include "core/narrowband.h"
+#include "core/grid/encoding.h"
+#include "core/levelset/error_metrics.h"
+#include "core/base/errors.h"
+#include "core/levelset/nano.h"
+#include "core/levelset/narrowband.h"
 
 #include <doctest/doctest.h>
 

@@ -2,8 +2,8 @@
 // origins and leaf nodes against its eager read, the completed grid byte for byte,
 // and renders from a lazy grid whose own leaf array is poisoned with NaN (so any
 // read the marcher made there would show) against renders of the eager grid.
-#include "core/narrowband.h"
-#include "core/shapes.h"
+#include "core/levelset/narrowband.h"
+#include "core/analytic/shapes.h"
 #include "render/renderer.h"
 #include "vdbio/vdb_direct.h"
 #include "vdbio/vdb_file.h"

@@ -2,12 +2,12 @@
 // gzip, detached), raw; labels; stiff cases; accuracy of cesn against the paper and the
 // baselines on voxelized spheres. `dmap_tests -tc="mask accuracy table" --no-skip` prints
 // the table of docs/accuracy.md.
-#include "core/errors.h"
-#include "core/mask_baselines.h"
-#include "core/mesh_sdf.h"
-#include "core/nano.h"
-#include "core/surface_nets.h"
-#include "vdbio/build.h"
+#include "core/base/errors.h"
+#include "core/mask/mask_baselines.h"
+#include "core/mesh/mesh_sdf.h"
+#include "core/levelset/nano.h"
+#include "core/mask/surface_nets.h"
+#include "cli/build.h"
 #include "vdbio/mask_io.h"
 #include "render/camera.h"
 #include "render/renderer.h"

@@ -1,9 +1,9 @@
 // Meshes -> narrow bands (core/mesh_sdf.h), BVH distances and winding numbers
 // (core/mesh_bvh.h), against the analytic shapes of core/shapes.h.
-#include "core/mesh_bvh.h"
-#include "core/mesh_error.h"
-#include "core/mesh_sdf.h"
-#include "core/shapes.h"
+#include "core/mesh/mesh_bvh.h"
+#include "core/mesh/mesh_error.h"
+#include "core/mesh/mesh_sdf.h"
+#include "core/analytic/shapes.h"
 #include "vdbio/mesh_io.h"
 #include "mesh_test_util.h"
 

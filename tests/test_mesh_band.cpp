@@ -2,10 +2,10 @@
 // independent brute-force distance, the active set exactly |d| < band, and the
 // ray-crossing sign on lattice-aligned meshes (lines through edges and vertices),
 // unions, inward-oriented meshes, and everywhere beyond the band.
-#include "core/mesh_band.h"
-#include "core/mesh_bvh.h"
-#include "core/mesh_sdf.h"
-#include "core/shapes.h"
+#include "core/mesh/mesh_band.h"
+#include "core/mesh/mesh_bvh.h"
+#include "core/mesh/mesh_sdf.h"
+#include "core/analytic/shapes.h"
 #include "mesh_test_util.h"
 
 #include <doctest/doctest.h>

@@ -1,8 +1,8 @@
 // Narrow-band sampling: exact values, complete band, inside/outside anywhere,
 // determinism, cost that grows with area, stiff and extreme cases.
-#include "core/errors.h"
-#include "core/error_metrics.h"
-#include "core/narrowband.h"
+#include "core/base/errors.h"
+#include "core/levelset/error_metrics.h"
+#include "core/levelset/narrowband.h"
 
 #include <doctest/doctest.h>
 

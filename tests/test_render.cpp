@@ -2,8 +2,8 @@
 // encodings, determinism across thread counts, transparency, every pixel finite.
 #include "render/renderer.h"
 
-#include "core/errors.h"
-#include "vdbio/build.h"
+#include "core/base/errors.h"
+#include "cli/build.h"
 
 #include <Imath/half.h>
 #include <doctest/doctest.h>

@@ -120,10 +120,8 @@ TEST_CASE("dmap render refuses bad input and leaves nothing behind") {
     CHECK(n == 2); // s.json and old.exr only: no temporaries left
 }
 
-TEST_CASE("dmap render: the ways malloc is set up change no pixel") {
-    // In-process tuning with the workers' heaps marked as they join (the default),
-    // one thread (no workers), and the user's own GLIBC_TUNABLES (no in-process
-    // tuning: cmd_render.cpp's reexecWithHugePages leaves it to glibc).
+TEST_CASE("dmap render: thread count and malloc tunables change no pixel") {
+    // All cores, one thread (no workers), and glibc's malloc with huge pages.
     TempDir tmp;
     writeText(tmp / "s.json", kSphereScene);
     REQUIRE(runDmap("convert " + tmp / "s.json" + " -o " + tmp / "s.vdb --quiet").status == 0);

@@ -1,11 +1,11 @@
 // Marcher internals: the per-node slot distances against brute force, and the
 // accelerated march (slot leaps, cell masks, distance steps) against a plain
 // dense walk of the trilinear field along random rays, for float and fp8 grids.
-#include "core/nano.h"
+#include "core/levelset/nano.h"
 #include "render/march.h"
 #include "render/renderer.h"
 
-#include "vdbio/build.h"
+#include "cli/build.h"
 
 #include <doctest/doctest.h>
 

@@ -1,8 +1,8 @@
 // Normal estimators (paper Figure 5) and irregularity detection (paper section 4).
 #include "render/renderer.h"
 
-#include "vdbio/build.h"
-#include "vdbio/scene.h"
+#include "cli/build.h"
+#include "vdbio/scene_file.h"
 
 #include <doctest/doctest.h>
 

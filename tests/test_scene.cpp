@@ -1,6 +1,6 @@
 // Scene parsing: defaults, every source, and errors that name key, place and range.
-#include "core/errors.h"
-#include "vdbio/scene.h"
+#include "core/base/errors.h"
+#include "vdbio/scene_file.h"
 
 #include <doctest/doctest.h>
 

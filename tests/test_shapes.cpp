@@ -1,6 +1,6 @@
 // Analytic SDFs: exact distances at known points, gradients, validation.
-#include "core/errors.h"
-#include "core/shapes.h"
+#include "core/base/errors.h"
+#include "core/analytic/shapes.h"
 
 #include <doctest/doctest.h>
 

@@ -1,9 +1,9 @@
 // Surface nets: all 256 cube configurations give closed, edge-manifold, outward meshes that
 // separate the voxel centres exactly as the mask; constraints; thin structures; 1 vs N
 // threads; accuracy on voxelized spheres against the paper's relaxation and the baselines.
-#include "core/errors.h"
-#include "core/mask_baselines.h"
-#include "core/surface_nets.h"
+#include "core/base/errors.h"
+#include "core/mask/mask_baselines.h"
+#include "core/mask/surface_nets.h"
 
 #include <doctest/doctest.h>
 

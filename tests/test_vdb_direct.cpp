@@ -2,10 +2,10 @@
 // compression, half storage, tiles at every level, several grids, linear maps;
 // truncated files refused; unsupported layouts fall back (nullopt).
 #include "cli_util.h"
-#include "core/errors.h"
-#include "core/nano.h"
-#include "core/narrowband.h"
-#include "core/shapes.h"
+#include "core/base/errors.h"
+#include "core/levelset/nano.h"
+#include "core/levelset/narrowband.h"
+#include "core/analytic/shapes.h"
 #include "vdbio/vdb_direct.h"
 #include "vdbio/vdb_file.h"
 

@@ -1,6 +1,6 @@
-#include "atomic_file.h"
+#include "vdbio/atomic_file.h"
 
-#include "core/errors.h"
+#include "core/base/errors.h"
 
 #include <atomic>
 #include <system_error>

@@ -1,8 +1,9 @@
-#include "exr_io.h"
+#include "vdbio/exr_io.h"
 
-#include "atomic_file.h"
+#include "vdbio/atomic_file.h"
 
-#include "core/errors.h"
+#include "core/base/errors.h"
+#include "core/base/half.h"
 
 #include <ImfChannelList.h>
 #include <ImfFloatAttribute.h>
@@ -44,31 +45,6 @@ constexpr int kZipLevel = 1;
 /// Lines converted to half and handed to OpenEXR per call: 8 of its 16-line ZIP
 /// blocks, enough for its threads, 2 MB of buffers for a 1920-wide RGBA image.
 constexpr int kExrChunkLines = 128;
-#if defined(__x86_64__)
-__attribute__((target("f16c"))) void floatsToHalfF16c(const float* s, size_t stride, uint16_t* d, size_t n) {
-    size_t i = 0;
-    for (; i + 4 <= n; i += 4, s += 4 * stride) {
-        const __m128 v = _mm_set_ps(s[3 * stride], s[2 * stride], s[stride], s[0]);
-        _mm_storel_epi64(reinterpret_cast<__m128i*>(d + i), _mm_cvtps_ph(v, _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC));
-    }
-    for (; i < n; ++i, s += stride) d[i] = _cvtss_sh(*s, _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC);
-}
-#endif
-
-} // namespace
-
-void floatsToHalf(const float* src, size_t stride, uint16_t* dst, size_t n) {
-#if defined(__x86_64__)
-    static const bool f16c = __builtin_cpu_supports("f16c");
-    if (f16c) {
-        floatsToHalfF16c(src, stride, dst, n);
-        return;
-    }
-#endif
-    for (size_t i = 0; i < n; ++i) dst[i] = Imath::half(src[i * stride]).bits();
-}
-
-namespace {
 
 constexpr int kZipLines = kExrZipLines;
 /// libdeflate level for ZIP chunks: level 2 compresses the benchmark render 2x

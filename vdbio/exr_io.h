@@ -9,6 +9,8 @@
 // ZIPS go through the OpenEXR library.
 #pragma once
 
+#include "core/base/half.h"
+
 #include <cstddef>
 #include <cstdint>
 #include <filesystem>
@@ -81,11 +83,6 @@ struct ExrContents {
     std::map<std::string, float> floats;
     std::map<std::string, int> ints;
 };
-
-/// Half bits of n floats `stride` apart, rounded to nearest even: Imath::half's
-/// conversion, with the F16C instruction Imath itself uses when built for it
-/// where the CPU has one (checked at run time), 4 values per instruction.
-void floatsToHalf(const float* src, size_t stride, uint16_t* dst, size_t n);
 
 /// Reads every channel and the string/float/int attributes (UserError on failure).
 ExrContents readExr(const std::filesystem::path& path);

@@ -1,6 +1,6 @@
-#include "mask_io.h"
+#include "vdbio/mask_io.h"
 
-#include "core/errors.h"
+#include "core/base/errors.h"
 
 #include <nifti1_io.h>
 #include <zlib.h>

@@ -11,9 +11,9 @@
 // anything is allocated. Every failure is a UserError naming the file and the problem.
 #pragma once
 
-#include "scene.h"
+#include "vdbio/scene_file.h"
 
-#include "core/shapes.h"
+#include "core/analytic/shapes.h"
 
 #include <array>
 #include <filesystem>

@@ -1,6 +1,6 @@
-#include "mesh_io.h"
+#include "vdbio/mesh_io.h"
 
-#include "core/errors.h"
+#include "core/base/errors.h"
 
 #include <OpenMesh/Core/IO/MeshIO.hh>
 #include <OpenMesh/Core/Mesh/PolyMesh_ArrayKernelT.hh>

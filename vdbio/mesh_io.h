@@ -11,7 +11,7 @@
 // STL whose triangle count disagrees with its size, no faces, non-finite coordinates.
 #pragma once
 
-#include "core/mesh_sdf.h"
+#include "core/mesh/mesh_sdf.h"
 
 #include <cstdint>
 #include <filesystem>

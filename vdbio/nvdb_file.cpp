@@ -1,7 +1,7 @@
-#include "nvdb_file.h"
+#include "vdbio/nvdb_file.h"
 
-#include "atomic_file.h"
-#include "core/errors.h"
+#include "vdbio/atomic_file.h"
+#include "core/base/errors.h"
 
 #include <nanovdb/util/IO.h>
 

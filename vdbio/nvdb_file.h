@@ -6,7 +6,7 @@
 // front-end program (cli/) reads these without libopenvdb. .vdb files: vdb_file.h.
 #pragma once
 
-#include "core/nano_handle.h"
+#include "core/grid/nano_handle.h"
 
 #include <filesystem>
 #include <vector>

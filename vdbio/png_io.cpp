@@ -1,8 +1,8 @@
-#include "png_io.h"
+#include "vdbio/png_io.h"
 
-#include "atomic_file.h"
+#include "vdbio/atomic_file.h"
 
-#include "core/errors.h"
+#include "core/base/errors.h"
 
 #include <png.h>
 

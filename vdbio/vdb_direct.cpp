@@ -3,11 +3,12 @@
 // (readCompressedValues: per-node metadata byte, inactive values, selection
 // mask, zip/blosc chunks with a signed size prefix), tree/RootNode.h,
 // InternalNode.h, LeafNode.h (readTopology/readBuffers) and math/Maps.h.
-#include "vdb_direct.h"
+#include "vdbio/vdb_direct.h"
 
-#include "core/errors.h"
-#include "core/huge_pages.h"
-#include "core/lazy_leaves.h"
+#include "core/base/errors.h"
+#include "core/base/huge_pages.h"
+#include "core/grid/lazy_leaves.h"
+#include "core/grid/nanovdb_layout.h"
 
 #include <blosc.h>
 #include <nanovdb/NanoVDB.h>

@@ -40,8 +40,8 @@
 // against OpenVDB).
 #pragma once
 
-#include "core/lazy_leaves.h"
-#include "core/nano_handle.h"
+#include "core/grid/lazy_leaves.h"
+#include "core/grid/nano_handle.h"
 
 #include <cstdint>
 #include <filesystem>

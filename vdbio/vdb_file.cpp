@@ -1,7 +1,7 @@
-#include "vdb_file.h"
+#include "vdbio/vdb_file.h"
 
-#include "atomic_file.h"
-#include "core/errors.h"
+#include "vdbio/atomic_file.h"
+#include "core/base/errors.h"
 
 #include <openvdb/io/File.h>
 #include <openvdb/io/Stream.h>

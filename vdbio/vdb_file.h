@@ -7,9 +7,9 @@
 // dmap:max_error).
 #pragma once
 
-#include "nvdb_file.h"
+#include "vdbio/nvdb_file.h"
 
-#include "core/nano.h"
+#include "core/levelset/nano.h"
 
 #include <openvdb/openvdb.h>
 

@@ -1,0 +1,105 @@
+#include "cli/build.h"
+
+#include "vdbio/vdb_file.h"
+
+#include "core/base/errors.h"
+#include "core/levelset/narrowband.h"
+
+#include <chrono>
+#include <sstream>
+
+namespace dmap {
+namespace {
+
+double secondsSince(std::chrono::steady_clock::time_point t0) {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+BuiltObject baseObject(const SceneObject& o, const BuildOptions& opt) {
+    BuiltObject b;
+    b.name = o.name;
+    b.halfWidth = opt.halfWidth ? *opt.halfWidth : o.halfWidth;
+    b.encoding = opt.encoding ? *opt.encoding : o.encoding;
+    return b;
+}
+
+BuiltObject buildAnalytic(const SceneObject& o, const ShapeParams& shape, const BuildOptions& opt) {
+    const auto t0 = std::chrono::steady_clock::now();
+    BuiltObject b = baseObject(o, opt);
+    b.exact.emplace(shape);
+    b.voxelSize = resolveVoxelSize(o, opt, b.exact->bounds());
+    b.sourceDescription = b.exact->describe();
+    BandStats st;
+    b.grid = sampleNarrowBand(*b.exact, b.voxelSize, b.halfWidth, opt.threaded, &st,
+                              b.encoding == Encoding::Half);
+    if (b.encoding == Encoding::Float || b.encoding == Encoding::Half) {
+        // The sampler compared every stored active value with the exact distance.
+        b.extra["error"] = {{"max_abs_voxels", st.maxErrorVoxels},
+                            {"mean_abs_voxels", st.meanErrorVoxels},
+                            {"samples", st.activeVoxels}};
+    }
+    b.grid->setName(b.name);
+    if (st.insideVoxels == 0) {
+        std::ostringstream s;
+        s << "object \"" << b.name << "\" (" << b.sourceDescription
+          << ") contains no voxel centre at voxel size " << b.voxelSize
+          << ", so its grid is empty; use a voxel size smaller than the shape";
+        b.warnings.push_back(s.str());
+    }
+    b.stages.emplace_back("distance", secondsSince(t0));
+    b.seconds = secondsSince(t0);
+    return b;
+}
+
+BuiltObject buildFromVdb(const SceneObject& o, const VdbSource& src, const BuildOptions& opt) {
+    const auto t0 = std::chrono::steady_clock::now();
+    BuiltObject b = baseObject(o, opt);
+    openvdb::FloatGrid::Ptr found;
+    for (const auto& g : readVdb(src.path)) {
+        auto fg = openvdb::gridPtrCast<openvdb::FloatGrid>(g);
+        if (!fg) continue;
+        if (src.grid.empty() ? fg->getGridClass() == openvdb::GRID_LEVEL_SET : fg->getName() == src.grid) {
+            found = fg;
+            break;
+        }
+    }
+    if (!found) {
+        std::string names;
+        for (const auto& g : readVdb(src.path)) names += (names.empty() ? "" : ", ") + g->getName() + " (" + g->valueType() + ")";
+        throw UserError(src.path.string() + ": no " +
+                        (src.grid.empty() ? std::string("float level-set grid") : "float grid named \"" + src.grid + "\"") +
+                        "; grids in the file: " + (names.empty() ? "none" : names));
+    }
+    if (!found->hasUniformVoxels())
+        throw UserError(src.path.string() + ": grid \"" + found->getName() + "\" has non-uniform voxels; dmap needs uniform voxels");
+    b.grid = found;
+    b.grid->setName(b.name);
+    b.voxelSize = found->voxelSize()[0];
+    b.halfWidth = found->background() / b.voxelSize;
+    b.sourceDescription = "vdb " + src.path.filename().string();
+    b.stages.emplace_back("load", secondsSince(t0));
+    b.seconds = secondsSince(t0);
+    return b;
+}
+
+} // namespace
+
+double resolveVoxelSize(const SceneObject& o, const BuildOptions& opt, const BBoxd& bounds) {
+    if (opt.voxelSize) return *opt.voxelSize;
+    if (opt.resolution) {
+        const Vec3d ext = bounds.extents();
+        const double longest = std::max(ext[0], std::max(ext[1], ext[2]));
+        if (!(longest > 0)) throw UserError("--resolution needs an object with a non-empty bounding box");
+        return longest / double(*opt.resolution);
+    }
+    return o.voxelSize;
+}
+
+std::vector<BuiltObject> buildObject(const SceneObject& o, const BuildOptions& opt) {
+    if (auto shape = analyticShape(o.source)) return {buildAnalytic(o, *shape, opt)};
+    if (auto* m = std::get_if<MeshSource>(&o.source)) return buildMeshObject(o, *m, opt);
+    if (auto* m = std::get_if<MaskSource>(&o.source)) return buildMaskObject(o, *m, opt);
+    return {buildFromVdb(o, std::get<VdbSource>(o.source), opt)};
+}
+
+} // namespace dmap

@@ -1,0 +1,29 @@
+// The only translation unit that instantiates NanoVDB's OpenToNanoVDB (heavy templates).
+#include "core/levelset/nano.h"
+
+#include "core/base/errors.h"
+
+#include <nanovdb/util/OpenToNanoVDB.h>
+
+namespace dmap {
+
+NanoHandle toNano(const openvdb::FloatGrid& grid, Encoding e, NanoUse use) {
+    using Buf = nanovdb::HostBuffer;
+    // In memory for the renderer: bounding boxes only (the marcher builds its own
+    // sign masks), no checksum. Files keep every statistic and the checksum.
+    const bool file = use == NanoUse::File;
+    const auto stats = file ? nanovdb::StatsMode::Default : nanovdb::StatsMode::BBox;
+    const auto checksum = file ? nanovdb::ChecksumMode::Default : nanovdb::ChecksumMode::Disable;
+    switch (e) {
+    case Encoding::Float:
+        return nanovdb::openToNanoVDB<Buf, openvdb::FloatTree, float>(grid, stats, checksum);
+    case Encoding::Fp16:
+        return nanovdb::openToNanoVDB<Buf, openvdb::FloatTree, nanovdb::Fp16>(grid, stats, checksum);
+    case Encoding::Fp8:
+        return nanovdb::openToNanoVDB<Buf, openvdb::FloatTree, nanovdb::Fp8>(grid, stats, checksum);
+    case Encoding::Half: break;
+    }
+    throw UserError("encoding half exists only in .vdb files; for .nvdb use float, fp16 or fp8");
+}
+
+} // namespace dmap

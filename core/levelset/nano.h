@@ -1,0 +1,22 @@
+// nano.h: OpenVDB FloatGrid -> NanoVDB grid (float, Fp16 or Fp8).
+//
+// Fp16/Fp8 quantize each leaf as code * quantum + minimum (NanoVDB's FpN with
+// rounding, no dithering), error <= quantum / 2; see encoding.h for the bound in
+// voxels. The grid name, class and transform are kept.
+#pragma once
+
+#include "core/grid/encoding.h"
+#include "core/grid/nano_handle.h"
+
+#include <openvdb/openvdb.h>
+
+namespace dmap {
+
+/// What a converted grid is for: a file (full statistics and checksum) or the
+/// renderer in memory (node bounding boxes only, no checksum: faster).
+enum class NanoUse { File, Render };
+
+/// Converts a float grid; encoding must be Float, Fp16 or Fp8 (UserError otherwise).
+NanoHandle toNano(const openvdb::FloatGrid& grid, Encoding encoding, NanoUse use = NanoUse::File);
+
+} // namespace dmap

@@ -1,0 +1,70 @@
+// mask_baselines.h: what surface nets are measured against, and the measurements.
+//
+// - voxelizeShape: a binary mask of an analytic shape (inside where the exact distance of
+//   the voxel centre is < 0), for tests and the accuracy table;
+// - gaussianSmooth: the mask blurred by a separable Gaussian (sigma in voxels per axis),
+//   whose 0.5 level is the `gaussian` baseline;
+// - signedEdt: the exact signed Euclidean distance transform of the mask on its own
+//   (anisotropic) lattice, the `edt` baseline, and sampleLatticeBand to store it;
+// - surfaceError / signAgreement: how far a distance grid's zero level lies from an exact
+//   surface, and how faithfully its sign reproduces the mask at the mask's voxel centres.
+// The OpenVDB templates these need (samplers, leaf iteration) live in the one translation
+// unit mask_baselines.cpp.
+#pragma once
+
+#include "core/levelset/error_metrics.h"
+#include "core/mesh/mesh_sdf.h"
+#include "core/mask/surface_nets.h"
+
+#include <openvdb/openvdb.h>
+
+namespace dmap {
+
+/// Affine map from a mask's local frame (BinaryMask::position) to world coordinates.
+struct MaskFrame {
+    Mat3d linear = Mat3d::identity(); ///< columns: unit directions of the lattice axes
+    Vec3d translation{0.0};
+    Vec3d toWorld(const Vec3d& local) const { return linear * local + translation; }
+};
+
+/// Voxel centres at (index + offset) * spacing; the lattice covers the shape's bounds plus
+/// padVoxels on every side.
+BinaryMask voxelizeShape(const AnalyticSdf& sdf, const Vec3d& spacing, int padVoxels = 2);
+
+/// Truncation of the Gaussian kernel, in sigmas (weights beyond are below 1e-4 of the peak).
+constexpr double kGaussianRadiusSigmas = 4.0;
+
+/// Mask (0/1) blurred by a Gaussian of sigmaVoxels along each axis (voxels beyond the dims
+/// count as 0). Deterministic.
+std::vector<float> gaussianSmooth(const BinaryMask& mask, double sigmaVoxels, bool threaded = true);
+
+/// Signed distance (world units, negative inside) from every voxel centre to the nearest
+/// centre of the other class, less half the smallest spacing so that adjacent inside and
+/// outside centres interpolate to zero half-way. Voxels beyond the dims are outside.
+std::vector<float> signedEdt(const BinaryMask& mask, bool threaded = true);
+
+/// Stores a field sampled on the mask lattice (trilinear between centres, `outside`
+/// beyond the dims) as a narrow-band level set with uniform voxels of voxelSize (world
+/// units). The field must be about 1-Lipschitz (a distance): blocks are skipped by it.
+openvdb::FloatGrid::Ptr sampleLatticeBand(const BinaryMask& mask, const MaskFrame& frame, const std::vector<float>& field,
+                                          float outside, double voxelSize, double halfWidthVoxels, bool threaded = true);
+
+struct SurfaceError {
+    double meanAbs = 0.0, maxAbs = 0.0; ///< world units
+    uint64_t samples = 0;
+};
+
+/// Exact distance at the zero crossings of `grid` along the edges between neighbouring
+/// active voxels of opposite sign (linear interpolation): how far the surface the
+/// distance map represents lies from the true one.
+SurfaceError surfaceError(const openvdb::FloatGrid& grid, const ExactDistance& exact);
+
+/// Exact distance at the vertices and triangle centroids of a mesh (world units).
+SurfaceError meshError(const TriangleMesh& mesh, const ExactDistance& exact);
+
+/// Fraction of mask voxel centres (in the lattice box grown by one voxel) whose sign in
+/// `grid` matches the mask: trilinear value < 0 inside, > 0 outside.
+double signAgreement(const openvdb::FloatGrid& grid, const BinaryMask& mask, const MaskFrame& frame,
+                     bool threaded = true);
+
+} // namespace dmap

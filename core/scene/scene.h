@@ -1,0 +1,108 @@
+// scene.h: the in-memory scene description: objects and their sources,
+// materials, normal estimators, camera, lights and image. Plain data with the
+// defaults of docs/scene-format.md; vdbio/scene_file.h parses it from JSON.
+#pragma once
+
+#include "core/analytic/shapes.h"
+#include "core/grid/encoding.h"
+
+#include <array>
+#include <filesystem>
+#include <optional>
+#include <string>
+#include <variant>
+#include <vector>
+
+namespace dmap {
+
+struct MeshSource {
+    std::filesystem::path path;
+    std::string sign = "auto"; ///< auto | flood | winding | unsigned
+    std::string engine = "dmap"; ///< dmap (exact band) | openvdb (meshToVolume + repair)
+};
+
+struct MaskSource {
+    std::filesystem::path path;
+    std::vector<int> labels;          ///< empty: every voxel > 0 (or threshold)
+    bool allLabels = false;           ///< "labels": "all"
+    std::optional<double> threshold;  ///< grey data: inside where value >= threshold
+    std::string method = "cesn";      ///< cesn | cesn-paper | naive | gaussian | edt
+    int iterations = -1;              ///< -1: method default
+    // Raw volumes only (command line --dims/--spacing/--type):
+    std::array<int, 3> rawDims{0, 0, 0};
+    Vec3d rawSpacing{1.0};
+    std::string rawType = "u8";       ///< u8 | u16 | f32
+};
+
+struct VdbSource {
+    std::filesystem::path path;
+    std::string grid; ///< empty: the first level-set grid
+};
+
+using ObjectSource = std::variant<Sphere, Torus, Box, Tetrahedron, MeshSource, MaskSource, VdbSource>;
+
+/// The analytic shape of a source, if it is one.
+std::optional<ShapeParams> analyticShape(const ObjectSource& source);
+
+struct Material {
+    Vec3d color{0.9, 0.8, 0.7};
+    double opacity = 1.0;
+    double ambient = 0.1;
+    double diffuse = 0.7;
+    double specular = 0.4;
+    double shininess = 40.0;
+};
+
+/// Normal estimator: the paper's distance-map central difference, the binary
+/// mask's central difference, or the binary mask smoothed by a Gaussian of
+/// support gaussianSize (7, 13 or 19 voxels) then central differences.
+struct NormalsSpec {
+    enum class Kind { Distance, Binary, Gaussian };
+    Kind kind = Kind::Distance;
+    int gaussianSize = 0;
+};
+
+struct SceneObject {
+    std::string name = "surface";
+    ObjectSource source = Sphere{};
+    double voxelSize = 1.0;       ///< world units
+    bool voxelSizeSet = false;    ///< given in the file (else command line or default)
+    double halfWidth = 3.0;       ///< voxels
+    bool halfWidthSet = false;
+    Encoding encoding = Encoding::Float;
+    bool encodingSet = false;
+    Material material;
+    NormalsSpec normals;
+};
+
+struct CameraSpec {
+    bool orthographic = false;
+    std::optional<Vec3d> eye;
+    std::optional<Vec3d> lookAt;
+    Vec3d up{0.0, 1.0, 0.0};
+    double fovDeg = 30.0;         ///< horizontal, perspective
+    std::optional<double> width;  ///< orthographic horizontal extent, world units
+};
+
+/// A directional light: `direction` is the way the light travels (towards the scene).
+struct LightSpec {
+    Vec3d direction{-1.0, -1.0, -1.0};
+    Vec3d color{1.0};
+};
+
+struct ImageSpec {
+    int width = 512;
+    int height = 512;
+    int samples = 1;
+    std::array<double, 4> background{0.0, 0.0, 0.0, 0.0};
+};
+
+struct Scene {
+    std::filesystem::path file;  ///< the scene file ("" when parsed from text)
+    std::vector<SceneObject> objects;
+    std::optional<CameraSpec> camera;
+    std::vector<LightSpec> lights; ///< empty: the renderer's two default lights
+    ImageSpec image;
+};
+
+} // namespace dmap
