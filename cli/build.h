@@ -1,7 +1,7 @@
 // build.h: scene objects -> distance grids in memory (used by convert and render).
 //
 // One entry point dispatches on the object's source: analytic shapes are sampled
-// exactly (core/narrowband.h), meshes go through build_mesh.cpp, masks through
+// exactly (core/levelset/narrowband.h), meshes go through build_mesh.cpp, masks through
 // build_mask.cpp, and vdb sources are read from their file. Command-line
 // overrides (voxel size, resolution, half-width, encoding) win over the scene.
 #pragma once

@@ -1,6 +1,6 @@
 // Mask sources: a segmentation volume -> one distance grid per selected label, through
-// constrained elastic surface nets (core/surface_nets.h) and the mesh path
-// (core/mesh_sdf.h), or one of the baselines (core/mask_baselines.h).
+// constrained elastic surface nets (core/mask/surface_nets.h) and the mesh path
+// (core/mesh/mesh_sdf.h), or one of the baselines (core/mask/mask_baselines.h).
 #include "cli/build.h"
 #include "vdbio/mask_io.h"
 
@@ -15,6 +15,7 @@
 #include <map>
 #include <optional>
 #include <sstream>
+#include <type_traits>
 
 namespace dmap {
 namespace {
@@ -22,11 +23,11 @@ namespace {
 using Clock = std::chrono::steady_clock;
 double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
 
-/// Sign agreement below which the net's distance is recomputed with winding-number signs
-/// (the issue's target for cesn: 0.999 of the mask's voxel centres on the right side).
+/// Sign agreement below which the net's distance is recomputed with winding-number
+/// signs: 0.999 of the mask's voxel centres on the right side.
 constexpr double kMinSignAgreement = 0.999;
 
-/// The Gaussian baseline's sigma, in voxels (the reference figure of the issue: sigma 1).
+/// The Gaussian baseline's sigma, in voxels.
 constexpr double kGaussianSigmaVoxels = 1.0;
 
 /// "1-5, 7, 9-12" for messages.
@@ -94,16 +95,9 @@ BinaryMask cropMask(const MaskVolume& v, const Vec3d& spacing, const Selection& 
     return m;
 }
 
-} // namespace
-
-std::vector<BuiltObject> buildMaskObject(const SceneObject& o, const MaskSource& src, const BuildOptions& opt) {
-    const auto t0 = Clock::now();
-    const std::string file = src.path.filename().string();
-    const MaskVolume vol = readMaskVolume(src);
-    const double loadSeconds = since(t0);
-
-    // World frame: column a of vol.axes = spacing[a] * unit direction a.
-    Vec3d spacing;
+/// The world frame of the volume: column a of vol.axes is spacing[a] times the
+/// unit direction of axis a.
+MaskFrame maskFrame(const MaskVolume& vol, Vec3d& spacing) {
     MaskFrame frame;
     for (int a = 0; a < 3; ++a) {
         const Vec3d col(vol.axes(0, a), vol.axes(1, a), vol.axes(2, a));
@@ -111,184 +105,237 @@ std::vector<BuiltObject> buildMaskObject(const SceneObject& o, const MaskSource&
         for (int r = 0; r < 3; ++r) frame.linear(r, a) = col[r] / spacing[a];
     }
     frame.translation = vol.origin;
+    return frame;
+}
 
-    NetMethod method;
-    if (src.method == "cesn") method = NetMethod::Cesn;
-    else if (src.method == "cesn-paper") method = NetMethod::Paper;
-    else if (src.method == "naive") method = NetMethod::Naive;
-    else if (src.method == "gaussian" || src.method == "edt") method = NetMethod::Naive; // not a net method
-    else throw UserError("method \"" + src.method + "\" is unknown; valid: cesn, cesn-paper, naive, gaussian, edt");
+NetMethod netMethod(const std::string& method) {
+    if (method == "cesn") return NetMethod::Cesn;
+    if (method == "cesn-paper") return NetMethod::Paper;
+    if (method == "naive") return NetMethod::Naive;
+    if (method == "gaussian" || method == "edt") return NetMethod::Naive; // not a net method
+    throw UserError("method \"" + method + "\" is unknown; valid: cesn, cesn-paper, naive, gaussian, edt");
+}
 
-    // Which voxels are inside, per output grid.
+/// Which voxels are inside, per output grid: a threshold, every voxel > 0, or the
+/// listed (or all) labels, each of which must occur in the volume.
+std::vector<Selection> selections(const SceneObject& o, const MaskSource& src, const MaskVolume& vol) {
     std::vector<Selection> sels;
     if (src.threshold) {
-        const float t = float(*src.threshold);
         std::ostringstream w;
         w << "voxels >= " << *src.threshold;
-        sels.push_back({o.name, w.str(), Selection::AtLeast, t});
-    } else if (src.labels.empty() && !src.allLabels) {
-        sels.push_back({o.name, "voxels > 0", Selection::Positive, 0.0f});
-    } else {
-        if (!vol.integerValued)
-            throw UserError(src.path.string() + ": labels need integer voxel values, but this " + vol.format +
-                            " volume has fractional values; use --threshold T for grey data");
-        std::map<int, uint64_t> present;
-        for (float x : vol.values)
-            if (x > 0) ++present[int(x)];
-        std::vector<int> wanted = src.labels;
-        if (src.allLabels) {
-            if (present.empty()) throw UserError(src.path.string() + ": --labels all: the volume has no label > 0");
-            wanted.clear();
-            for (const auto& pl : present) wanted.push_back(pl.first);
-        }
-        for (int l : wanted) {
-            if (!present.count(l))
-                throw UserError(src.path.string() + ": label " + std::to_string(l) + " does not occur in the volume; labels present: " +
-                                describeLabels(present));
-            const float fl = float(l);
-            sels.push_back({"label_" + std::to_string(l), "label " + std::to_string(l), Selection::Equal, fl});
-        }
+        sels.push_back({o.name, w.str(), Selection::AtLeast, float(*src.threshold)});
+        return sels;
     }
+    if (src.labels.empty() && !src.allLabels) {
+        sels.push_back({o.name, "voxels > 0", Selection::Positive, 0.0f});
+        return sels;
+    }
+    if (!vol.integerValued)
+        throw UserError(src.path.string() + ": labels need integer voxel values, but this " + vol.format +
+                        " volume has fractional values; use --threshold T for grey data");
+    std::map<int, uint64_t> present;
+    for (float x : vol.values)
+        if (x > 0) ++present[int(x)];
+    std::vector<int> wanted = src.labels;
+    if (src.allLabels) {
+        if (present.empty()) throw UserError(src.path.string() + ": --labels all: the volume has no label > 0");
+        wanted.clear();
+        for (const auto& pl : present) wanted.push_back(pl.first);
+    }
+    for (int l : wanted) {
+        if (!present.count(l))
+            throw UserError(src.path.string() + ": label " + std::to_string(l) + " does not occur in the volume; labels present: " +
+                            describeLabels(present));
+        sels.push_back({"label_" + std::to_string(l), "label " + std::to_string(l), Selection::Equal, float(l)});
+    }
+    return sels;
+}
 
+/// Runs `f` and appends its seconds to `b.stages` under `name`.
+template <class F>
+auto timed(BuiltObject& b, const std::string& name, F&& f) {
+    const auto t = Clock::now();
+    if constexpr (std::is_void_v<decltype(f())>) {
+        f();
+        b.stages.emplace_back(name, since(t));
+    } else {
+        auto r = f();
+        b.stages.emplace_back(name, since(t));
+        return r;
+    }
+}
+
+/// What one selection's build needs besides its BuiltObject.
+struct MaskJob {
+    const MaskSource& src;
+    const Selection& sel;
+    const BinaryMask& mask;
+    const MaskFrame& frame;
+    bool threaded;
+};
+
+void noRelaxation(nlohmann::json& info) {
+    info["iterations"] = 0;
+    info["energy_initial"] = nullptr;
+    info["energy_final"] = nullptr;
+}
+
+/// The EDT baseline: signed Euclidean distances of the voxel lattice, sampled.
+void buildEdt(const MaskJob& j, BuiltObject& b, nlohmann::json& info) {
+    const std::vector<float> field = timed(b, "edt", [&] { return signedEdt(j.mask, j.threaded); });
+    b.grid = timed(b, "distance", [&] {
+        return sampleLatticeBand(j.mask, j.frame, field, float(1e30), b.voxelSize, b.halfWidth, j.threaded);
+    });
+    noRelaxation(info);
+}
+
+MeshBandOptions bandOptions(const BuiltObject& b, SignMethod sign, bool threaded) {
+    MeshBandOptions mo;
+    mo.voxelSize = b.voxelSize;
+    mo.halfWidth = b.halfWidth;
+    mo.sign = sign;
+    mo.threaded = threaded;
+    return mo;
+}
+
+/// Surface nets (cesn, cesn-paper, naive; gaussian: the net of the smoothed mask
+/// with nodes at its 0.5 crossings), relaxed, triangulated in world space, then
+/// the mesh's exact band. Returns the mesh, or nothing if smoothing erased the mask.
+std::optional<TriangleMesh> buildNet(const MaskJob& j, BuiltObject& b, nlohmann::json& info) {
+    BinaryMask netMask = j.mask;
+    std::vector<float> smooth;
+    if (j.src.method == "gaussian")
+        timed(b, "smooth", [&] {
+            smooth = gaussianSmooth(j.mask, kGaussianSigmaVoxels, j.threaded);
+            for (size_t i = 0; i < smooth.size(); ++i) netMask.inside[i] = smooth[i] >= 0.5f;
+        });
+    if (netMask.countInside() == 0) {
+        b.warnings.push_back(b.name + ": Gaussian smoothing (sigma " + std::to_string(kGaussianSigmaVoxels) + " voxel) erased " +
+                             j.sel.what + " (no voxel stays >= 0.5), so its grid is empty; use --method cesn");
+        b.grid = openvdb::FloatGrid::create(float(b.halfWidth * b.voxelSize));
+        b.grid->setTransform(openvdb::math::Transform::createLinearTransform(b.voxelSize));
+        b.grid->setGridClass(openvdb::GRID_LEVEL_SET);
+        noRelaxation(info);
+        return std::nullopt;
+    }
+    SurfaceNet net = timed(b, "net", [&] {
+        SurfaceNet n = buildSurfaceNet(netMask, j.threaded);
+        if (j.src.method == "gaussian") placeNodesAtCrossings(n, netMask, smooth, 0.5f, 0.0f, j.threaded);
+        return n;
+    });
+    const RelaxResult rr = timed(b, "relax", [&] {
+        RelaxOptions ro;
+        ro.method = netMethod(j.src.method);
+        ro.maxIterations = j.src.iterations;
+        ro.threaded = j.threaded;
+        return relaxNet(net, netMask, ro);
+    });
+    if (!rr.converged) {
+        std::ostringstream w;
+        w << b.name << ": the " << j.src.method << " relaxation stopped at its iteration budget of " << rr.iterations
+          << " iterations before converging (energy " << rr.energyInitial << " -> " << rr.energyFinal
+          << "); the surface is usable but not fully relaxed; raise --iterations";
+        b.warnings.push_back(w.str());
+    }
+    TriangleMesh mesh = timed(b, "triangulate", [&] {
+        TriangleMesh m = triangulateNet(net, netMask);
+        for (auto& p : m.points) p = j.frame.toWorld(p);
+        if (j.frame.linear.det() < 0) // a mirroring frame (e.g. a NIfTI sform with x flipped)
+            for (auto& t : m.triangles) std::swap(t[1], t[2]);
+        return m;
+    });
+    // The net is closed and outward-oriented: flood-fill signs.
+    MeshBandResult r = timed(b, "distance", [&] { return meshToNarrowBand(mesh, bandOptions(b, SignMethod::Flood, j.threaded)); });
+    b.grid = r.grid;
+    for (const auto& st : r.stages) b.stages.emplace_back("distance/" + st.first, st.second);
+    info["iterations"] = rr.iterations;
+    info["converged"] = rr.converged;
+    info["energy_initial"] = rr.energyInitial;
+    info["energy_final"] = rr.energyFinal;
+    info["energy"] = rr.energyName;
+    info["energies"] = rr.energies;
+    info["nodes"] = net.nodes.size();
+    info["triangles"] = mesh.triangles.size();
+    info["ambiguous_cubes"] = net.ambiguousCubes;
+    return mesh;
+}
+
+/// The sign agreement with the mask; below kMinSignAgreement a net's band is
+/// rebuilt with winding-number signs. meshToVolume's voxel flood can mislabel
+/// voxels between sheets closer than a voxel (one-voxel folds); the generalised
+/// winding number is exact for the closed net but costs more, so only then.
+void checkSigns(const MaskJob& j, const std::optional<TriangleMesh>& mesh, BuiltObject& b, nlohmann::json& info) {
+    auto agreementOf = [&] { return b.grid->tree().empty() ? 0.0 : signAgreement(*b.grid, j.mask, j.frame, j.threaded); };
+    double agreement = timed(b, "sign_check", agreementOf);
+    if (mesh && agreement < kMinSignAgreement) {
+        b.grid = timed(b, "distance_winding", [&] { return meshToNarrowBand(*mesh, bandOptions(b, SignMethod::Winding, j.threaded)).grid; });
+        info["sign_agreement_flood"] = agreement;
+        agreement = timed(b, "sign_check_winding", agreementOf);
+    }
+    info["sign_method"] = mesh ? (info.contains("sign_agreement_flood") ? "winding" : "flood") : "none";
+    info["sign_agreement"] = agreement;
+}
+
+/// One selection's grid: the cropped mask, the voxel size, the method, the sign check.
+BuiltObject buildSelection(const SceneObject& o, const MaskSource& src, const MaskVolume& vol, const MaskFrame& frame,
+                           const Vec3d& spacing, const Selection& sel, const BuildOptions& opt) {
+    BuiltObject b;
+    b.name = sel.name;
+    b.halfWidth = opt.halfWidth ? *opt.halfWidth : o.halfWidth;
+    b.encoding = opt.encoding ? *opt.encoding : o.encoding;
+    b.sourceDescription = "mask " + src.path.filename().string() + " " + sel.what + " (" + src.method + ")";
+
+    uint64_t count = 0;
+    const int pad = src.method == "gaussian" ? int(std::ceil(kGaussianRadiusSigmas * kGaussianSigmaVoxels)) : 1;
+    const BinaryMask mask = timed(b, "select", [&] { return cropMask(vol, spacing, sel, pad, count); });
+    if (count == 0)
+        throw UserError(src.path.string() + ": the mask is empty: no voxel is inside (" + sel.what +
+                        "); check --label/--labels/--threshold (the " + vol.format + " volume has values in [" +
+                        std::to_string(*std::min_element(vol.values.begin(), vol.values.end())) + ", " +
+                        std::to_string(*std::max_element(vol.values.begin(), vol.values.end())) + "])");
+
+    // Grid voxel size: command line, else resolution, else the scene's, else the smallest spacing.
+    BBoxd wb;
+    for (int c = 0; c < 8; ++c)
+        wb.expand(frame.toWorld(mask.position((c & 1) ? mask.dims[0] : 0, (c >> 1 & 1) ? mask.dims[1] : 0,
+                                              (c >> 2 & 1) ? mask.dims[2] : 0)));
     const double minSpacing = std::min(spacing[0], std::min(spacing[1], spacing[2]));
+    if (opt.voxelSize || opt.resolution) b.voxelSize = resolveVoxelSize(o, opt, wb);
+    else b.voxelSize = o.voxelSizeSet ? o.voxelSize : minSpacing;
+
+    nlohmann::json info;
+    info["dims"] = {vol.dims[0], vol.dims[1], vol.dims[2]};
+    info["spacing"] = {spacing[0], spacing[1], spacing[2]};
+    info["foreground_voxels"] = count;
+    info["method"] = src.method;
+    info["format"] = vol.format;
+    info["selection"] = sel.what;
+
+    const MaskJob job{src, sel, mask, frame, opt.threaded};
+    std::optional<TriangleMesh> mesh;
+    if (src.method == "edt") buildEdt(job, b, info);
+    else mesh = buildNet(job, b, info);
+    checkSigns(job, mesh, b, info);
+    b.grid->setName(b.name);
+    b.extra["mask"] = info;
+    return b;
+}
+
+} // namespace
+
+std::vector<BuiltObject> buildMaskObject(const SceneObject& o, const MaskSource& src, const BuildOptions& opt) {
+    const auto t0 = Clock::now();
+    const MaskVolume vol = readMaskVolume(src);
+    const double loadSeconds = since(t0);
+    Vec3d spacing;
+    const MaskFrame frame = maskFrame(vol, spacing);
+    netMethod(src.method); // an unknown method fails before any work
+    const std::vector<Selection> sels = selections(o, src, vol);
     std::vector<BuiltObject> out;
     for (size_t si = 0; si < sels.size(); ++si) {
-        const Selection& sel = sels[si];
         const auto tObj = Clock::now();
-        BuiltObject b;
-        b.name = sel.name;
-        b.halfWidth = opt.halfWidth ? *opt.halfWidth : o.halfWidth;
-        b.encoding = opt.encoding ? *opt.encoding : o.encoding;
-        b.sourceDescription = "mask " + file + " " + sel.what + " (" + src.method + ")";
-        if (si == 0) b.stages.emplace_back("load", loadSeconds);
-
-        auto tStage = Clock::now();
-        uint64_t count = 0;
-        const int pad = src.method == "gaussian" ? int(std::ceil(kGaussianRadiusSigmas * kGaussianSigmaVoxels)) : 1;
-        BinaryMask mask = cropMask(vol, spacing, sel, pad, count);
-        if (count == 0)
-            throw UserError(src.path.string() + ": the mask is empty: no voxel is inside (" + sel.what +
-                            "); check --label/--labels/--threshold (the " + vol.format + " volume has values in [" +
-                            std::to_string(*std::min_element(vol.values.begin(), vol.values.end())) + ", " +
-                            std::to_string(*std::max_element(vol.values.begin(), vol.values.end())) + "])");
-        b.stages.emplace_back("select", since(tStage));
-
-        // Grid voxel size: command line, else resolution, else the scene's, else the smallest spacing.
-        BBoxd wb;
-        for (int c = 0; c < 8; ++c)
-            wb.expand(frame.toWorld(mask.position((c & 1) ? mask.dims[0] : 0, (c >> 1 & 1) ? mask.dims[1] : 0,
-                                                  (c >> 2 & 1) ? mask.dims[2] : 0)));
-        if (opt.voxelSize || opt.resolution) b.voxelSize = resolveVoxelSize(o, opt, wb);
-        else b.voxelSize = o.voxelSizeSet ? o.voxelSize : minSpacing;
-
-        nlohmann::json info;
-        info["dims"] = {vol.dims[0], vol.dims[1], vol.dims[2]};
-        info["spacing"] = {spacing[0], spacing[1], spacing[2]};
-        info["foreground_voxels"] = count;
-        info["method"] = src.method;
-        info["format"] = vol.format;
-        info["selection"] = sel.what;
-
-        std::optional<TriangleMesh> lastMesh;
-        if (src.method == "edt") {
-            tStage = Clock::now();
-            const std::vector<float> field = signedEdt(mask, opt.threaded);
-            b.stages.emplace_back("edt", since(tStage));
-            tStage = Clock::now();
-            b.grid = sampleLatticeBand(mask, frame, field, float(1e30), b.voxelSize, b.halfWidth, opt.threaded);
-            b.stages.emplace_back("distance", since(tStage));
-            info["iterations"] = 0;
-            info["energy_initial"] = nullptr;
-            info["energy_final"] = nullptr;
-        } else {
-            BinaryMask netMask = mask;
-            std::vector<float> smooth;
-            if (src.method == "gaussian") {
-                tStage = Clock::now();
-                smooth = gaussianSmooth(mask, kGaussianSigmaVoxels, opt.threaded);
-                for (size_t i = 0; i < smooth.size(); ++i) netMask.inside[i] = smooth[i] >= 0.5f;
-                b.stages.emplace_back("smooth", since(tStage));
-            }
-            if (netMask.countInside() == 0) {
-                b.warnings.push_back(b.name + ": Gaussian smoothing (sigma " + std::to_string(kGaussianSigmaVoxels) +
-                                     " voxel) erased " + sel.what + " (no voxel stays >= 0.5), so its grid is empty; use --method cesn");
-                b.grid = openvdb::FloatGrid::create(float(b.halfWidth * b.voxelSize));
-                b.grid->setTransform(openvdb::math::Transform::createLinearTransform(b.voxelSize));
-                b.grid->setGridClass(openvdb::GRID_LEVEL_SET);
-                info["iterations"] = 0;
-                info["energy_initial"] = nullptr;
-                info["energy_final"] = nullptr;
-            } else {
-                tStage = Clock::now();
-                SurfaceNet net = buildSurfaceNet(netMask, opt.threaded);
-                if (src.method == "gaussian") placeNodesAtCrossings(net, netMask, smooth, 0.5f, 0.0f, opt.threaded);
-                b.stages.emplace_back("net", since(tStage));
-                tStage = Clock::now();
-                RelaxOptions ro;
-                ro.method = method;
-                ro.maxIterations = src.iterations;
-                ro.threaded = opt.threaded;
-                const RelaxResult rr = relaxNet(net, netMask, ro);
-                b.stages.emplace_back("relax", since(tStage));
-                if (!rr.converged) {
-                    std::ostringstream w;
-                    w << b.name << ": the " << src.method << " relaxation stopped at its iteration budget of "
-                      << rr.iterations << " iterations before converging (energy " << rr.energyInitial << " -> "
-                      << rr.energyFinal << "); the surface is usable but not fully relaxed; raise --iterations";
-                    b.warnings.push_back(w.str());
-                }
-                tStage = Clock::now();
-                TriangleMesh mesh = triangulateNet(net, netMask);
-                for (auto& p : mesh.points) p = frame.toWorld(p);
-                if (frame.linear.det() < 0) // a mirroring frame (e.g. a NIfTI sform with x flipped)
-                    for (auto& t : mesh.triangles) std::swap(t[1], t[2]);
-                b.stages.emplace_back("triangulate", since(tStage));
-                tStage = Clock::now();
-                MeshBandOptions mo;
-                mo.voxelSize = b.voxelSize;
-                mo.halfWidth = b.halfWidth;
-                mo.sign = SignMethod::Flood; // the net is closed and outward-oriented
-                mo.threaded = opt.threaded;
-                MeshBandResult r = meshToNarrowBand(mesh, mo);
-                b.grid = r.grid;
-                lastMesh = std::move(mesh);
-                b.stages.emplace_back("distance", since(tStage));
-                for (const auto& st : r.stages) b.stages.emplace_back("distance/" + st.first, st.second);
-                info["iterations"] = rr.iterations;
-                info["converged"] = rr.converged;
-                info["energy_initial"] = rr.energyInitial;
-                info["energy_final"] = rr.energyFinal;
-                info["energy"] = rr.energyName;
-                info["energies"] = rr.energies;
-                info["nodes"] = net.nodes.size();
-                info["triangles"] = lastMesh->triangles.size();
-                info["ambiguous_cubes"] = net.ambiguousCubes;
-            }
-        }
-        tStage = Clock::now();
-        double agreement = b.grid->tree().empty() ? 0.0 : signAgreement(*b.grid, mask, frame, opt.threaded);
-        b.stages.emplace_back("sign_check", since(tStage));
-        if (lastMesh && agreement < kMinSignAgreement) {
-            // meshToVolume's voxel flood can mislabel voxels between sheets closer than a
-            // voxel (one-voxel folds); the generalised winding number is exact for the
-            // closed net, at several times the cost, so it is used only when needed.
-            tStage = Clock::now();
-            MeshBandOptions mo;
-            mo.voxelSize = b.voxelSize;
-            mo.halfWidth = b.halfWidth;
-            mo.sign = SignMethod::Winding;
-            mo.threaded = opt.threaded;
-            b.grid = meshToNarrowBand(*lastMesh, mo).grid;
-            b.stages.emplace_back("distance_winding", since(tStage));
-            tStage = Clock::now();
-            info["sign_agreement_flood"] = agreement;
-            agreement = signAgreement(*b.grid, mask, frame, opt.threaded);
-            b.stages.emplace_back("sign_check_winding", since(tStage));
-        }
-        info["sign_method"] = lastMesh ? (info.contains("sign_agreement_flood") ? "winding" : "flood") : "none";
-        info["sign_agreement"] = agreement;
-        b.grid->setName(b.name);
-        b.extra["mask"] = info;
+        BuiltObject b = buildSelection(o, src, vol, frame, spacing, sels[si], opt);
+        if (si == 0) b.stages.insert(b.stages.begin(), {"load", loadSeconds});
         b.seconds = since(tObj) + (si == 0 ? loadSeconds : 0.0);
         out.push_back(std::move(b));
     }

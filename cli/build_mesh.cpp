@@ -1,5 +1,5 @@
 // Mesh sources: file -> TriangleMesh (mesh_io) -> exact narrow band with a robust
-// sign (core/mesh_sdf.h) -> error against an independent BVH (core/mesh_error.h).
+// sign (core/mesh/mesh_sdf.h) -> error against an independent BVH (core/mesh/mesh_error.h).
 #include "cli/build.h"
 #include "vdbio/mesh_io.h"
 

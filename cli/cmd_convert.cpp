@@ -23,26 +23,22 @@ nlohmann::json errorJson(const ErrorStats& e, double bound) {
             {"samples", e.samples}, {"bound_voxels", bound}};
 }
 
-} // namespace
-
-int runConvert(const ConvertArgs& a) {
-    const auto t0 = Clock::now();
-    const GridFileKind outKind = gridFileKind(a.output);
+/// The request itself, before any input is read: the output is not the input and
+/// --encoding suits the output's format.
+void checkRequest(const ConvertArgs& a, GridFileKind outKind) {
     std::error_code ec;
     if (std::filesystem::exists(a.input, ec) && std::filesystem::equivalent(a.input, a.output, ec))
         throw UserError(a.output.string() + ": the output would overwrite the input");
-    if (a.build.encoding) {
-        const Encoding e = *a.build.encoding;
-        if (outKind == GridFileKind::Vdb && isNanoOnly(e))
-            throw UserError(std::string("--encoding ") + toString(e) + " is a NanoVDB encoding; write a .nvdb file, or use float or half for .vdb");
-        if (outKind == GridFileKind::Nvdb && e == Encoding::Half)
-            throw UserError("--encoding half is a .vdb storage; for .nvdb use float, fp16 or fp8");
-    }
+    if (!a.build.encoding) return;
+    const Encoding e = *a.build.encoding;
+    if (outKind == GridFileKind::Vdb && isNanoOnly(e))
+        throw UserError(std::string("--encoding ") + toString(e) + " is a NanoVDB encoding; write a .nvdb file, or use float or half for .vdb");
+    if (outKind == GridFileKind::Nvdb && e == Encoding::Half)
+        throw UserError("--encoding half is a .vdb storage; for .nvdb use float, fp16 or fp8");
+}
 
-    const Scene scene = sceneForInput(a.input, a.flags);
-    if (scene.objects.empty()) throw UserError(a.input.string() + ": the scene has no objects to convert");
-
-    // Resolve every object's encoding against the output before the heavy work.
+/// Every object's encoding resolved against the output before the heavy work.
+void checkObjectEncodings(const ConvertArgs& a, const Scene& scene, GridFileKind outKind) {
     for (const auto& o : scene.objects) {
         const Encoding e = a.build.encoding ? *a.build.encoding : o.encoding;
         if (outKind == GridFileKind::Vdb && isNanoOnly(e))
@@ -50,6 +46,89 @@ int runConvert(const ConvertArgs& a) {
         if (outKind == GridFileKind::Nvdb && e == Encoding::Half)
             throw UserError(a.input.string() + ": object \"" + o.name + "\" asks for encoding half, which needs a .vdb output");
     }
+}
+
+/// The grids to write, in the output's format.
+struct OutputGrids {
+    GridFileKind kind;
+    openvdb::GridPtrVec vdb;
+    std::vector<NanoHandle> nano;
+};
+
+/// Encodes one built grid for the output, measures its error where an exact
+/// source exists, and returns its report entry; source blocks ("mesh", "mask")
+/// also go to the top level of `report` for the first grid that has them.
+nlohmann::json encodeGrid(BuiltObject& b, OutputGrids& out, nlohmann::json& report, bool quiet) {
+    const auto tEnc = Clock::now();
+    nlohmann::json g;
+    g["name"] = b.name;
+    g["encoding"] = toString(b.encoding);
+    g["voxel_size"] = b.voxelSize;
+    g["half_width"] = b.halfWidth;
+    g["active_voxels"] = b.grid->activeVoxelCount();
+    const double bound = errorBoundVoxels(b.encoding, b.halfWidth, b.voxelSize);
+    std::optional<ErrorStats> err;
+    ExactDistance exact;
+    if (b.exact) {
+        const AnalyticSdf sdf = *b.exact;
+        exact = [sdf](const Vec3d& p) { return sdf.distance(p); };
+    }
+    if (out.kind == GridFileKind::Nvdb) {
+        NanoHandle h = toNano(*b.grid, b.encoding);
+        if (exact) err = measureNanoError(*b.grid, h, exact);
+        g["memory_bytes"] = h.size();
+        out.nano.push_back(std::move(h));
+        b.extra.erase("error"); // measured on the float grid, not what is stored
+    } else {
+        // Analytic float/half grids arrive measured by the sampler itself.
+        if (exact && !b.extra.contains("error")) err = measureGridError(*b.grid, b.encoding, exact);
+        g["memory_bytes"] = b.grid->memUsage();
+        b.grid->setSaveFloatAsHalf(b.encoding == Encoding::Half);
+    }
+    double maxErr = -1;
+    if (err) {
+        g["error"] = errorJson(*err, bound);
+        maxErr = err->maxAbsVoxels;
+    } else if (b.extra.contains("error")) {
+        g["error"] = b.extra["error"];
+        if (exact) g["error"]["bound_voxels"] = bound;
+        maxErr = b.extra["error"].value("max_abs_voxels", -1.0);
+    } else {
+        g["error"] = nullptr;
+    }
+    b.stages.emplace_back("encode", since(tEnc));
+    nlohmann::json stages = nlohmann::json::object();
+    for (const auto& [name, s] : b.stages) stages[name] = s;
+    g["stages"] = stages;
+    g["seconds"] = b.seconds + since(tEnc);
+    g["source"] = b.sourceDescription;
+    // A single-grid input's report has its source block at the top level too.
+    for (auto it = b.extra.begin(); it != b.extra.end(); ++it) {
+        if (it.key() == "error") continue;
+        g[it.key()] = it.value();
+        if (!report.contains(it.key())) report[it.key()] = it.value();
+    }
+    if (out.kind == GridFileKind::Vdb) {
+        stampMetadata(*b.grid, b.sourceDescription, b.halfWidth, maxErr);
+        out.vdb.push_back(b.grid);
+    }
+    if (!quiet) {
+        std::cerr << "dmap: " << b.name << ": " << b.grid->activeVoxelCount() << " active voxels, " << toString(b.encoding);
+        if (err) std::cerr << ", max error " << err->maxAbsVoxels << " voxels (bound " << bound << ")";
+        std::cerr << ", " << g["seconds"].get<double>() << " s\n";
+    }
+    return g;
+}
+
+} // namespace
+
+int runConvert(const ConvertArgs& a) {
+    const auto t0 = Clock::now();
+    OutputGrids out{gridFileKind(a.output), {}, {}};
+    checkRequest(a, out.kind);
+    const Scene scene = sceneForInput(a.input, a.flags);
+    if (scene.objects.empty()) throw UserError(a.input.string() + ": the scene has no objects to convert");
+    checkObjectEncodings(a, scene, out.kind);
 
     nlohmann::json report;
     report["command"] = "convert";
@@ -60,8 +139,6 @@ int runConvert(const ConvertArgs& a) {
     nlohmann::json grids = nlohmann::json::array();
     nlohmann::json warnings = nlohmann::json::array();
 
-    openvdb::GridPtrVec vdbGrids;
-    std::vector<NanoHandle> nanoGrids;
     const auto buildStart = Clock::now();
     for (const auto& o : scene.objects) {
         for (BuiltObject& b : buildObject(o, a.build)) {
@@ -70,77 +147,14 @@ int runConvert(const ConvertArgs& a) {
                 warn(w);
                 warnings.push_back(w);
             }
-            const auto tEnc = Clock::now();
-            nlohmann::json g;
-            g["name"] = b.name;
-            g["encoding"] = toString(b.encoding);
-            g["voxel_size"] = b.voxelSize;
-            g["half_width"] = b.halfWidth;
-            g["active_voxels"] = b.grid->activeVoxelCount();
-            const double bound = errorBoundVoxels(b.encoding, b.halfWidth, b.voxelSize);
-            std::optional<ErrorStats> err;
-            ExactDistance exact;
-            if (b.exact) {
-                const AnalyticSdf sdf = *b.exact;
-                exact = [sdf](const Vec3d& p) { return sdf.distance(p); };
-            }
-            double maxErr = -1;
-            if (outKind == GridFileKind::Nvdb) {
-                NanoHandle h = toNano(*b.grid, b.encoding);
-                if (exact) err = measureNanoError(*b.grid, h, exact);
-                g["memory_bytes"] = h.size();
-                nanoGrids.push_back(std::move(h));
-                b.extra.erase("error"); // measured on the float grid, not what is stored
-            } else {
-                // Analytic float/half grids arrive measured by the sampler itself.
-                if (exact && !b.extra.contains("error")) err = measureGridError(*b.grid, b.encoding, exact);
-                g["memory_bytes"] = b.grid->memUsage();
-                b.grid->setSaveFloatAsHalf(b.encoding == Encoding::Half);
-            }
-            if (err) {
-                g["error"] = errorJson(*err, bound);
-                maxErr = err->maxAbsVoxels;
-            } else if (b.extra.contains("error")) {
-                g["error"] = b.extra["error"];
-                if (exact) g["error"]["bound_voxels"] = bound;
-                maxErr = b.extra["error"].value("max_abs_voxels", -1.0);
-            } else {
-                g["error"] = nullptr;
-            }
-            b.stages.emplace_back("encode", since(tEnc));
-            nlohmann::json stages = nlohmann::json::object();
-            for (const auto& [name, s] : b.stages) stages[name] = s;
-            g["stages"] = stages;
-            g["seconds"] = b.seconds + since(tEnc);
-            g["source"] = b.sourceDescription;
-            // Source blocks ("mesh", "mask") go with their grid; the top level keeps
-            // the first grid's block, as DESIGN.md has it for single-grid inputs.
-            for (auto it = b.extra.begin(); it != b.extra.end(); ++it) {
-                if (it.key() == "error") continue;
-                g[it.key()] = it.value();
-                if (!report.contains(it.key())) report[it.key()] = it.value();
-            }
-            if (outKind == GridFileKind::Vdb) {
-                stampMetadata(*b.grid, b.sourceDescription, b.halfWidth, maxErr);
-                vdbGrids.push_back(b.grid);
-            }
-            if (!a.quiet) {
-                std::cerr << "dmap: " << b.name << ": " << b.grid->activeVoxelCount() << " active voxels, "
-                          << toString(b.encoding);
-                if (err) std::cerr << ", max error " << err->maxAbsVoxels << " voxels (bound " << bound << ")";
-                std::cerr << ", " << g["seconds"].get<double>() << " s\n";
-            }
-            grids.push_back(std::move(g));
+            grids.push_back(encodeGrid(b, out, report, a.quiet));
         }
     }
     const double buildSeconds = since(buildStart);
 
     const auto tWrite = Clock::now();
-    if (outKind == GridFileKind::Vdb) {
-        writeVdb(a.output, vdbGrids);
-    } else {
-        writeNvdb(a.output, nanoGrids);
-    }
+    if (out.kind == GridFileKind::Vdb) writeVdb(a.output, out.vdb);
+    else writeNvdb(a.output, out.nano);
     report["stages"] = {{"build", buildSeconds}, {"write", since(tWrite)}};
     report["grids"] = grids;
     report["warnings"] = warnings;

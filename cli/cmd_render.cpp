@@ -1,6 +1,6 @@
 // dmap render: scene / grid / mesh / mask -> EXR (+ PNG preview, report).
 //
-// Scene objects are built in memory (vdbio/build.h) and converted to NanoVDB for
+// Scene objects are built in memory (cli/build.h) and converted to NanoVDB for
 // the marcher (buildRenderObjects, render_openvdb.cpp); .vdb/.nvdb inputs render
 // every level-set grid (or --grid NAME), .nvdb Fp16/Fp8 grids as they are stored.
 #include "cli/commands.h"
@@ -124,7 +124,7 @@ std::vector<RenderObject> loadGridFile(const RenderArgs& a, const SceneObject& p
         // reader (vdbio/vdb_direct.h), so "read" holds it all and "to_nano" is 0.
         // fp16/fp8 and files the direct reader declines take OpenVDB's reader +
         // toNano, which converts only the grids take() accepts. Leaves are decoded
-        // as rays reach them (core/lazy_leaves.h): a view of a closed surface
+        // as rays reach them (core/grid/lazy_leaves.h): a view of a closed surface
         // reaches about a third of them.
         std::optional<std::vector<DirectGrid>> grids;
         if (vdbEncoding == Encoding::Float) grids = readVdbDirect(a.input, true, true);
@@ -174,40 +174,31 @@ std::string fmt(const Vec3d& v) {
     return s.str();
 }
 
-} // namespace
-
-int runRender(const RenderArgs& a) {
-    const auto t0 = Clock::now();
-    const bool debug = !a.debugPixel.empty();
-    if (!debug) checkOutputPath(a.output, ".exr", "-o");
-    if (!a.png.empty()) checkOutputPath(a.png, ".png", "--png");
-    const AovFlags aov = parseAov(a.aov);
+/// The flags that need parsing, checked before any input is read.
+struct RenderRequest {
+    AovFlags aov;
     std::optional<std::pair<int, int>> res;
-    if (!a.res.empty()) res = parseRes(a.res);
+    std::optional<std::pair<int, int>> debugPixel;
+};
+
+RenderRequest parseRequest(const RenderArgs& a) {
+    RenderRequest q;
+    if (a.debugPixel.empty()) checkOutputPath(a.output, ".exr", "-o");
+    if (!a.png.empty()) checkOutputPath(a.png, ".png", "--png");
+    q.aov = parseAov(a.aov);
+    if (!a.res.empty()) q.res = parseRes(a.res);
     if (!a.projection.empty() && a.projection != "perspective" && a.projection != "orthographic")
         throw UserError("--projection \"" + a.projection + "\" is unknown; valid: perspective, orthographic");
-    std::optional<std::pair<int, int>> dbg;
-    if (debug) {
+    if (!a.debugPixel.empty()) {
         const auto p = split(a.debugPixel, ',');
         if (p.size() != 2) throw UserError("--debug-pixel \"" + a.debugPixel + "\" needs X,Y (pixel column and row)");
-        dbg = std::make_pair(int(number(p[0], "--debug-pixel")), int(number(p[1], "--debug-pixel")));
+        q.debugPixel = std::make_pair(int(number(p[0], "--debug-pixel")), int(number(p[1], "--debug-pixel")));
     }
+    return q;
+}
 
-    // Objects.
-    const InputKind kind = inputKind(a.input);
-    Scene scene;
-    std::vector<RenderObject> objects;
-    json warnings = json::array();
-    Stages stages;
-    if (kind == InputKind::Grid) {
-        std::error_code ec;
-        if (!std::filesystem::is_regular_file(a.input, ec)) throw UserError(a.input.string() + ": no such file");
-        objects = loadGridFile(a, SceneObject{}, stages);
-    } else {
-        objects = buildRenderObjects(a, scene, warnings, stages);
-    }
-
-    // Camera, image, lights: the scene's, then the flags.
+/// Camera, image size and lights: the scene's, then the flags.
+Camera sceneCamera(const RenderArgs& a, const Scene& scene, const RenderRequest& q, const std::vector<RenderObject>& objects) {
     CameraSpec cam = scene.camera ? *scene.camera : CameraSpec{};
     if (!a.eye.empty()) cam.eye = parseVec(a.eye, "--eye");
     if (!a.lookAt.empty()) cam.lookAt = parseVec(a.lookAt, "--look-at");
@@ -216,8 +207,11 @@ int runRender(const RenderArgs& a) {
     if (!a.projection.empty()) cam.orthographic = a.projection == "orthographic";
     if (a.orthoWidth) cam.width = *a.orthoWidth;
     int width = scene.image.width, height = scene.image.height;
-    if (res) std::tie(width, height) = *res;
-    const Camera camera = makeCamera(cam, width, height, sceneBounds(objects));
+    if (q.res) std::tie(width, height) = *q.res;
+    return makeCamera(cam, width, height, sceneBounds(objects));
+}
+
+RenderSettings renderSettings(const RenderArgs& a, const Scene& scene, const RenderRequest& q) {
     RenderSettings rs;
     rs.samples = a.samples ? *a.samples : scene.image.samples;
     rs.background = scene.image.background;
@@ -226,48 +220,52 @@ int runRender(const RenderArgs& a) {
         if (!(len > 0.0)) throw UserError(a.input.string() + ": a light has a zero direction");
         rs.lights.push_back(Light{l.direction / len, l.color});
     }
-    rs.aov = aov;
+    rs.aov = q.aov;
     rs.irregularFallback = !a.noIrregularFallback;
+    return rs;
+}
 
-    if (dbg) {
-        debugPixel(objects, camera, rs, dbg->first, dbg->second, std::cout);
-        return 0;
-    }
+const char* const kRgbaNames[4] = {"R", "G", "B", "A"};
 
-    rs.halfRgba = !a.floatOut && a.png.empty(); // the EXR's half RGBA is all that is kept
-    // Half RGBA alone: each band of tiles goes to the EXR's ZIP compressor as soon
-    // as it is done (on the worker that finished it, while its lines are in
-    // cache), and no whole-image buffer is filled; the file is the same.
-    const char* rgbaNames[4] = {"R", "G", "B", "A"};
+/// With half RGBA alone, each band of tiles goes to the EXR's ZIP compressor as
+/// soon as it is done (on the worker that finished it, while its lines are in
+/// cache) and no whole-image buffer is kept; the file is the same. Returns the
+/// compressed chunks the bands fill, or null when the image is kept whole.
+std::unique_ptr<ExrZipChunks> bandSink(RenderSettings& rs, int width, int height) {
     static_assert(kRenderBandLines == kExrZipLines, "a band of tiles is one EXR ZIP chunk");
-    std::unique_ptr<ExrZipChunks> chunks;
-    if (rs.halfRgba && !aov.depth && !aov.normal && !aov.error && !aov.irregular) {
-        chunks = std::make_unique<ExrZipChunks>(width, height);
-        rs.halfBands = [&chunks, &rgbaNames, width](int y0, int lines, const uint16_t* bits) {
-            ExrImage band;
-            band.width = width;
-            band.height = lines;
-            for (int c = 0; c < 4; ++c) band.channels.push_back({rgbaNames[c], nullptr, 4, true, bits + c});
-            chunks->add(y0 / kExrZipLines, band, y0);
-        };
-    }
-    const bool tty = !a.quiet && isatty(2);
-    if (tty)
-        rs.progress = [](double f) { std::cerr << "\rdmap render: " << int(f * 100.0 + 0.5) << "%" << std::flush; };
-    const RenderResult rr = render(objects, camera, rs);
-    if (tty) std::cerr << "\r                  \r";
-    stages.emplace_back("render", rr.stats.seconds);
+    const AovFlags& aov = rs.aov;
+    if (!rs.halfRgba || aov.depth || aov.normal || aov.error || aov.irregular) return nullptr;
+    auto chunks = std::make_unique<ExrZipChunks>(width, height);
+    rs.halfBands = [c = chunks.get(), width](int y0, int lines, const uint16_t* bits) {
+        ExrImage band;
+        band.width = width;
+        band.height = lines;
+        for (int k = 0; k < 4; ++k) band.channels.push_back({kRgbaNames[k], nullptr, 4, true, bits + k});
+        c->add(y0 / kExrZipLines, band, y0);
+    };
+    return chunks;
+}
 
-    // EXR.
-    const auto tw = Clock::now();
+std::string cameraText(const Camera& camera) {
+    std::ostringstream t;
+    t << (camera.orthographic ? "orthographic" : "perspective") << " eye=" << fmt(camera.eye) << " look_at=" << fmt(camera.lookAt)
+      << " up=" << fmt(camera.up)
+      << (camera.orthographic ? " width=" + std::to_string(camera.orthoWidth) : " fov=" + std::to_string(camera.fovDeg));
+    return t.str();
+}
+
+/// The EXR (RGBA, AOVs, attributes) and the PNG preview.
+void writeImages(const RenderArgs& a, const RenderResult& rr, const RenderSettings& rs, const Camera& camera,
+                 const ExrZipChunks* chunks, int threads) {
     const RenderImage& img = rr.image;
+    const AovFlags& aov = rs.aov;
     ExrImage ex;
     ex.width = img.width;
     ex.height = img.height;
     const bool half = !a.floatOut;
     for (int c = 0; c < 4; ++c) {
-        if (rs.halfRgba) ex.channels.push_back({rgbaNames[c], nullptr, 4, true, chunks ? nullptr : img.rgbaHalf.data() + c});
-        else ex.channels.push_back({rgbaNames[c], img.rgba.data() + c, 4, half});
+        if (rs.halfRgba) ex.channels.push_back({kRgbaNames[c], nullptr, 4, true, chunks ? nullptr : img.rgbaHalf.data() + c});
+        else ex.channels.push_back({kRgbaNames[c], img.rgba.data() + c, 4, half});
     }
     if (aov.depth) ex.channels.push_back({"Z", img.depth.data(), 1, false});
     if (aov.normal) {
@@ -280,23 +278,20 @@ int runRender(const RenderArgs& a) {
     ex.strings["software"] = std::string("dmap ") + DMAP_VERSION;
     ex.strings["dmapVersion"] = DMAP_VERSION;
     ex.strings["dmapInput"] = a.input.filename().string();
-    std::ostringstream camText;
-    camText << (camera.orthographic ? "orthographic" : "perspective") << " eye=" << fmt(camera.eye)
-            << " look_at=" << fmt(camera.lookAt) << " up=" << fmt(camera.up)
-            << (camera.orthographic ? " width=" + std::to_string(camera.orthoWidth) : " fov=" + std::to_string(camera.fovDeg));
-    ex.strings["dmapCamera"] = camText.str();
+    ex.strings["dmapCamera"] = cameraText(camera);
     ex.floats["renderTime"] = float(rr.stats.seconds);
     ex.floats["dmapFovDeg"] = float(camera.fovDeg);
     ex.ints["samples"] = rs.samples;
-    const int threads = int(tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism));
-    writeExr(a.output, ex, threads, chunks.get());
+    writeExr(a.output, ex, threads, chunks);
     if (!a.png.empty()) {
         const auto px = toSrgb8(img.rgba.data(), img.width, img.height);
         writePng(a.png, px.data(), img.width, img.height);
     }
-    stages.emplace_back("write", since(tw));
+}
 
-    const double seconds = since(t0);
+json renderReport(const RenderArgs& a, const RenderResult& rr, const RenderSettings& rs, const Camera& camera,
+                  const std::vector<RenderObject>& objects, const Stages& stages, const json& warnings, int threads,
+                  double seconds) {
     json report;
     report["command"] = "render";
     report["input"] = a.input.string();
@@ -305,12 +300,12 @@ int runRender(const RenderArgs& a) {
     report["threads"] = threads;
     report["seconds"] = seconds;
     report["render_seconds"] = rr.stats.seconds;
-    report["width"] = img.width;
-    report["height"] = img.height;
+    report["width"] = rr.image.width;
+    report["height"] = rr.image.height;
     report["samples"] = rs.samples;
     report["rays"] = rr.stats.rays;
     report["rays_per_second"] = rr.stats.seconds > 0 ? double(rr.stats.rays) / rr.stats.seconds : 0.0;
-    report["camera"] = camText.str();
+    report["camera"] = cameraText(camera);
     json objs = json::array();
     for (size_t k = 0; k < rr.stats.objects.size(); ++k) {
         objs.push_back(errorJson(rr.stats.objects[k]));
@@ -323,20 +318,65 @@ int runRender(const RenderArgs& a) {
     for (const auto& [k, v] : stages) st[k] = v;
     report["stages"] = st;
     report["warnings"] = warnings;
-    if (!a.report.empty()) writeJsonReport(a.report, report);
-    if (!a.quiet) {
-        std::cerr << "dmap render: " << a.output.string() << " " << img.width << "x" << img.height << ", " << rs.samples
-                  << " sample(s), " << rr.stats.rays << " rays in " << rr.stats.seconds << " s ("
-                  << (rr.stats.seconds > 0 ? rr.stats.rays / rr.stats.seconds / 1e6 : 0.0) << " Mrays/s), total "
-                  << seconds << " s\n";
-        for (const auto& o : rr.stats.objects) {
-            std::cerr << "  " << o.name << ": " << o.hits << " hits";
-            if (o.analytic && o.hits) std::cerr << ", normal error mean " << o.normalErrorDeg.mean << " deg (p95 " << o.normalErrorDeg.p95
-                                                << ", max " << o.normalErrorDeg.max << "), hit error mean " << o.hitErrorMeanVoxels
-                                                << " vox (max " << o.hitErrorMaxVoxels << ")";
-            std::cerr << ", irregular " << (o.hits ? double(o.irregular) / o.hits : 0.0) << "\n";
-        }
+    return report;
+}
+
+void printSummary(const RenderArgs& a, const RenderResult& rr, const RenderSettings& rs, double seconds) {
+    const RenderStats& s = rr.stats;
+    std::cerr << "dmap render: " << a.output.string() << " " << rr.image.width << "x" << rr.image.height << ", " << rs.samples
+              << " sample(s), " << s.rays << " rays in " << s.seconds << " s ("
+              << (s.seconds > 0 ? s.rays / s.seconds / 1e6 : 0.0) << " Mrays/s), total " << seconds << " s\n";
+    for (const auto& o : s.objects) {
+        std::cerr << "  " << o.name << ": " << o.hits << " hits";
+        if (o.analytic && o.hits)
+            std::cerr << ", normal error mean " << o.normalErrorDeg.mean << " deg (p95 " << o.normalErrorDeg.p95 << ", max "
+                      << o.normalErrorDeg.max << "), hit error mean " << o.hitErrorMeanVoxels << " vox (max "
+                      << o.hitErrorMaxVoxels << ")";
+        std::cerr << ", irregular " << (o.hits ? double(o.irregular) / o.hits : 0.0) << "\n";
     }
+}
+
+} // namespace
+
+int runRender(const RenderArgs& a) {
+    const auto t0 = Clock::now();
+    const RenderRequest q = parseRequest(a);
+
+    Scene scene;
+    std::vector<RenderObject> objects;
+    json warnings = json::array();
+    Stages stages;
+    if (inputKind(a.input) == InputKind::Grid) {
+        std::error_code ec;
+        if (!std::filesystem::is_regular_file(a.input, ec)) throw UserError(a.input.string() + ": no such file");
+        objects = loadGridFile(a, SceneObject{}, stages);
+    } else {
+        objects = buildRenderObjects(a, scene, warnings, stages);
+    }
+
+    const Camera camera = sceneCamera(a, scene, q, objects);
+    RenderSettings rs = renderSettings(a, scene, q);
+    if (q.debugPixel) {
+        debugPixel(objects, camera, rs, q.debugPixel->first, q.debugPixel->second, std::cout);
+        return 0;
+    }
+    rs.halfRgba = !a.floatOut && a.png.empty(); // the EXR's half RGBA is all that is kept
+    const std::unique_ptr<ExrZipChunks> chunks = bandSink(rs, camera.width, camera.height);
+    const bool tty = !a.quiet && isatty(2);
+    if (tty) rs.progress = [](double f) { std::cerr << "\rdmap render: " << int(f * 100.0 + 0.5) << "%" << std::flush; };
+    const RenderResult rr = render(objects, camera, rs);
+    if (tty) std::cerr << "\r                  \r";
+    stages.emplace_back("render", rr.stats.seconds);
+
+    const auto tw = Clock::now();
+    const int threads = int(tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism));
+    writeImages(a, rr, rs, camera, chunks.get(), threads);
+    stages.emplace_back("write", since(tw));
+
+    const double seconds = since(t0);
+    if (!a.report.empty())
+        writeJsonReport(a.report, renderReport(a, rr, rs, camera, objects, stages, warnings, threads, seconds));
+    if (!a.quiet) printSummary(a, rr, rs, seconds);
     return 0;
 }
 

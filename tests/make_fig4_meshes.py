@@ -3,7 +3,7 @@
 
 The cube (edge 30) and the regular tetrahedron (edge 30) are centred at (32, 32, 32)
 and rotated by rotation_deg = [45, 45, 0] (about x, then y, then z: R = Rz Ry Rx),
-exactly like the analytic `box` / `tetrahedron` sources of core/shapes.h, so a test
+exactly like the analytic `box` / `tetrahedron` sources of core/analytic/shapes.h, so a test
 can compare the two grids voxel by voxel. Faces are outward (counter-clockwise seen
 from outside); the cube is written as quads so the reader's triangulation is used.
 Run: /usr/bin/python3 tests/make_fig4_meshes.py

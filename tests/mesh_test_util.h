@@ -6,7 +6,7 @@
 
 namespace dmap::test {
 
-/// Exactly the box of core/shapes.h as 12 outward triangles.
+/// Exactly the box of core/analytic/shapes.h as 12 outward triangles.
 inline TriangleMesh boxMesh(const Vec3d& centre, const Vec3d& size, const Vec3d& rotDeg) {
     const Mat3d R = rotationXYZ(rotDeg);
     TriangleMesh m;

@@ -1,4 +1,4 @@
-// Lazily decoded leaves (core/lazy_leaves.h): the direct .vdb reader's signs,
+// Lazily decoded leaves (core/grid/lazy_leaves.h): the direct .vdb reader's signs,
 // origins and leaf nodes against its eager read, the completed grid byte for byte,
 // and renders from a lazy grid whose own leaf array is poisoned with NaN (so any
 // read the marcher made there would show) against renders of the eager grid.

@@ -1,5 +1,5 @@
-// Meshes -> narrow bands (core/mesh_sdf.h), BVH distances and winding numbers
-// (core/mesh_bvh.h), against the analytic shapes of core/shapes.h.
+// Meshes -> narrow bands (core/mesh/mesh_sdf.h), BVH distances and winding numbers
+// (core/mesh/mesh_bvh.h), against the analytic shapes of core/analytic/shapes.h.
 #include "core/mesh/mesh_bvh.h"
 #include "core/mesh/mesh_error.h"
 #include "core/mesh/mesh_sdf.h"

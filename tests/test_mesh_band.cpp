@@ -1,4 +1,4 @@
-// dmap's exact mesh band engine (core/mesh_band.h): every band value against an
+// dmap's exact mesh band engine (core/mesh/mesh_band.h): every band value against an
 // independent brute-force distance, the active set exactly |d| < band, and the
 // ray-crossing sign on lattice-aligned meshes (lines through edges and vertices),
 // unions, inward-oriented meshes, and everywhere beyond the band.
