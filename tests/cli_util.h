@@ -33,7 +33,7 @@ inline RunResult runProgram(const std::string& program, const std::string& args)
     return r;
 }
 
-/// Runs `dmap ARGS` (the front end, DMAP_EXE).
+/// Runs `dmap ARGS` (DMAP_EXE).
 inline RunResult runDmap(const std::string& args) { return runProgram(DMAP_EXE, args); }
 
 /// A fresh scratch folder per call, removed at scope exit.

@@ -28,6 +28,14 @@ namespace {
 const fs::path kAal = "/usr/share/mricron/templates/aal.nii.gz";
 const fs::path kNibabel = "/usr/lib/python3/dist-packages/nibabel/tests/data/standard.nii.gz";
 
+/// True if a system data file a test reads is installed; else the test is skipped
+/// with a message naming the file and the Debian package that ships it.
+bool installed(const fs::path& file, const char* package) {
+    if (fs::exists(file)) return true;
+    MESSAGE("skipped: " << file.string() << " is absent (Debian package " << package << ")");
+    return false;
+}
+
 fs::path scratch(const std::string& name) {
     const fs::path d = fs::temp_directory_path() / "dmap_test_mask";
     fs::create_directories(d);
@@ -90,6 +98,7 @@ double signAgreementOf(const BuiltObject& b) { return b.extra.at("mask").at("sig
 } // namespace
 
 TEST_CASE("mask io: the AAL atlas (NIfTI-1 gzip, sform) reads with its dimensions, frame and 116 labels") {
+    if (!installed(kAal, "mricron-data")) return;
     MaskSource s;
     s.path = kAal;
     const MaskVolume v = readMaskVolume(s);
@@ -105,13 +114,14 @@ TEST_CASE("mask io: the AAL atlas (NIfTI-1 gzip, sform) reads with its dimension
 }
 
 TEST_CASE("mask io: an absent label is an error that lists the labels present") {
+    if (!installed(kAal, "mricron-data")) return;
     SceneObject o = maskObject(kAal);
     std::get<MaskSource>(o.source).labels = {117};
     CHECK_THROWS_WITH_AS(buildObject(o, BuildOptions{}), doctest::Contains("labels present: 1-116"), UserError);
 }
 
 TEST_CASE("mask io: nibabel's anisotropic standard.nii.gz converts with the right spacing and sign") {
-    if (!fs::exists(kNibabel)) return;
+    if (!installed(kNibabel, "python3-nibabel")) return;
     MaskSource s;
     s.path = kNibabel;
     const MaskVolume v = readMaskVolume(s);

@@ -19,7 +19,7 @@ std::string errorOf(const std::string& text) {
 }
 } // namespace
 
-TEST_CASE("the DESIGN.md example parses with its values and defaults elsewhere") {
+TEST_CASE("the scene-format.md example parses with its values and defaults elsewhere") {
     const Scene s = parse(R"({
   "objects": [
     { "name": "ball",
