@@ -16,6 +16,7 @@
 #include <limits>
 #include <memory>
 #include <mutex>
+#include <optional>
 
 namespace dmap {
 namespace {
@@ -40,14 +41,19 @@ struct Tracer {
     virtual ~Tracer() = default;
     /// World ray -> index ray (o, d) and its [t0, t1] inside the grid's box; false on a miss.
     virtual bool clip(const Ray& ray, Vec3d& o, Vec3d& d, double& t0, double& t1) const = 0;
+    /// Marcher::march; the StreamTrace one for --debug-pixel only.
     virtual bool march(const Vec3d& o, const Vec3d& d, double t0, double t1, int sign, detail::MarchHit& hit,
-                       std::ostream* log) const = 0;
+                       detail::NoTrace trace) const = 0;
+    virtual bool march(const Vec3d& o, const Vec3d& d, double t0, double t1, int sign, detail::MarchHit& hit,
+                       detail::StreamTrace trace) const = 0;
     virtual void stencil(const Vec3d& p, double& f0, double fm[3], double fp[3]) const = 0;
     virtual Vec3d gradientToWorld(const Vec3d& g) const = 0;
-    /// march() (sign 0, no log) of n <= kRaysInFlight rays at once (Marcher::marchN).
+    /// march() (sign 0, no trace) of n <= kRaysInFlight rays at once (Marcher::marchN).
     virtual void marchN(int n, const Vec3d o[], const Vec3d d[], const double t0[], const double t1[],
                         detail::MarchHit hit[], bool got[]) const = 0;
 };
+
+using Tracers = std::vector<std::unique_ptr<Tracer>>;
 
 /// A grid's MarchAccel with its type erased; built once per render, shared by all tasks.
 struct Accel {
@@ -110,8 +116,12 @@ struct TracerT final : Tracer {
     }
     mutable Vec3d lastWorldOrigin{std::numeric_limits<double>::quiet_NaN()}, lastIndexOrigin{0.0};
     bool march(const Vec3d& o, const Vec3d& d, double t0, double t1, int sign, detail::MarchHit& hit,
-               std::ostream* log) const override {
-        return m.march(o, d, t0, t1, sign, hit, log);
+               detail::NoTrace trace) const override {
+        return m.march(o, d, t0, t1, sign, hit, trace);
+    }
+    bool march(const Vec3d& o, const Vec3d& d, double t0, double t1, int sign, detail::MarchHit& hit,
+               detail::StreamTrace trace) const override {
+        return m.march(o, d, t0, t1, sign, hit, trace);
     }
     void stencil(const Vec3d& p, double& f0, double fm[3], double fp[3]) const override { m.stencil(p, f0, fm, fp); }
     void marchN(int n, const Vec3d o[], const Vec3d d[], const double t0[], const double t1[], detail::MarchHit hit[],
@@ -207,15 +217,16 @@ struct Stencil {
 
 /// Outward normal (index-space gradient, voxel per voxel) at a hit p, with the
 /// irregularity test and the one-sided fallback, from the stencil there.
+template <class Trace>
 Vec3d estimateGradient(const Stencil& st, const RenderObject& obj, const Vec3d& p, bool fallback, bool& irregular,
-                       std::ostream* log) {
+                       const Trace& trace) {
     const double f0 = st.f0;
     const double* fm = st.fm;
     const double* fp = st.fp;
     Vec3d g(0.5 * (fp[0] - fm[0]), 0.5 * (fp[1] - fm[1]), 0.5 * (fp[2] - fm[2]));
     const double dev = std::abs(g.length() - 1.0);
     irregular = dev > kIrregularGradientTolerance;
-    if (log) *log << "  gradient " << g << " |g|=" << g.length() << (irregular ? " IRREGULAR" : "") << "\n";
+    trace([&](std::ostream& os) { os << "  gradient " << g << " |g|=" << g.length() << (irregular ? " IRREGULAR" : "") << "\n"; });
     if (obj.normals.kind != NormalsSpec::Kind::Distance && obj.normalField) {
         const Vec3d n = obj.normalField->outward(p);
         if (n.length() > 0.0) return n;
@@ -237,10 +248,10 @@ Vec3d estimateGradient(const Stencil& st, const RenderObject& obj, const Vec3d& 
             }
         }
         if (bestDev > kFallbackAcceptTolerance) {
-            if (log) *log << "  fallback rejected (best one-sided |g|-1 = " << bestDev << ")\n";
+            trace([&](std::ostream& os) { os << "  fallback rejected (best one-sided |g|-1 = " << bestDev << ")\n"; });
             return g;
         }
-        if (log) *log << "  fallback one-sided " << best << "\n";
+        trace([&](std::ostream& os) { os << "  fallback one-sided " << best << "\n"; });
         return best;
     }
     return g;
@@ -299,12 +310,13 @@ struct ShadedHit {
 /// The normal of object k's hit (estimateGradient, from the stencil st at the hit),
 /// its statistics in acc (if not null), the first-hit record in info (AOVs), and
 /// its Phong colour.
+template <class Trace>
 ShadedHit shadeHit(const Context& ctx, const Tracer& tr, size_t k, const Ray& ray, const detail::MarchHit& hit,
-                   const Stencil& st, std::vector<ObjAcc>* acc, SampleInfo& info, std::ostream* log) {
+                   const Stencil& st, std::vector<ObjAcc>* acc, SampleInfo& info, const Trace& trace) {
     const RenderObject& obj = ctx.objects[k];
     ShadedHit h;
     bool irregular = false;
-    const Vec3d gi = estimateGradient(st, obj, hit.ijk, ctx.settings.irregularFallback, irregular, log);
+    const Vec3d gi = estimateGradient(st, obj, hit.ijk, ctx.settings.irregularFallback, irregular, trace);
     Vec3d nw = tr.gradientToWorld(gi);
     const double len = nw.length();
     h.normal = nw = len > 0.0 ? nw * (1.0 / len) : -ray.dir;
@@ -367,7 +379,7 @@ void traceOpaqueN(const Context& ctx, const Tracer& tr, std::vector<ObjAcc>* acc
     for (int j = 0; j < m; ++j)
         if (got[j]) {
             const int i = idx[j];
-            const Vec3d col = shadeHit(ctx, tr, 0, ray[i], hit[j], st[j], acc, info[i], nullptr).colour;
+            const Vec3d col = shadeHit(ctx, tr, 0, ray[i], hit[j], st[j], acc, info[i], detail::NoTrace{}).colour;
             c[i] = {col[0], col[1], col[2], 1.0}; // traceSample: weight 1, then + 0 * background
         }
 }
@@ -375,9 +387,10 @@ void traceOpaqueN(const Context& ctx, const Tracer& tr, std::vector<ObjAcc>* acc
 /// Traces one camera ray through every object, compositing front to back.
 /// starts: per object the start-depth raster (null: none), read at `pixel`
 /// (startRasterIndex of the sample's pixel).
-std::array<double, 4> traceSample(const Context& ctx, const std::vector<std::unique_ptr<Tracer>>& tracers,
+template <class Trace>
+std::array<double, 4> traceSample(const Context& ctx, const Tracers& tracers,
                                   std::vector<ObjRay>& st, std::vector<ObjAcc>* acc, const Ray& ray, SampleInfo& info,
-                                  std::ostream* log, const float* const* starts = nullptr, size_t pixel = 0) {
+                                  const Trace& trace, const float* const* starts, size_t pixel) {
     const size_t n = tracers.size();
     for (size_t k = 0; k < n; ++k) {
         ObjRay& s = st[k];
@@ -385,7 +398,11 @@ std::array<double, 4> traceSample(const Context& ctx, const std::vector<std::uni
         s.haveHit = false;
         // No start depth at this pixel: the ray crosses nothing of this object.
         s.active = !(starts && noStart(starts[k], pixel)) && tracers[k]->clip(ray, s.o, s.d, s.from, s.to);
-        if (log) *log << "object " << ctx.objects[k].name << (s.active ? " box t=[" + std::to_string(s.from) + ", " + std::to_string(s.to) + "]" : " missed by the ray") << "\n";
+        trace([&](std::ostream& os) {
+            os << "object " << ctx.objects[k].name
+               << (s.active ? " box t=[" + std::to_string(s.from) + ", " + std::to_string(s.to) + "]" : " missed by the ray")
+               << "\n";
+        });
     }
     double r = 0.0, g = 0.0, b = 0.0, A = 0.0;
     info = SampleInfo{};
@@ -401,8 +418,8 @@ std::array<double, 4> traceSample(const Context& ctx, const std::vector<std::uni
                     s.active = false;
                     continue;
                 }
-                if (log) *log << "march " << ctx.objects[k].name << " from t=" << from << "\n";
-                s.haveHit = tracers[k]->march(s.o, s.d, from, s.to, s.sign, s.hit, log);
+                trace([&](std::ostream& os) { os << "march " << ctx.objects[k].name << " from t=" << from << "\n"; });
+                s.haveHit = tracers[k]->march(s.o, s.d, from, s.to, s.sign, s.hit, trace);
                 if (!s.haveHit) {
                     s.active = false;
                     continue;
@@ -415,7 +432,7 @@ std::array<double, 4> traceSample(const Context& ctx, const std::vector<std::uni
         const RenderObject& obj = ctx.objects[best];
         Stencil sten;
         tracers[best]->stencil(s.hit.ijk, sten.f0, sten.fm, sten.fp);
-        const ShadedHit h = shadeHit(ctx, *tracers[best], size_t(best), ray, s.hit, sten, acc, info, log);
+        const ShadedHit h = shadeHit(ctx, *tracers[best], size_t(best), ray, s.hit, sten, acc, info, trace);
         const Vec3d& c = h.colour;
         const Vec3d &nw = h.normal, &xw = h.point;
         const double err = h.errorDeg;
@@ -425,10 +442,13 @@ std::array<double, 4> traceSample(const Context& ctx, const std::vector<std::uni
         g += w * c[1];
         b += w * c[2];
         A += w;
-        if (log) *log << "hit " << obj.name << " t=" << s.hit.t << " world " << xw << " normal " << nw
-                      << " colour " << c << " alpha " << alpha << " accumulated " << A
-                      << (obj.exact ? " normal error " + std::to_string(err) + " deg" : std::string()) << "\n";
-        if (log && obj.exact) *log << "exact normal " << obj.exact->normal(xw) << " exact distance " << obj.exact->distance(xw) << "\n";
+        trace([&](std::ostream& os) {
+            os << "hit " << obj.name << " t=" << s.hit.t << " world " << xw << " normal " << nw << " colour " << c
+               << " alpha " << alpha << " accumulated " << A
+               << (obj.exact ? " normal error " + std::to_string(err) + " deg" : std::string()) << "\n";
+            if (obj.exact)
+                os << "exact normal " << obj.exact->normal(xw) << " exact distance " << obj.exact->distance(xw) << "\n";
+        });
         if (A >= ctx.settings.opacityCutoff || alpha >= 1.0) break;
         s.from = s.hit.t + kRestartVoxels / s.d.length();
         s.sign = -s.hit.fromSign;
@@ -481,10 +501,220 @@ StartRasters makeStartRasters(const Accels& accels, const Camera& camera, const 
     return r;
 }
 
-std::vector<std::unique_ptr<Tracer>> makeTracers(const std::vector<RenderObject>& objects, const Accels& accels) {
-    std::vector<std::unique_ptr<Tracer>> t;
+Tracers makeTracers(const std::vector<RenderObject>& objects, const Accels& accels) {
+    Tracers t;
     for (size_t k = 0; k < objects.size(); ++k) t.push_back(makeTracer(objects[k], *accels[k]));
     return t;
+}
+
+
+
+/// The image buffers of a render, sized after the memory check (throws
+/// ResourceError). Unwritten (ImageBuffer): every pixel's tile writes it, touching
+/// the pages in parallel.
+RenderImage makeImage(const std::vector<RenderObject>& objects, const Camera& camera, const RenderSettings& s) {
+    const int W = camera.width, H = camera.height;
+    const double pixels = double(W) * double(H);
+    int channels = 4 + (s.aov.depth ? 1 : 0) + (s.aov.normal ? 3 : 0) + (s.aov.error ? 1 : 0) + (s.aov.irregular ? 1 : 0);
+    bool anyExact = false;
+    for (const auto& o : objects) anyExact |= bool(o.exact);
+    // Image buffers, the writer's copy, and per-hit errors for the p95 of analytic objects.
+    // Plus the start-depth rasters (one float per 2x2 pixels and object).
+    const double bytes = pixels * channels * 4.0 * 2.0 + (anyExact ? pixels * s.samples * 4.0 : 0.0) +
+                         pixels * double(objects.size());
+    checkMemoryBudget(bytes, "a " + std::to_string(W) + "x" + std::to_string(H) + " render with " +
+                                 std::to_string(s.samples) + " samples per pixel",
+                      "use a smaller --res or fewer --samples");
+    RenderImage img;
+    img.width = W;
+    img.height = H;
+    const bool bands = s.halfRgba && s.halfBands;
+    if (s.halfRgba && !bands) img.rgbaHalf.resize(size_t(pixels) * 4);
+    else if (!s.halfRgba) img.rgba.resize(size_t(pixels) * 4);
+    if (s.aov.depth) img.depth.resize(size_t(pixels));
+    if (s.aov.normal) img.normal.resize(size_t(pixels) * 3);
+    if (s.aov.error) img.error.resize(size_t(pixels));
+    if (s.aov.irregular) img.irregular.resize(size_t(pixels));
+    return img;
+}
+
+/// RenderSettings::halfBands: per band of tiles its buffer (from a pool: a few
+/// bands are in flight at a time) and the count of its tiles still to do; a band
+/// is handed over when its last tile is done. Thread-safe.
+class BandPool {
+public:
+    BandPool(const RenderSettings& s, int width, int height, int tilesX, int tilesY)
+        : mS(s), mW(width), mH(height), mBuf(size_t(tilesY)), mLeft(new std::atomic<int>[size_t(tilesY)]) {
+        for (int b = 0; b < tilesY; ++b) mLeft[size_t(b)] = tilesX;
+    }
+    /// The band's buffer (width * kTileSize RGBA half values), from the pool on first use.
+    uint16_t* rows(int band) {
+        std::lock_guard<std::mutex> lock(mMutex);
+        std::unique_ptr<Band>& b = mBuf[size_t(band)];
+        if (!b && mPool.empty()) {
+            b = std::make_unique<Band>(size_t(mW) * kTileSize * 4);
+        } else if (!b) {
+            b = std::move(mPool.back());
+            mPool.pop_back();
+        }
+        return b->data();
+    }
+    /// One tile of the band is done; the last one hands the band over.
+    void tileDone(int band) {
+        if (--mLeft[size_t(band)] == 0) handOver(band);
+    }
+
+private:
+    using Band = std::vector<uint16_t, UninitAllocator<uint16_t>>;
+    void handOver(int band) { // then back to the pool
+        const Band* b;
+        {
+            std::lock_guard<std::mutex> lock(mMutex);
+            b = mBuf[size_t(band)].get();
+        }
+        const int y0 = band * kTileSize;
+        mS.halfBands(y0, std::min(kTileSize, mH - y0), b->data());
+        std::lock_guard<std::mutex> lock(mMutex);
+        mPool.push_back(std::move(mBuf[size_t(band)]));
+    }
+    const RenderSettings& mS;
+    const int mW, mH;
+    std::vector<std::unique_ptr<Band>> mPool, mBuf;
+    std::unique_ptr<std::atomic<int>[]> mLeft;
+    std::mutex mMutex;
+};
+
+/// What every tile of one render reads (and the image it writes).
+struct Frame {
+    const Context& ctx;
+    RenderImage& img;
+    BandPool* bands; ///< null: RGBA goes to img
+    const StartRasters& starts;
+    int tilesX;
+    int nx, ny;       ///< the stratified samples' grid per pixel
+    double tanHalf;
+    bool oneOpaque;   ///< one opaque object: traceOpaqueN
+};
+
+/// The samples of pixel (x, y), summed into sum; the first's record in first.
+void samplePixel(const Frame& f, const Tracers& tracers, std::vector<ObjRay>& st, std::vector<ObjAcc>& acc, int x, int y,
+                 double sum[4], SampleInfo& first) {
+    const RenderSettings& s = f.ctx.settings;
+    const Camera& camera = f.ctx.camera;
+    const float* start0 = f.starts.get() ? f.starts.get()[0] : nullptr;
+    for (int k = 0; k < s.samples; ++k) {
+        double px = x + 0.5, py = y + 0.5;
+        if (s.samples > 1) {
+            px = x + ((k % f.nx) + jitter(x, y, k, 0)) / f.nx;
+            py = y + ((k / f.nx) + jitter(x, y, k, 1)) / f.ny;
+        }
+        SampleInfo info;
+        const Ray ray = camera.ray(px, py, f.tanHalf);
+        const size_t pixel = startRasterIndex(camera.width, x, y);
+        std::array<double, 4> c;
+        if (f.oneOpaque)
+            traceOpaqueN(f.ctx, *tracers[0], &acc, 1, &ray, &info, start0, &pixel, &c);
+        else
+            c = traceSample(f.ctx, tracers, st, &acc, ray, info, detail::NoTrace{}, f.starts.get(), pixel);
+        for (int i = 0; i < 4; ++i) sum[i] += c[i];
+        if (k == 0) first = info;
+    }
+}
+
+/// Pixel (x, y)'s RGBA (to rowHalf with halfRgba, at x - x0) and AOVs.
+void writePixel(const Frame& f, int x, int y, int x0, const double sum[4], const SampleInfo& first, float* rowHalf) {
+    const RenderSettings& s = f.ctx.settings;
+    RenderImage& img = f.img;
+    const double invSamples = 1.0 / s.samples;
+    const size_t p = size_t(y) * img.width + x;
+    if (s.halfRgba) {
+        for (int i = 0; i < 4; ++i) rowHalf[4 * (x - x0) + i] = float(sum[i] * invSamples);
+    } else {
+        for (int i = 0; i < 4; ++i) img.rgba[4 * p + i] = float(sum[i] * invSamples);
+    }
+    if (s.aov.depth) img.depth[p] = first.hit ? float(first.depth) : 0.0f;
+    if (s.aov.normal)
+        for (int i = 0; i < 3; ++i) img.normal[3 * p + i] = float(first.normal[i]);
+    if (s.aov.error) img.error[p] = float(first.errorDeg);
+    if (s.aov.irregular) img.irregular[p] = first.irregular ? 1.0f : 0.0f;
+}
+
+/// Every pixel of one tile; its statistics in acc. One opaque object with one
+/// sample: pixels in groups of kRaysInFlight, their marches interleaved.
+void renderTile(const Frame& f, const Tracers& tracers, std::vector<ObjRay>& st, int tile, std::vector<ObjAcc>& acc) {
+    const RenderSettings& s = f.ctx.settings;
+    const Camera& camera = f.ctx.camera;
+    const int W = camera.width, H = camera.height;
+    const int x0 = (tile % f.tilesX) * kTileSize, y0 = (tile / f.tilesX) * kTileSize;
+    const int x1 = std::min(W, x0 + kTileSize), y1 = std::min(H, y0 + kTileSize);
+    const bool grouped = f.oneOpaque && s.samples == 1;
+    float rowHalf[4 * kTileSize]; // halfRgba: the row's RGBA, converted at its end
+    uint16_t* const bandHalf = f.bands ? f.bands->rows(tile / f.tilesX) : nullptr; // lines y0 .. y0 + 15
+    for (int y = y0; y < y1; ++y) {
+        std::array<double, 4> groupC[kRaysInFlight];
+        SampleInfo groupInfo[kRaysInFlight];
+        for (int x = x0; x < x1; ++x) {
+            double sum[4] = {0, 0, 0, 0};
+            SampleInfo first;
+            const int gi = (x - x0) % kRaysInFlight;
+            if (grouped && gi == 0) {
+                const int n = std::min(kRaysInFlight, x1 - x);
+                Ray rays[kRaysInFlight];
+                size_t pixels[kRaysInFlight];
+                for (int i = 0; i < n; ++i) {
+                    rays[i] = camera.ray(x + i + 0.5, y + 0.5, f.tanHalf);
+                    pixels[i] = startRasterIndex(W, x + i, y);
+                }
+                traceOpaqueN(f.ctx, *tracers[0], &acc, n, rays, groupInfo, f.starts.get() ? f.starts.get()[0] : nullptr,
+                             pixels, groupC);
+            }
+            if (grouped) { // the group's result for this pixel (sum = 0 + c, as samplePixel's)
+                for (int j = 0; j < 4; ++j) sum[j] += groupC[gi][j];
+                first = groupInfo[gi];
+            } else {
+                samplePixel(f, tracers, st, acc, x, y, sum, first);
+            }
+            writePixel(f, x, y, x0, sum, first, rowHalf);
+        }
+        if (s.halfRgba)
+            floatsToHalf(rowHalf, 1, f.bands ? bandHalf + 4 * (size_t(y - y0) * W + x0) : &f.img.rgbaHalf[4 * (size_t(y) * W + x0)],
+                         size_t(4 * (x1 - x0)));
+    }
+}
+
+/// The objects' statistics, merged in tile order: identical for any thread count.
+RenderStats mergeStats(const std::vector<RenderObject>& objects, const std::vector<std::vector<ObjAcc>>& tileAcc,
+                       long long rays) {
+    RenderStats stats;
+    stats.rays = rays;
+    for (size_t k = 0; k < objects.size(); ++k) {
+        ObjectStats os;
+        os.name = objects[k].name;
+        os.analytic = bool(objects[k].exact);
+        double sumErr = 0.0, sumHit = 0.0;
+        std::vector<float> errors;
+        for (const auto& ta : tileAcc) {
+            const ObjAcc& a = ta[k];
+            os.hits += a.hits;
+            os.irregular += a.irregular;
+            sumErr += a.sumErr;
+            sumHit += a.sumHit;
+            os.normalErrorDeg.max = std::max(os.normalErrorDeg.max, a.maxErr);
+            os.hitErrorMaxVoxels = std::max(os.hitErrorMaxVoxels, a.maxHit);
+            errors.insert(errors.end(), a.errors.begin(), a.errors.end());
+        }
+        if (os.hits > 0) {
+            os.normalErrorDeg.mean = sumErr / os.hits;
+            os.hitErrorMeanVoxels = sumHit / os.hits;
+        }
+        if (!errors.empty()) {
+            const size_t i = size_t(std::floor(0.95 * double(errors.size() - 1)));
+            std::nth_element(errors.begin(), errors.begin() + i, errors.end());
+            os.normalErrorDeg.p95 = errors[i];
+        }
+        stats.objects.push_back(os);
+    }
+    return stats;
 }
 
 } // namespace
@@ -537,143 +767,33 @@ RenderResult render(const std::vector<RenderObject>& objects, const Camera& came
     const int W = camera.width, H = camera.height;
     if (W < 1 || H < 1) throw UserError("image size must be at least 1x1");
     if (s.samples < 1) throw UserError("samples must be >= 1");
-    const double pixels = double(W) * double(H);
-    int channels = 4 + (s.aov.depth ? 1 : 0) + (s.aov.normal ? 3 : 0) + (s.aov.error ? 1 : 0) + (s.aov.irregular ? 1 : 0);
-    bool anyExact = false;
-    for (const auto& o : objects) anyExact |= bool(o.exact);
-    // Image buffers, the writer's copy, and per-hit errors for the p95 of analytic objects.
-    // Plus the start-depth rasters (one float per 2x2 pixels and object).
-    const double bytes = pixels * channels * 4.0 * 2.0 + (anyExact ? pixels * s.samples * 4.0 : 0.0) +
-                         pixels * double(objects.size());
-    checkMemoryBudget(bytes, "a " + std::to_string(W) + "x" + std::to_string(H) + " render with " +
-                                 std::to_string(s.samples) + " samples per pixel",
-                      "use a smaller --res or fewer --samples");
-
     RenderResult res;
-    RenderImage& img = res.image;
-    img.width = W;
-    img.height = H;
-    // Unwritten (ImageBuffer): every pixel's tile writes it, touching the pages in parallel.
-    const bool bands = s.halfRgba && s.halfBands;
-    if (s.halfRgba && !bands) img.rgbaHalf.resize(size_t(pixels) * 4);
-    else if (!s.halfRgba) img.rgba.resize(size_t(pixels) * 4);
-    if (s.aov.depth) img.depth.resize(size_t(pixels));
-    if (s.aov.normal) img.normal.resize(size_t(pixels) * 3);
-    if (s.aov.error) img.error.resize(size_t(pixels));
-    if (s.aov.irregular) img.irregular.resize(size_t(pixels));
+    res.image = makeImage(objects, camera, s);
 
-    Context ctx{objects, camera, s, s.lights.empty() ? defaultLights(camera) : s.lights};
+    // Tiles, their statistics, and the bands of tiles handed over as they finish.
     const int tilesX = (W + kTileSize - 1) / kTileSize, tilesY = (H + kTileSize - 1) / kTileSize;
     const int nTiles = tilesX * tilesY;
     std::vector<std::vector<ObjAcc>> tileAcc(size_t(nTiles), std::vector<ObjAcc>(objects.size()));
+    std::optional<BandPool> bands;
+    if (s.halfRgba && s.halfBands) bands.emplace(s, W, H, tilesX, tilesY);
+
+    // The grids' acceleration and the start rasters, shared by every tile.
+    const Context ctx{objects, camera, s, s.lights.empty() ? defaultLights(camera) : s.lights};
+    const Accels accels = makeAccels(objects, s.threaded);
+    const StartRasters starts = makeStartRasters(accels, camera, s);
     const int nx = int(std::ceil(std::sqrt(double(s.samples))));
-    const int ny = (s.samples + nx - 1) / nx;
+    const Frame frame{ctx, res.image, bands ? &*bands : nullptr, starts, tilesX, nx, (s.samples + nx - 1) / nx,
+                      camera.tanHalfFov(), s.oneObjectPath && objects.size() == 1 && objects[0].material.opacity >= 1.0};
+
     std::atomic<int> done{0};
     std::mutex progressMutex;
     const int progressEvery = std::max(1, nTiles / 200);
-
-    // halfBands: per band of tiles its buffer (from a pool: a few bands are in
-    // flight at a time) and the count of its tiles still to do.
-    using Band = std::vector<uint16_t, UninitAllocator<uint16_t>>;
-    std::vector<std::unique_ptr<Band>> pool, bandBuf(bands ? size_t(tilesY) : 0);
-    std::unique_ptr<std::atomic<int>[]> bandLeft(new std::atomic<int>[bands ? size_t(tilesY) : 0]);
-    for (int b = 0; bands && b < tilesY; ++b) bandLeft[size_t(b)] = tilesX;
-    std::mutex bandMutex;
-    auto bandRows = [&](int band) { // the band's buffer, from the pool on first use
-        std::lock_guard<std::mutex> lock(bandMutex);
-        std::unique_ptr<Band>& b = bandBuf[size_t(band)];
-        if (!b && pool.empty()) {
-            b = std::make_unique<Band>(size_t(W) * kTileSize * 4);
-        } else if (!b) {
-            b = std::move(pool.back());
-            pool.pop_back();
-        }
-        return b->data();
-    };
-    auto bandDone = [&](int band) { // hand over, then back to the pool
-        const Band* b;
-        {
-            std::lock_guard<std::mutex> lock(bandMutex);
-            b = bandBuf[size_t(band)].get();
-        }
-        const int y0 = band * kTileSize;
-        s.halfBands(y0, std::min(kTileSize, H - y0), b->data());
-        std::lock_guard<std::mutex> lock(bandMutex);
-        pool.push_back(std::move(bandBuf[size_t(band)]));
-    };
-
-    const Accels accels = makeAccels(objects, s.threaded);
-    const StartRasters starts = makeStartRasters(accels, camera, s);
-    const double tanHalf = camera.tanHalfFov();
-    const bool oneOpaque = s.oneObjectPath && objects.size() == 1 && objects[0].material.opacity >= 1.0;
-    const double invSamples = 1.0 / s.samples;
     auto renderTiles = [&](int first, int last) {
-        const auto tracers = makeTracers(objects, accels); // one accessor per object per task
+        const Tracers tracers = makeTracers(objects, accels); // one accessor per object per task
         std::vector<ObjRay> st(objects.size());
         for (int tile = first; tile < last; ++tile) {
-            std::vector<ObjAcc>& acc = tileAcc[size_t(tile)];
-            const int x0 = (tile % tilesX) * kTileSize, y0 = (tile / tilesX) * kTileSize;
-            const int x1 = std::min(W, x0 + kTileSize), y1 = std::min(H, y0 + kTileSize);
-            float rowHalf[4 * kTileSize]; // halfRgba: the row's RGBA, converted at its end
-            uint16_t* const bandHalf = bands ? bandRows(tile / tilesX) : nullptr; // lines y0 .. y0 + 15
-            for (int y = y0; y < y1; ++y) {
-                std::array<double, 4> groupC[kRaysInFlight];
-                SampleInfo groupInfo[kRaysInFlight];
-                for (int x = x0; x < x1; ++x) {
-                    double sum[4] = {0, 0, 0, 0};
-                    SampleInfo first;
-                    // One opaque object, one sample: pixels in groups, their marches interleaved.
-                    const bool grouped = oneOpaque && s.samples == 1;
-                    const int gi = (x - x0) % kRaysInFlight;
-                    if (grouped && gi == 0) {
-                        const int n = std::min(kRaysInFlight, x1 - x);
-                        Ray rays[kRaysInFlight];
-                        size_t pixels[kRaysInFlight];
-                        for (int i = 0; i < n; ++i) {
-                            rays[i] = camera.ray(x + i + 0.5, y + 0.5, tanHalf);
-                            pixels[i] = startRasterIndex(W, x + i, y);
-                        }
-                        traceOpaqueN(ctx, *tracers[0], &acc, n, rays, groupInfo, starts.get() ? starts.get()[0] : nullptr,
-                                     pixels, groupC);
-                    }
-                    if (grouped) { // the group's result for this pixel (sum = 0 + c, as below)
-                        for (int j = 0; j < 4; ++j) sum[j] += groupC[gi][j];
-                        first = groupInfo[gi];
-                    }
-                    for (int k = 0; k < s.samples && !grouped; ++k) {
-                        double px = x + 0.5, py = y + 0.5;
-                        if (s.samples > 1) {
-                            px = x + ((k % nx) + jitter(x, y, k, 0)) / nx;
-                            py = y + ((k / nx) + jitter(x, y, k, 1)) / ny;
-                        }
-                        SampleInfo info;
-                        const Ray ray = camera.ray(px, py, tanHalf);
-                        const size_t pixel = startRasterIndex(W, x, y);
-                        std::array<double, 4> c;
-                        if (oneOpaque)
-                            traceOpaqueN(ctx, *tracers[0], &acc, 1, &ray, &info, starts.get() ? starts.get()[0] : nullptr, &pixel, &c);
-                        else
-                            c = traceSample(ctx, tracers, st, &acc, ray, info, nullptr, starts.get(), pixel);
-                        for (int i = 0; i < 4; ++i) sum[i] += c[i];
-                        if (k == 0) first = info;
-                    }
-                    const size_t p = size_t(y) * W + x;
-                    if (s.halfRgba) {
-                        for (int i = 0; i < 4; ++i) rowHalf[4 * (x - x0) + i] = float(sum[i] * invSamples);
-                    } else {
-                        for (int i = 0; i < 4; ++i) img.rgba[4 * p + i] = float(sum[i] * invSamples);
-                    }
-                    if (s.aov.depth) img.depth[p] = first.hit ? float(first.depth) : 0.0f;
-                    if (s.aov.normal)
-                        for (int i = 0; i < 3; ++i) img.normal[3 * p + i] = float(first.normal[i]);
-                    if (s.aov.error) img.error[p] = float(first.errorDeg);
-                    if (s.aov.irregular) img.irregular[p] = first.irregular ? 1.0f : 0.0f;
-                }
-                if (s.halfRgba)
-                    floatsToHalf(rowHalf, 1, bands ? bandHalf + 4 * (size_t(y - y0) * W + x0) : &img.rgbaHalf[4 * (size_t(y) * W + x0)],
-                                 size_t(4 * (x1 - x0)));
-            }
-            if (bands && --bandLeft[size_t(tile / tilesX)] == 0) bandDone(tile / tilesX);
+            renderTile(frame, tracers, st, tile, tileAcc[size_t(tile)]);
+            if (bands) bands->tileDone(tile / tilesX);
             const int d = ++done;
             if (s.progress && (d % progressEvery == 0 || d == nTiles)) {
                 std::lock_guard<std::mutex> lock(progressMutex);
@@ -687,35 +807,7 @@ RenderResult render(const std::vector<RenderObject>& objects, const Camera& came
     else
         renderTiles(0, nTiles);
 
-    // Merge statistics in tile order: identical for any thread count.
-    res.stats.rays = (long long)W * H * s.samples;
-    for (size_t k = 0; k < objects.size(); ++k) {
-        ObjectStats os;
-        os.name = objects[k].name;
-        os.analytic = bool(objects[k].exact);
-        double sumErr = 0.0, sumHit = 0.0;
-        std::vector<float> errors;
-        for (const auto& ta : tileAcc) {
-            const ObjAcc& a = ta[k];
-            os.hits += a.hits;
-            os.irregular += a.irregular;
-            sumErr += a.sumErr;
-            sumHit += a.sumHit;
-            os.normalErrorDeg.max = std::max(os.normalErrorDeg.max, a.maxErr);
-            os.hitErrorMaxVoxels = std::max(os.hitErrorMaxVoxels, a.maxHit);
-            errors.insert(errors.end(), a.errors.begin(), a.errors.end());
-        }
-        if (os.hits > 0) {
-            os.normalErrorDeg.mean = sumErr / os.hits;
-            os.hitErrorMeanVoxels = sumHit / os.hits;
-        }
-        if (!errors.empty()) {
-            const size_t i = size_t(std::floor(0.95 * double(errors.size() - 1)));
-            std::nth_element(errors.begin(), errors.begin() + i, errors.end());
-            os.normalErrorDeg.p95 = errors[i];
-        }
-        res.stats.objects.push_back(os);
-    }
+    res.stats = mergeStats(objects, tileAcc, (long long)W * H * s.samples);
     res.stats.seconds = std::chrono::duration<double>(Clock::now() - t0).count();
     return res;
 }
@@ -738,7 +830,7 @@ std::array<float, 4> debugPixel(const std::vector<RenderObject>& objects, const 
             << (starts.ptr[k] ? std::to_string(starts.ptr[k][pixel]) : std::string("(no prepass)")) << " ("
             << accels[k]->startBoxCount() << " start boxes)\n";
     SampleInfo info;
-    const auto c = traceSample(ctx, tracers, st, nullptr, ray, info, &log, starts.get(), pixel);
+    const auto c = traceSample(ctx, tracers, st, nullptr, ray, info, detail::StreamTrace{&log}, starts.get(), pixel);
     log << "rgba " << c[0] << " " << c[1] << " " << c[2] << " " << c[3] << "\n";
     return {float(c[0]), float(c[1]), float(c[2]), float(c[3])};
 }

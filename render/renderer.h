@@ -111,8 +111,7 @@ struct RenderSettings {
 
 /// std::allocator whose value-initialisation is default-initialisation: resize()
 /// leaves floats unwritten, so render()'s tiles are the first to touch an image's
-/// fresh pages, in parallel (on the benchmark VM zeroing a 32 MB image in the main
-/// thread cost 50-90 ms, most of it the kernel clearing pages).
+/// fresh pages, in parallel, rather than the main thread zeroing them all first.
 template <class T>
 struct UninitAllocator : std::allocator<T> {
     template <class U>
