@@ -59,7 +59,7 @@ using Tracers = std::vector<std::unique_ptr<Tracer>>;
 struct Accel {
     virtual ~Accel() = default;
     /// The object's start-depth raster (start_depth.h); false if there is none.
-    virtual bool startDepths(const Camera& cam, bool threaded, std::vector<float>& out) const = 0;
+    virtual bool startDepths(const Camera& cam, bool threaded, HugeVector<float>& out) const = 0;
     virtual size_t startBoxCount() const = 0;
 };
 
@@ -69,7 +69,7 @@ struct AccelT final : Accel {
     detail::MarchAccel<BuildT> a;
     AccelT(const nanovdb::NanoGrid<BuildT>& g, bool threaded, LazyLeaves* lazy) : grid(g), a(g, threaded, lazy) {}
     size_t startBoxCount() const override { return a.startBoxes.size(); }
-    bool startDepths(const Camera& cam, bool threaded, std::vector<float>& out) const override {
+    bool startDepths(const Camera& cam, bool threaded, HugeVector<float>& out) const override {
         if (!a.startBoxesValid) return false;
         auto box = [&](size_t i) {
             const auto& b = a.startBoxes[i];
@@ -482,7 +482,7 @@ Accels makeAccels(const std::vector<RenderObject>& objects, bool threaded) {
 /// Per object the start-depth raster (start_depth.h), where the settings ask for it
 /// and its cost is within bounds.
 struct StartRasters {
-    std::vector<std::vector<float>> data;
+    std::vector<HugeVector<float>> data;
     std::vector<const float*> ptr; ///< per object: data, or null
     bool any = false;
     /// What traceSample() takes: null when no object has a raster.

@@ -29,10 +29,10 @@ float floatBelow(double v) {
 } // namespace
 
 bool startDepths(const Camera& cam, size_t n, const std::function<IndexBoxD(size_t)>& boxes, const AffineMap& toWorld,
-                 double margin, bool threaded, std::vector<float>& out) {
+                 double margin, bool threaded, HugeVector<float>& out) {
     const int W = cam.width, H = cam.height;
     const double k = std::tan(0.5 * cam.fovDeg * M_PI / 180.0), half = 0.5 * cam.orthoWidth;
-    std::vector<Footprint> fp(n);
+    HugeVector<Footprint> fp(n);
     // An axis-aligned index-to-world map (scales and a translation): world boxes are
     // boxes, and the eye's distance to the box bounds t more tightly than the sphere.
     bool aligned = true;

@@ -20,6 +20,8 @@
 
 #include "render/camera.h"
 
+#include "core/base/huge_pages.h"
+
 #include <functional>
 #include <vector>
 
@@ -54,6 +56,6 @@ struct AffineMap {
 /// untouched) if the raster would cost too much. boxes(i) gives box i of n;
 /// margin (world units) is subtracted from every bound.
 bool startDepths(const Camera& cam, size_t n, const std::function<IndexBoxD(size_t)>& boxes, const AffineMap& toWorld,
-                 double margin, bool threaded, std::vector<float>& out);
+                 double margin, bool threaded, HugeVector<float>& out);
 
 } // namespace dmap

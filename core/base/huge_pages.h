@@ -1,5 +1,6 @@
 // huge_pages.h: madvise(MADV_HUGEPAGE) on buffers dmap maps or allocates itself
-// (the NanoVDB grid buffer, the lazy-leaf arena). Debian 12 runs transparent huge
+// (the NanoVDB grid buffer, the lazy-leaf arena, the marcher's tables through
+// HugePageAllocator). Debian 12 runs transparent huge
 // pages in madvise mode; a 2 MiB range that already holds a 4 KiB page stays at
 // 4 KiB pages, so mark memory before its first touch. Nothing here assumes how
 // malloc lays out its heap.
@@ -9,6 +10,9 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <cstdlib>
+#include <new>
+#include <vector>
 
 namespace dmap {
 
@@ -25,5 +29,39 @@ inline bool adviseHugePages(const void* p, size_t bytes) {
     const uintptr_t a = hugePageCeil(lo), b = (lo + bytes) & ~(kHugePageBytes - 1);
     return b > a && ::madvise(reinterpret_cast<void*>(a), b - a, MADV_HUGEPAGE) == 0;
 }
+
+/// std::allocator for large tables dmap fills itself: a block of half a huge
+/// page or more is rounded up to whole huge pages, aligned and advised before its
+/// first touch, so the kernel maps it 2 MiB at a time rather than one 4 KiB fault
+/// at a time; smaller blocks come from operator new.
+template <class T>
+struct HugePageAllocator {
+    using value_type = T;
+    HugePageAllocator() = default;
+    template <class U>
+    HugePageAllocator(const HugePageAllocator<U>&) noexcept {}
+
+    T* allocate(size_t n) {
+        const size_t bytes = n * sizeof(T);
+        if (bytes < kMinBytes) return static_cast<T*>(::operator new(bytes));
+        const size_t whole = size_t(hugePageCeil(bytes));
+        void* p = std::aligned_alloc(kHugePageBytes, whole);
+        if (!p) throw std::bad_alloc();
+        adviseHugePages(p, whole);
+        return static_cast<T*>(p);
+    }
+    void deallocate(T* p, size_t n) noexcept {
+        if (n * sizeof(T) < kMinBytes) ::operator delete(p);
+        else std::free(p);
+    }
+    static constexpr size_t kMinBytes = kHugePageBytes / 2;
+    template <class U>
+    bool operator==(const HugePageAllocator<U>&) const noexcept { return true; }
+    template <class U>
+    bool operator!=(const HugePageAllocator<U>&) const noexcept { return false; }
+};
+
+template <class T>
+using HugeVector = std::vector<T, HugePageAllocator<T>>;
 
 } // namespace dmap

@@ -13,6 +13,8 @@
 
 #include "render/march/basics.h"
 
+#include "core/base/huge_pages.h"
+
 #include "core/grid/lazy_leaves.h"
 #include "core/grid/nanovdb_layout.h"
 
@@ -42,12 +44,12 @@ struct MarchAccel {
     size_t leafCount = 0, lowerCount = 0;
     /// [leaf][sign][8]: bit y * 8 + z of word x set = the cell with lower corner at
     /// (x, y, z) in the leaf has a corner of the other sign (sign 0: rays outside).
-    std::vector<uint64_t> leafCells;
+    HugeVector<uint64_t> leafCells;
     /// [lower node][sign][4096]: 0 if child slot n (leaf or tile) holds such a cell,
     /// else the Chebyshev distance (in slots, at most kMaxSlotDistance) from slot n
     /// to the nearest slot of the node that does: a ray in slot n with distance k
     /// can leap the box of slots within k - 1 of n (clamped to the node).
-    std::vector<uint8_t> lowerDist;
+    HugeVector<uint8_t> lowerDist;
     static constexpr int kMaxSlotDistance = 16; // a node is 16 slots across
 
     /// Cells (by lower corner, inclusive) lo..hi: the region [lo, hi + 1] in index space.
@@ -60,7 +62,7 @@ struct MarchAccel {
     /// upper-node or root tile the marcher would not leap (|value| below
     /// kMinLeapValueVoxels), grown by one voxel. Empty and startBoxesValid false if
     /// the background itself cannot be leapt.
-    std::vector<CellBox> startBoxes;
+    HugeVector<CellBox> startBoxes;
     bool startBoxesValid = false;
 
     /// Appends, per 4^3 quarter of a block with cell masks m (see cellMasks), the box
@@ -148,7 +150,7 @@ struct MarchAccel {
     };
     /// [leaf][b], b = (dx << 2) | (dy << 1) | dz in {0,1}^3 (entry 0 unused): the 7
     /// neighbours whose values the leaf's + face cells read.
-    std::vector<Neighbour> leafNeighbours;
+    HugeVector<Neighbour> leafNeighbours;
     const Neighbour* neighbours(const LeafT* leaf) const { return &leafNeighbours[size_t(leaf - firstLeaf) * 8]; }
 
     /// Signs (bit set = negative) of the 9^3 lattice values from org to org + 8:

@@ -12,6 +12,10 @@
 #include <cmath>
 #include <limits>
 
+/// Forces inlining of the per-cell work into the loops that call it once per
+/// cell (GCC's heuristics keep these calls out of line: their bodies are large).
+#define DMAP_HOT inline __attribute__((always_inline))
+
 namespace dmap::detail {
 
 /// Subtracted from every distance step (voxels): float rounding of stored values

@@ -20,7 +20,7 @@ inline double trilinear(const double c[8], double x, double y, double z) {
 /// sign s0 (D has sign s0). Splits at the cubic's extrema, so each piece is
 /// monotone, then refines the first bracket by safeguarded Newton.
 /// fLen: f(len), which the caller has already evaluated (the same expression).
-inline bool firstRoot(double A, double B, double C, double D, double len, double fLen, int s0, double tol, double& root) {
+DMAP_HOT bool firstRoot(double A, double B, double C, double D, double len, double fLen, int s0, double tol, double& root) {
     auto f = [&](double t) { return ((A * t + B) * t + C) * t + D; };
     double cuts[4];
     int n = 0;
@@ -108,7 +108,7 @@ enum class Crossing { None, AtEntry, Inside };
 /// lower corner; d: the index-space direction per world t). V: the 8 corners
 /// (voxels) as z pairs, V[k] = corners (dx, dy, 0) and (dx, dy, 1), k = 2 dx + dy.
 /// s0: the ray's sign; tol: root tolerance in world t. Inside: root in (0, len].
-inline Crossing cellCrossing(const __m128d V[4], const Vec3d& a, const Vec3d& d, double len, int s0, double tol,
+DMAP_HOT Crossing cellCrossing(const __m128d V[4], const Vec3d& a, const Vec3d& d, double len, int s0, double tol,
                              double& root) {
     // The field along the ray as ((A s + B) s + C) s + D: the lerps along x (p + q s
     // per (y, z)), along y (m0 + m1 s + m2 s^2 per z), along z, two z lanes at a time.

@@ -112,6 +112,7 @@ public:
         const LeafT* leaves[8] = {nodeOf(leaf)}; // where their values are
         float tiles[8][8]; // a tile neighbour's value, as a row any z offset can read
         { // all 7 (those the block does not reach are not read): no unpredictable branch
+            std::fill(tiles[0], tiles[0] + 8, 0.0f); // block 0 is the leaf itself: never a tile
             const auto* nb = mAccel.neighbours(leaf);
             for (uint32_t b = 1; b < 8; ++b) {
                 leaves[b] = nb[b].leaf >= 0 ? nodeAt(nb[b].leaf) : nullptr;
@@ -278,7 +279,7 @@ public:
     /// The 8 corners of the cell at c (voxels) as 4 pairs along z: V[k] holds the
     /// corners (dx, dy, 0) and (dx, dy, 1), k = 2 dx + dy, i.e. fetchCell's v[2k],
     /// v[2k + 1]. Float cells whose z pairs lie in one leaf are 2-float loads.
-    void fetchCellPairs(const nanovdb::Coord& c, const LeafT* leaf, __m128d V[4]) const {
+    DMAP_HOT void fetchCellPairs(const nanovdb::Coord& c, const LeafT* leaf, __m128d V[4]) const {
         const __m128d s = _mm_set1_pd(mInvVs);
         if constexpr (std::is_same_v<BuildT, float>) {
             auto load2 = [](const float* q) { // 8 bytes (may_alias), widened

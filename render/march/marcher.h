@@ -220,7 +220,7 @@ private:
     /// and left at te. masked: the cell's bit in its leaf's mask is set, so a
     /// corner has the other sign.
     template <class Trace>
-    bool solveCell(const nanovdb::Coord& c, const LeafT* leaf, RayState<Trace>& r, double t, double te, MarchHit& hit,
+    DMAP_HOT bool solveCell(const nanovdb::Coord& c, const LeafT* leaf, RayState<Trace>& r, double t, double te, MarchHit& hit,
                    bool masked = false) const {
         __m128d V[4];
         mCells.fetchCellPairs(c, leaf, V);
