@@ -127,30 +127,67 @@ uint64_t BinaryMask::countInside() const {
     return n;
 }
 
-SurfaceNet buildSurfaceNet(const BinaryMask& mask, bool threaded) {
-    for (int a = 0; a < 3; ++a)
-        if (mask.dims[a] < 1) throw UserError("surface net: the mask has an empty dimension");
-    if (mask.inside.size() != size_t(mask.dims[0]) * mask.dims[1] * mask.dims[2])
-        throw UserError("surface net: mask data size does not match its dimensions");
+namespace {
+
+/// A mixed cube of a cube row: its x and its configuration.
+struct MixedCube {
+    int32_t cx;
+    uint8_t cfg;
+};
+
+/// Pass 1's result per cube slab s (cz = s - 1): the mixed cubes of every row (cy, cz),
+/// sorted by cx, where each row starts, and the slab's node and quad counts.
+struct SlabScan {
+    std::vector<std::vector<MixedCube>> mixed;
+    std::vector<std::vector<uint32_t>> rowStart;
+    std::vector<uint64_t> nodes, quads;
+};
+
+/// First node, quad and mixed cube of every slab in the flat arrays (prefix sums of a
+/// SlabScan; one entry more than slabs).
+struct SlabStarts {
+    std::vector<uint64_t> node, quad, mixed;
+};
+
+/// The mixed cubes of the lattice, flat in row order, each with its first node; the cubes
+/// of row r = (cz + 1) * ny + (cy + 1) are [rowStart[r], rowStart[r + 1]), sorted by cx.
+struct MixedIndex {
+    const ComponentTable* T = nullptr;
+    size_t ny = 0; // rows per slab
+    std::vector<int32_t> cx;
+    std::vector<uint8_t> cfg;
+    std::vector<uint32_t> node, rowStart;
+
+    /// The mixed-cube index of cube c (which must be mixed).
+    size_t find(const std::array<int, 3>& c) const {
+        const size_t r = size_t(c[2] + 1) * ny + size_t(c[1] + 1);
+        const auto b = cx.begin() + rowStart[r], e = cx.begin() + rowStart[r + 1];
+        const auto it = std::lower_bound(b, e, c[0]);
+        if (it == e || *it != c[0]) throw std::logic_error("surface net: a cube next to a mixed edge is not mixed");
+        return size_t(it - cx.begin());
+    }
+    /// The node of cube c whose sheet holds the inside voxel v (a corner of c).
+    uint32_t nodeOf(const std::array<int, 3>& c, const std::array<int, 3>& v) const {
+        const size_t m = find(c);
+        return uint32_t(node[m] + T->comp[cfg[m]][size_t(cornerBit(v, c))]);
+    }
+};
+
+/// Pass 1, per cube slab: the mixed cubes of every row with their configuration, and
+/// how many nodes and quads (mixed edges leaving corner 0 along +x, +y, +z) they hold.
+SlabScan scanMixedCubes(const BinaryMask& mask, bool threaded) {
     const ComponentTable& T = components();
-    // Cubes (cx, cy, cz), each in [-1, dims - 1]. Only the mixed cubes are stored (no dense
-    // cube lattice: its allocation alone cost more than the rest of the net on the knee):
-    // per cube row (cy, cz), sorted by cx, found by binary search.
     const int nx = mask.dims[0] + 1, ny = mask.dims[1] + 1, nz = mask.dims[2] + 1;
-    struct Mixed {
-        int32_t cx;
-        uint8_t cfg;
-    };
-    std::vector<std::vector<Mixed>> slabMixed(static_cast<size_t>(nz));
-    std::vector<std::vector<uint32_t>> slabRowStart(static_cast<size_t>(nz));
-    std::vector<uint64_t> slabNodes(size_t(nz), 0), slabQuads(size_t(nz), 0);
-    // Pass 1, per cube slab: the mixed cubes of every row with their configuration, and
-    // how many nodes and quads (mixed edges leaving corner 0 along +x, +y, +z) they hold.
+    SlabScan scan;
+    scan.mixed.resize(static_cast<size_t>(nz));
+    scan.rowStart.resize(static_cast<size_t>(nz));
+    scan.nodes.assign(size_t(nz), 0);
+    scan.quads.assign(size_t(nz), 0);
     forRange(size_t(nz), threaded, [&](size_t s) {
         const int cz = int(s) - 1;
         std::vector<uint8_t> col(size_t(nx) + 1, 0); // col[x + 1]: corner bits 0, 2, 4, 6 of voxel column x
-        auto& out = slabMixed[s];
-        auto& rs = slabRowStart[s];
+        auto& out = scan.mixed[s];
+        auto& rs = scan.rowStart[s];
         rs.resize(size_t(ny) + 1);
         uint64_t nodes = 0, quads = 0;
         auto row = [&](int y, int z) -> const uint8_t* {
@@ -176,16 +213,28 @@ SurfaceNet buildSurfaceNet(const BinaryMask& mask, bool threaded) {
             }
         }
         rs[size_t(ny)] = uint32_t(out.size());
-        slabNodes[s] = nodes;
-        slabQuads[s] = quads;
+        scan.nodes[s] = nodes;
+        scan.quads[s] = quads;
     }, 1);
-    std::vector<uint64_t> slabFirstNode(size_t(nz) + 1, 0), slabFirstQuad(size_t(nz) + 1, 0), slabFirstMixed(size_t(nz) + 1, 0);
-    for (size_t s = 0; s < size_t(nz); ++s) {
-        slabFirstNode[s + 1] = slabFirstNode[s] + slabNodes[s];
-        slabFirstQuad[s + 1] = slabFirstQuad[s] + slabQuads[s];
-        slabFirstMixed[s + 1] = slabFirstMixed[s] + slabMixed[s].size();
+    return scan;
+}
+
+SlabStarts slabStarts(const SlabScan& scan) {
+    const size_t nz = scan.mixed.size();
+    SlabStarts st;
+    st.node.assign(nz + 1, 0);
+    st.quad.assign(nz + 1, 0);
+    st.mixed.assign(nz + 1, 0);
+    for (size_t s = 0; s < nz; ++s) {
+        st.node[s + 1] = st.node[s] + scan.nodes[s];
+        st.quad[s + 1] = st.quad[s] + scan.quads[s];
+        st.mixed[s + 1] = st.mixed[s] + scan.mixed[s].size();
     }
-    const uint64_t nodeCount = slabFirstNode.back();
+    return st;
+}
+
+/// Refuses a mask without surface, and nets beyond 32-bit node ids or the memory budget.
+void checkNodeCount(const BinaryMask& mask, uint64_t nodeCount) {
     if (nodeCount == 0) {
         throw UserError("the mask has no surface: " +
                         std::string(mask.countInside() ? "" : "no voxel is inside (empty mask); ") +
@@ -194,31 +243,40 @@ SurfaceNet buildSurfaceNet(const BinaryMask& mask, bool threaded) {
     if (nodeCount >= (uint64_t(1) << 31)) throw ResourceError("surface net: more than 2^31 nodes");
     checkMemoryBudget(double(nodeCount) * (24 + 12 + 1 + 4 * kMaxLinks + 8 + 6 * 48), "the surface net (" +
                                                                                          std::to_string(nodeCount) + " nodes)");
+}
 
-    // Pass 2, per slab: flat mixed-cube arrays, node ids in lattice order, node positions.
-    const size_t M = slabFirstMixed.back();
-    std::vector<int32_t> mixedCx(M);
-    std::vector<uint8_t> mixedCfg(M);
-    std::vector<uint32_t> mixedNode(M), rowStart(size_t(nz) * size_t(ny) + 1);
-    rowStart.back() = uint32_t(M);
-    SurfaceNet net;
+/// Pass 2, per slab: the flat mixed-cube index, node ids in lattice order, the nodes at
+/// their cube centres (one per sheet of the cube). Frees the scan's cube lists.
+MixedIndex placeNodes(const BinaryMask& mask, SlabScan& scan, const SlabStarts& st, SurfaceNet& net, bool threaded) {
+    const ComponentTable& T = components();
+    const int ny = mask.dims[1] + 1, nz = mask.dims[2] + 1;
+    const uint64_t nodeCount = st.node.back();
+    const size_t M = st.mixed.back();
+    MixedIndex mi;
+    mi.T = &T;
+    mi.ny = size_t(ny);
+    mi.cx.resize(M);
+    mi.cfg.resize(M);
+    mi.node.resize(M);
+    mi.rowStart.resize(size_t(nz) * size_t(ny) + 1);
+    mi.rowStart.back() = uint32_t(M);
     net.nodes.resize(nodeCount);
     net.cube.resize(nodeCount);
     net.parity.resize(nodeCount);
     std::vector<uint64_t> slabAmbiguous(size_t(nz), 0);
     forRange(size_t(nz), threaded, [&](size_t s) {
         const int cz = int(s) - 1;
-        const auto& mixed = slabMixed[s];
-        const auto& rs = slabRowStart[s];
-        const size_t m0 = slabFirstMixed[s];
-        for (int cy = -1; cy < mask.dims[1]; ++cy) rowStart[s * size_t(ny) + size_t(cy + 1)] = uint32_t(m0 + rs[size_t(cy + 1)]);
-        uint64_t id = slabFirstNode[s];
+        const auto& mixed = scan.mixed[s];
+        const auto& rs = scan.rowStart[s];
+        const size_t m0 = st.mixed[s];
+        for (int cy = -1; cy < mask.dims[1]; ++cy) mi.rowStart[s * size_t(ny) + size_t(cy + 1)] = uint32_t(m0 + rs[size_t(cy + 1)]);
+        uint64_t id = st.node[s];
         for (int cy = -1; cy < mask.dims[1]; ++cy)
             for (uint32_t t = rs[size_t(cy + 1)]; t < rs[size_t(cy + 2)]; ++t) {
                 const int cx = mixed[t].cx, cfg = mixed[t].cfg;
-                mixedCx[m0 + t] = cx;
-                mixedCfg[m0 + t] = uint8_t(cfg);
-                mixedNode[m0 + t] = uint32_t(id);
+                mi.cx[m0 + t] = cx;
+                mi.cfg[m0 + t] = uint8_t(cfg);
+                mi.node[m0 + t] = uint32_t(id);
                 const int k = T.count[size_t(cfg)];
                 if (k > 1) ++slabAmbiguous[s];
                 for (int c = 0; c < k; ++c, ++id) {
@@ -227,33 +285,23 @@ SurfaceNet buildSurfaceNet(const BinaryMask& mask, bool threaded) {
                     net.parity[id] = uint8_t((cx + cy + cz) & 1);
                 }
             }
-        std::vector<Mixed>().swap(slabMixed[s]);
+        std::vector<MixedCube>().swap(scan.mixed[s]);
     }, 1);
     net.ambiguousCubes = std::accumulate(slabAmbiguous.begin(), slabAmbiguous.end(), uint64_t(0));
+    return mi;
+}
 
-    // The mixed-cube index of cube c (which must be mixed).
-    auto findCube = [&](const std::array<int, 3>& c) -> size_t {
-        const size_t r = size_t(c[2] + 1) * size_t(ny) + size_t(c[1] + 1);
-        const auto b = mixedCx.begin() + rowStart[r], e = mixedCx.begin() + rowStart[r + 1];
-        const auto it = std::lower_bound(b, e, c[0]);
-        if (it == e || *it != c[0]) throw std::logic_error("surface net: a cube next to a mixed edge is not mixed");
-        return size_t(it - mixedCx.begin());
-    };
-    // The node of cube c whose sheet holds the inside voxel v (a corner of c).
-    auto nodeOf = [&](const std::array<int, 3>& c, const std::array<int, 3>& v) -> uint32_t {
-        const size_t m = findCube(c);
-        return uint32_t(mixedNode[m] + T.comp[mixedCfg[m]][size_t(cornerBit(v, c))]);
-    };
-
-    // Pass 3, per slab: one quad per mixed voxel edge, found at the cube whose corner 0 is the
-    // edge's lower end, written straight into place (counts from pass 1).
-    net.quads.resize(slabFirstQuad.back());
-    forRange(size_t(nz), threaded, [&](size_t s) {
+/// Pass 3, per slab: one quad per mixed voxel edge, found at the cube whose corner 0 is the
+/// edge's lower end, written straight into place (counts from pass 1).
+void buildQuads(const MixedIndex& mi, const SlabStarts& st, SurfaceNet& net, bool threaded) {
+    const size_t nz = st.quad.size() - 1;
+    net.quads.resize(st.quad.back());
+    forRange(nz, threaded, [&](size_t s) {
         const int cz = int(s) - 1;
-        size_t qi = slabFirstQuad[s];
-        for (size_t m = slabFirstMixed[s]; m < slabFirstMixed[s + 1]; ++m) {
-            const int cfg = mixedCfg[m];
-            const std::array<int, 3> u{mixedCx[m], net.cube[mixedNode[m]][1], cz};
+        size_t qi = st.quad[s];
+        for (size_t m = st.mixed[s]; m < st.mixed[s + 1]; ++m) {
+            const int cfg = mi.cfg[m];
+            const std::array<int, 3> u{mi.cx[m], net.cube[mi.node[m]][1], cz};
             for (int a = 0; a < 3; ++a) {
                 const bool lowIn = cfg & 1, highIn = cfg >> (1 << a) & 1;
                 if (lowIn == highIn) continue;
@@ -268,55 +316,80 @@ SurfaceNet buildSurfaceNet(const BinaryMask& mask, bool threaded) {
                 cubes[3][size_t(c)] -= 1;
                 if (!lowIn) std::swap(cubes[1], cubes[3]);
                 SurfaceNet::Quad& q = net.quads[qi++];
-                for (int n = 0; n < 4; ++n) q.nodes[size_t(n)] = nodeOf(cubes[size_t(n)], v);
+                for (int n = 0; n < 4; ++n) q.nodes[size_t(n)] = mi.nodeOf(cubes[size_t(n)], v);
                 q.voxel = v;
                 q.dir = uint8_t(2 * a + (lowIn ? 1 : 0)); // towards the outside voxel
             }
         }
     }, 1);
+}
 
-    // Pass 4, per node (count, then fill): the links are the quad sides, i.e. for every mixed
-    // edge of the node's cube whose inside voxel is in the node's sheet, the nodes holding that
-    // voxel in the two cubes across the faces that contain the edge.
-    auto nodeLinks = [&](size_t n, uint32_t* out) -> int {
-        const std::array<int, 3>& C = net.cube[n];
-        const size_t m = findCube(C);
-        const int cfg = mixedCfg[m], K = int(n - mixedNode[m]);
-        int cnt = 0;
-        uint32_t tmp[24];
-        auto add = [&](uint32_t to) {
-            for (int t = 0; t < cnt; ++t)
-                if (tmp[t] == to) return;
-            tmp[cnt++] = to;
-        };
-        for (int a = 0; a < 3; ++a) {
-            const int b = (a + 1) % 3, c = (a + 2) % 3;
-            for (int e = 0; e < 4; ++e) {
-                const int ob = e & 1, oc = (e >> 1) & 1;
-                const int p = (ob << b) | (oc << c);
-                const int q = p | (1 << a);
-                const int ip = (cfg >> p) & 1, iq = (cfg >> q) & 1;
-                if (ip == iq) continue;
-                const int inCorner = ip ? p : q;
-                if (T.comp[size_t(cfg)][size_t(inCorner)] != K) continue;
-                const std::array<int, 3> v{C[0] + (inCorner & 1), C[1] + ((inCorner >> 1) & 1), C[2] + ((inCorner >> 2) & 1)};
-                std::array<int, 3> c1 = C;
-                c1[size_t(b)] += ob ? 1 : -1;
-                add(nodeOf(c1, v));
-                std::array<int, 3> c2 = C;
-                c2[size_t(c)] += oc ? 1 : -1;
-                add(nodeOf(c2, v));
-            }
-        }
-        if (cnt > kMaxLinks) throw std::logic_error("surface net: more than 12 links at a node");
-        if (out) std::copy(tmp, tmp + cnt, out);
-        return cnt;
+/// The links of node n (see buildLinks), copied to out unless it is null; returns their count.
+int nodeLinks(const SurfaceNet& net, const MixedIndex& mi, size_t n, uint32_t* out) {
+    const ComponentTable& T = *mi.T;
+    const std::array<int, 3>& C = net.cube[n];
+    const size_t m = mi.find(C);
+    const int cfg = mi.cfg[m], K = int(n - mi.node[m]);
+    int cnt = 0;
+    uint32_t tmp[24];
+    auto add = [&](uint32_t to) {
+        for (int t = 0; t < cnt; ++t)
+            if (tmp[t] == to) return;
+        tmp[cnt++] = to;
     };
+    for (int a = 0; a < 3; ++a) {
+        const int b = (a + 1) % 3, c = (a + 2) % 3;
+        for (int e = 0; e < 4; ++e) {
+            const int ob = e & 1, oc = (e >> 1) & 1;
+            const int p = (ob << b) | (oc << c);
+            const int q = p | (1 << a);
+            const int ip = (cfg >> p) & 1, iq = (cfg >> q) & 1;
+            if (ip == iq) continue;
+            const int inCorner = ip ? p : q;
+            if (T.comp[size_t(cfg)][size_t(inCorner)] != K) continue;
+            const std::array<int, 3> v{C[0] + (inCorner & 1), C[1] + ((inCorner >> 1) & 1), C[2] + ((inCorner >> 2) & 1)};
+            std::array<int, 3> c1 = C;
+            c1[size_t(b)] += ob ? 1 : -1;
+            add(mi.nodeOf(c1, v));
+            std::array<int, 3> c2 = C;
+            c2[size_t(c)] += oc ? 1 : -1;
+            add(mi.nodeOf(c2, v));
+        }
+    }
+    if (cnt > kMaxLinks) throw std::logic_error("surface net: more than 12 links at a node");
+    if (out) std::copy(tmp, tmp + cnt, out);
+    return cnt;
+}
+
+/// Pass 4, per node (count, then fill): the links are the quad sides, i.e. for every mixed
+/// edge of the node's cube whose inside voxel is in the node's sheet, the nodes holding that
+/// voxel in the two cubes across the faces that contain the edge.
+void buildLinks(const MixedIndex& mi, SurfaceNet& net, bool threaded) {
+    const size_t nodeCount = net.nodes.size();
     net.linkStart.assign(nodeCount + 1, 0);
-    forRange(nodeCount, threaded, [&](size_t n) { net.linkStart[n + 1] = uint32_t(nodeLinks(n, nullptr)); });
+    forRange(nodeCount, threaded, [&](size_t n) { net.linkStart[n + 1] = uint32_t(nodeLinks(net, mi, n, nullptr)); });
     for (size_t n = 0; n < nodeCount; ++n) net.linkStart[n + 1] += net.linkStart[n];
     net.links.resize(net.linkStart.back());
-    forRange(nodeCount, threaded, [&](size_t n) { nodeLinks(n, net.links.data() + net.linkStart[n]); });
+    forRange(nodeCount, threaded, [&](size_t n) { nodeLinks(net, mi, n, net.links.data() + net.linkStart[n]); });
+}
+
+} // namespace
+
+SurfaceNet buildSurfaceNet(const BinaryMask& mask, bool threaded) {
+    for (int a = 0; a < 3; ++a)
+        if (mask.dims[a] < 1) throw UserError("surface net: the mask has an empty dimension");
+    if (mask.inside.size() != size_t(mask.dims[0]) * mask.dims[1] * mask.dims[2])
+        throw UserError("surface net: mask data size does not match its dimensions");
+    // Cubes (cx, cy, cz), each in [-1, dims - 1]. Only the mixed cubes are stored (no dense
+    // cube lattice: its allocation alone cost more than the rest of the net on the knee):
+    // per cube row (cy, cz), sorted by cx, found by binary search.
+    SlabScan scan = scanMixedCubes(mask, threaded);
+    const SlabStarts starts = slabStarts(scan);
+    checkNodeCount(mask, starts.node.back());
+    SurfaceNet net;
+    const MixedIndex mixed = placeNodes(mask, scan, starts, net, threaded);
+    buildQuads(mixed, starts, net, threaded);
+    buildLinks(mixed, net, threaded);
     return net;
 }
 
