@@ -520,40 +520,39 @@ inline Vec3d clampBox(const Vec3d& p, const Vec3d& lo, const Vec3d& hi) {
     return Vec3d(std::clamp(p[0], lo[0], hi[0]), std::clamp(p[1], lo[1], hi[1]), std::clamp(p[2], lo[2], hi[2]));
 }
 
-/// cesn, one pass per dependency: every iteration is four parallel passes over the nodes
-/// (volume gradient; volume correction; normals + curvature; curvature variation + the next
-/// flow step) and two reductions in fixed chunks. Positions are relative to `ref` (the
-/// volume is homogeneous in them), arrays are per quantity (SoA).
-///
-/// Quad volume. A quad (a, b, c, d) with S = a + b + c + d and vector area N = (c - a) x (d - b)
-/// (twice its projected area, the same for every rotation of the quad) bounds, with the
-/// origin, the volume S.N / 24: the mean of its two triangulations, exact for planar quads.
-/// Its gradient at a is (N + S x (d - b)) / 24 = (b x d + c x (d - b)) / 12, with b the next
-/// and d the previous vertex,
-/// and since the total volume V is a homogeneous cubic of the positions, V = sum_i x_i . grad_i / 3
-/// (Euler), so volume, gradient and normal (sum of N) all come from one pass over each
-/// node's quads.
-RelaxResult relaxCesn(SurfaceNet& net, const BinaryMask& mask, int maxIt, bool threaded) {
-    RelaxResult r;
-    r.energyName = "curvature variation (sum over nodes of squared umbrella-Laplacian change of H)";
+/// Each node's quads as (next, opposite, previous) seen from the node, in quad order:
+/// node n's are ring[start[n] .. start[n + 1]).
+struct QuadRing {
+    std::vector<uint32_t> start;
+    std::vector<std::array<uint32_t, 3>> ring;
+};
+
+QuadRing quadRing(const SurfaceNet& net) {
     const size_t N = net.nodes.size();
-    // node -> its quads, each as (next, opposite, previous) seen from the node, in quad order
-    std::vector<uint32_t> qStart(N + 1, 0);
-    for (const auto& q : net.quads)
-        for (uint32_t v : q.nodes) ++qStart[v + 1];
+    QuadRing q;
+    std::vector<uint32_t>& qStart = q.start;
+    qStart.assign(N + 1, 0);
+    for (const auto& quad : net.quads)
+        for (uint32_t v : quad.nodes) ++qStart[v + 1];
     for (size_t n = 0; n < N; ++n) qStart[n + 1] += qStart[n];
-    std::vector<std::array<uint32_t, 3>> ring(net.quads.size() * 4);
-    {
-        std::vector<uint32_t> fill(qStart.begin(), qStart.end() - 1);
-        for (const auto& q : net.quads)
-            for (int k = 0; k < 4; ++k)
-                ring[fill[q.nodes[size_t(k)]]++] = {q.nodes[size_t((k + 1) & 3)], q.nodes[size_t((k + 2) & 3)],
-                                                    q.nodes[size_t((k + 3) & 3)]};
-    }
-    // Volume constraint: each connected component of the net keeps the volume it encloses
-    // with its nodes at the cube centres. That surface is the boundary of the union of the
-    // inside voxels' cells, so the volume is exactly voxel count x voxel volume (a cavity's
-    // surface counts negative), the unbiased estimate a binary mask gives.
+    q.ring.resize(net.quads.size() * 4);
+    std::vector<uint32_t> fill(qStart.begin(), qStart.end() - 1);
+    for (const auto& quad : net.quads)
+        for (int k = 0; k < 4; ++k)
+            q.ring[fill[quad.nodes[size_t(k)]]++] = {quad.nodes[size_t((k + 1) & 3)], quad.nodes[size_t((k + 2) & 3)],
+                                                     quad.nodes[size_t((k + 3) & 3)]};
+    return q;
+}
+
+/// The connected components of the net along its links: group of every node, numbered
+/// in the order of their first node.
+struct NetComponents {
+    std::vector<int32_t> nodeGroup;
+    size_t count = 0;
+};
+
+NetComponents netComponents(const SurfaceNet& net) {
+    const size_t N = net.nodes.size();
     std::vector<uint32_t> parent(N);
     std::iota(parent.begin(), parent.end(), 0u);
     auto find = [&](uint32_t x) {
@@ -565,68 +564,71 @@ RelaxResult relaxCesn(SurfaceNet& net, const BinaryMask& mask, int maxIt, bool t
             const uint32_t a = find(n), b = find(net.links[l]);
             if (a != b) parent[std::max(a, b)] = std::min(a, b);
         }
-    std::vector<int32_t> nodeGroup(N), rootGroup(N, -1);
-    size_t G = 0;
+    NetComponents c;
+    c.nodeGroup.resize(N);
+    std::vector<int32_t> rootGroup(N, -1);
     for (uint32_t n = 0; n < N; ++n) {
         const uint32_t root = find(n);
-        if (rootGroup[root] < 0) rootGroup[root] = int32_t(G++);
-        nodeGroup[n] = rootGroup[root];
+        if (rootGroup[root] < 0) rootGroup[root] = int32_t(c.count++);
+        c.nodeGroup[n] = rootGroup[root];
     }
-    std::vector<uint32_t>().swap(parent);
-    std::vector<int32_t>().swap(rootGroup);
+    return c;
+}
 
-    const Vec3d ref = mask.position(0.5 * mask.dims[0], 0.5 * mask.dims[1], 0.5 * mask.dims[2]);
-    std::vector<Vec3d> x(N), xNext(N), lo(N), hi(N), normal(N), grad(N);
-    std::vector<double> H(N), vol(N), gg(N);
-    forRange(N, threaded, [&](size_t n) {
-        const Bounds b = nodeBounds(mask, net.cube[n]);
-        lo[n] = b.lo - ref;
-        hi[n] = b.hi - ref;
-        x[n] = net.nodes[n] - ref;
-    });
-    std::vector<double> target(G, 0.0);
-    {
-        std::vector<Vec3d> centre(N);
-        for (size_t n = 0; n < N; ++n) {
-            const auto& cb = net.cube[n];
-            centre[n] = mask.position(cb[0] + 0.5, cb[1] + 0.5, cb[2] + 0.5) - ref;
-        }
-        for (const auto& q : net.quads) {
-            const Vec3d &a = centre[q.nodes[0]], &b = centre[q.nodes[1]], &c = centre[q.nodes[2]], &d = centre[q.nodes[3]];
-            target[size_t(nodeGroup[q.nodes[0]])] += (a + b + c + d).dot((c - a).cross(d - b)) / 24.0;
-        }
+/// Volume each component keeps: the one it encloses with its nodes at the cube centres,
+/// exactly voxel count x voxel volume (a cavity counts negative), relative to ref.
+std::vector<double> targetVolumes(const SurfaceNet& net, const BinaryMask& mask, const Vec3d& ref,
+                                  const NetComponents& comp) {
+    std::vector<double> target(comp.count, 0.0);
+    std::vector<Vec3d> centre(net.nodes.size());
+    for (size_t n = 0; n < net.nodes.size(); ++n) {
+        const auto& cb = net.cube[n];
+        centre[n] = mask.position(cb[0] + 0.5, cb[1] + 0.5, cb[2] + 0.5) - ref;
     }
-    const size_t chunks = (N + kReduceChunk - 1) / kReduceChunk;
-    std::vector<double> partV(chunks), partG(chunks), partE(chunks);
-    std::vector<double> delta(G);
-    auto bounds = [&](size_t i, Vec3d& blo, Vec3d& bhi) {
-        blo = lo[i];
-        bhi = hi[i];
-    };
-    // Volume deficit of every component from the per-node shares -> Newton factors delta.
-    auto volumeFactors = [&]() {
-        if (G == 1) {
-            double V = 0.0, GG = 0.0;
-            for (size_t c = 0; c < chunks; ++c) {
-                V += partV[c];
-                GG += partG[c];
-            }
-            delta[0] = GG > 0 ? (target[0] - V) / GG : 0.0;
-        } else {
-            std::vector<double> V(G, 0.0), GG(G, 0.0);
-            for (size_t i = 0; i < N; ++i) {
-                V[size_t(nodeGroup[i])] += vol[i];
-                GG[size_t(nodeGroup[i])] += gg[i];
-            }
-            for (size_t g = 0; g < G; ++g) delta[g] = GG[g] > 0 ? (target[g] - V[g]) / GG[g] : 0.0;
-        }
-    };
-    // Pass A, one sweep over each node's quads and links at the current positions: the
-    // normal (sum of the quads' vector areas), H_i (the normal part of the umbrella
-    // Laplacian, h^2 times the mean curvature), the volume gradient and the node's share of
-    // the volume.
-    static_assert(sizeof(Vec3d) == 3 * sizeof(double), "Vec3d is three packed doubles");
-    auto surfacePass = [&]() {
+    for (const auto& q : net.quads) {
+        const Vec3d &a = centre[q.nodes[0]], &b = centre[q.nodes[1]], &c = centre[q.nodes[2]], &d = centre[q.nodes[3]];
+        target[size_t(comp.nodeGroup[q.nodes[0]])] += (a + b + c + d).dot((c - a).cross(d - b)) / 24.0;
+    }
+    return target;
+}
+
+/// cesn's flow: every iteration is two parallel passes over the nodes (A: surface
+/// quantities and volume; B: curvature variation and the next positions) and reductions
+/// in fixed chunks. Positions are relative to `ref` (the volume is homogeneous in them),
+/// arrays are per quantity (SoA).
+///
+/// Quad volume. A quad (a, b, c, d) with S = a + b + c + d and vector area N = (c - a) x (d - b)
+/// (twice its projected area, the same for every rotation of the quad) bounds, with the
+/// origin, the volume S.N / 24: the mean of its two triangulations, exact for planar quads.
+/// Its gradient at a is (N + S x (d - b)) / 24 = (b x d + c x (d - b)) / 12, with b the next
+/// and d the previous vertex,
+/// and since the total volume V is a homogeneous cubic of the positions, V = sum_i x_i . grad_i / 3
+/// (Euler), so volume, gradient and normal (sum of N) all come from one pass over each
+/// node's quads.
+class CesnFlow {
+public:
+    CesnFlow(const SurfaceNet& net, const BinaryMask& mask, bool threaded)
+        : net(net), threaded(threaded), N(net.nodes.size()), rings(quadRing(net)), comp(netComponents(net)),
+          G(comp.count), ref(mask.position(0.5 * mask.dims[0], 0.5 * mask.dims[1], 0.5 * mask.dims[2])), x(N),
+          xNext(N), lo(N), hi(N), normal(N), grad(N), H(N), vol(N), gg(N),
+          chunks((N + kReduceChunk - 1) / kReduceChunk), partV(chunks), partG(chunks), partE(chunks), delta(G) {
+        forRange(N, threaded, [&](size_t n) {
+            const Bounds b = nodeBounds(mask, net.cube[n]);
+            lo[n] = b.lo - ref;
+            hi[n] = b.hi - ref;
+            x[n] = net.nodes[n] - ref;
+        });
+        target = targetVolumes(net, mask, ref, comp);
+    }
+
+    /// Pass A, one sweep over each node's quads and links at the current positions: the
+    /// normal (sum of the quads' vector areas), H_i (the normal part of the umbrella
+    /// Laplacian, h^2 times the mean curvature), the volume gradient and the node's share of
+    /// the volume; then the components' volume factors.
+    void surfacePass() {
+        static_assert(sizeof(Vec3d) == 3 * sizeof(double), "Vec3d is three packed doubles");
+        const std::vector<uint32_t>& qStart = rings.start;
+        const std::vector<std::array<uint32_t, 3>>& ring = rings.ring;
         const double* X = &x[0][0];
         forChunks(N, threaded, [&](size_t b, size_t e, size_t c) {
             double sv = 0.0, sg = 0.0;
@@ -676,11 +678,12 @@ RelaxResult relaxCesn(SurfaceNet& net, const BinaryMask& mask, int maxIt, bool t
             partG[c] = sg;
         });
         volumeFactors();
-    };
-    // Pass B: the curvature variation dH_i = mean_j H_j - H_i and its energy; the next
-    // positions (into xNext, used only if the iteration goes on) take the flow step
-    // -step dH_i n_i and the volume correction delta grad V of the current positions together.
-    auto variationPass = [&]() {
+    }
+
+    /// Pass B: the curvature variation dH_i = mean_j H_j - H_i and its energy (returned); the
+    /// next positions (into xNext, used only if the iteration goes on) take the flow step
+    /// -step dH_i n_i and the volume correction delta grad V of the current positions together.
+    double variationPass() {
         forChunks(N, threaded, [&](size_t b, size_t e, size_t c) {
             double se = 0.0;
             for (size_t i = b; i < e; ++i) {
@@ -695,24 +698,85 @@ RelaxResult relaxCesn(SurfaceNet& net, const BinaryMask& mask, int maxIt, bool t
                 for (uint32_t l = lb; l < le; ++l) m += H[net.links[l]];
                 const double d = m * kInverse[le - lb] - H[i];
                 se += d * d;
-                xNext[i] = clampBox(x[i] + delta[size_t(nodeGroup[i])] * grad[i] - kCesnStep * d * normal[i], blo, bhi);
+                xNext[i] = clampBox(x[i] + delta[size_t(comp.nodeGroup[i])] * grad[i] - kCesnStep * d * normal[i], blo, bhi);
             }
             partE[c] = se;
         });
         double E = 0.0;
         for (size_t c = 0; c < chunks; ++c) E += partE[c];
         return E;
-    };
+    }
 
-    surfacePass();
-    r.energyInitial = r.energyFinal = variationPass();
+    /// Moves on to the positions variationPass computed.
+    void advance() { x.swap(xNext); }
+
+    /// The volume correction of the current positions alone (after surfacePass), so every
+    /// component ends at its target volume.
+    void correctVolume() {
+        forRange(N, threaded, [&](size_t i) {
+            Vec3d blo, bhi;
+            bounds(i, blo, bhi);
+            x[i] = clampBox(x[i] + delta[size_t(comp.nodeGroup[i])] * grad[i], blo, bhi);
+        });
+    }
+
+    /// Writes the positions back into the net (world units again).
+    void store(SurfaceNet& out) const {
+        forRange(N, threaded, [&](size_t n) { out.nodes[n] = x[n] + ref; });
+    }
+
+private:
+    void bounds(size_t i, Vec3d& blo, Vec3d& bhi) const {
+        blo = lo[i];
+        bhi = hi[i];
+    }
+    // Volume deficit of every component from the per-node shares -> Newton factors delta.
+    void volumeFactors() {
+        if (G == 1) {
+            double V = 0.0, GG = 0.0;
+            for (size_t c = 0; c < chunks; ++c) {
+                V += partV[c];
+                GG += partG[c];
+            }
+            delta[0] = GG > 0 ? (target[0] - V) / GG : 0.0;
+        } else {
+            std::vector<double> V(G, 0.0), GG(G, 0.0);
+            for (size_t i = 0; i < N; ++i) {
+                V[size_t(comp.nodeGroup[i])] += vol[i];
+                GG[size_t(comp.nodeGroup[i])] += gg[i];
+            }
+            for (size_t g = 0; g < G; ++g) delta[g] = GG[g] > 0 ? (target[g] - V[g]) / GG[g] : 0.0;
+        }
+    }
+
+    const SurfaceNet& net;
+    const bool threaded;
+    const size_t N;
+    const QuadRing rings;
+    const NetComponents comp;
+    const size_t G;
+    const Vec3d ref;
+    std::vector<Vec3d> x, xNext, lo, hi, normal, grad;
+    std::vector<double> H, vol, gg;
+    const size_t chunks;
+    std::vector<double> partV, partG, partE, delta, target;
+};
+
+RelaxResult relaxCesn(SurfaceNet& net, const BinaryMask& mask, int maxIt, bool threaded) {
+    RelaxResult r;
+    r.energyName = "curvature variation (sum over nodes of squared umbrella-Laplacian change of H)";
+    // Volume constraint: each connected component of the net keeps the volume it encloses
+    // with its nodes at the cube centres, the unbiased estimate a binary mask gives.
+    CesnFlow flow(net, mask, threaded);
+    flow.surfacePass();
+    r.energyInitial = r.energyFinal = flow.variationPass();
     double prev = r.energyInitial;
     r.converged = false;
     int calm = 0;
     for (int it = 0; it < maxIt; ++it) {
-        x.swap(xNext);
-        surfacePass();
-        const double E = variationPass();
+        flow.advance();
+        flow.surfacePass();
+        const double E = flow.variationPass();
         r.energies.push_back(E);
         r.iterations = it + 1;
         r.energyFinal = E;
@@ -726,13 +790,9 @@ RelaxResult relaxCesn(SurfaceNet& net, const BinaryMask& mask, int maxIt, bool t
     if (maxIt == 0) r.converged = true;
     // The loop ends on positions whose volume correction is still pending (it rides with the
     // next flow step): apply it alone, so every component ends at its target volume.
-    surfacePass();
-    forRange(N, threaded, [&](size_t i) {
-        Vec3d blo, bhi;
-        bounds(i, blo, bhi);
-        x[i] = clampBox(x[i] + delta[size_t(nodeGroup[i])] * grad[i], blo, bhi);
-    });
-    forRange(N, threaded, [&](size_t n) { net.nodes[n] = x[n] + ref; });
+    flow.surfacePass();
+    flow.correctVolume();
+    flow.store(net);
     return r;
 }
 
