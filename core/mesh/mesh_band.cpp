@@ -232,6 +232,233 @@ Prepared prepare(const std::vector<Vec3d>& ip, const std::vector<Vec3I>& tris, d
     return p;
 }
 
+/// Refuses vertices so far from the origin that their leaves' coordinates would not fit
+/// the 21 bits of a leaf key.
+void checkVertexRange(const std::vector<Vec3d>& ip, double reach) {
+    for (const Vec3d& q : ip)
+        for (int k = 0; k < 3; ++k)
+            if (!(std::abs(q[k]) < double(kKeyOffset - 2) * kLeafDim - reach)) {
+                std::ostringstream s;
+                s << "a vertex lies " << std::abs(q[k]) << " voxels from the origin; valid: below "
+                  << double(kKeyOffset - 2) * kLeafDim - reach << " voxels (use a larger voxel size)";
+                throw UserError(s.str());
+            }
+}
+
+/// (leaf, triangle) pairs sorted by leaf: leaf li's are [leafStart[li], leafStart[li + 1]).
+struct LeafBins {
+    std::vector<LeafPair> pairs;
+    std::vector<size_t> leafStart;
+    size_t leafCount() const { return leafStart.size() - 1; }
+};
+
+/// 1. (leaf, triangle) pairs: count per triangle, place by prefix sum, test, sort.
+LeafBins binTriangles(const Prepared& prep) {
+    const std::vector<Tri>& T = prep.tris;
+    std::vector<uint64_t> offset(T.size() + 1, 0);
+    tbb::parallel_for(size_t(0), T.size(), [&](size_t i) {
+        uint64_t n = 0;
+        forEachLeafNear(T[i], prep.R, [&](int, int, int) { ++n; });
+        offset[i + 1] = n;
+    });
+    for (size_t i = 0; i < T.size(); ++i) offset[i + 1] += offset[i];
+    LeafBins bins;
+    std::vector<LeafPair>& pairs = bins.pairs;
+    pairs.resize(offset.back());
+    tbb::parallel_for(size_t(0), T.size(), [&](size_t i) {
+        LeafPair* out = pairs.data() + offset[i];
+        const Tri& t = T[i];
+        const double R2 = prep.R * prep.R;
+        forEachLeafNear(t, prep.R, [&](int x, int y, int z) {
+            const Vec3d c(x * 8.0 + 3.5, y * 8.0 + 3.5, z * 8.0 + 3.5);
+            // Small triangles: the sphere bound is within two radii of exact, and the
+            // leaf's sub-blocks cull again; larger ones are worth the exact test.
+            const bool keep = (c - t.centre).length() - t.radius <= prep.R &&
+                              (t.radius <= kSphereBoundRadiusVoxels || pointTriangleDistanceSquared(c, t.a, t.b, t.c) <= R2);
+            *out++ = LeafPair{keep ? leafKey(x, y, z) : ~uint64_t(0), uint32_t(i)};
+        });
+    });
+    std::vector<uint64_t>().swap(offset);
+    sortPairsByLeaf(pairs);
+    for (size_t i = 0; i < pairs.size(); ++i)
+        if (i == 0 || pairs[i].key != pairs[i - 1].key) bins.leafStart.push_back(i);
+    bins.leafStart.push_back(pairs.size());
+    return bins;
+}
+
+/// 2. Crossings of the z lattice lines, sorted per column, with suffix sums.
+std::vector<Crossing> rayCrossings(const std::vector<Tri>& T) {
+    tbb::enumerable_thread_specific<std::vector<Crossing>> local;
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, T.size(), 256), [&](const tbb::blocked_range<size_t>& r) {
+        auto& out = local.local();
+        for (size_t i = r.begin(); i != r.end(); ++i) {
+            const Tri& t = T[i];
+            const int x0 = int(std::ceil(std::min({t.a[0], t.b[0], t.c[0]})));
+            const int x1 = int(std::floor(std::max({t.a[0], t.b[0], t.c[0]})));
+            const int y0 = int(std::ceil(std::min({t.a[1], t.b[1], t.c[1]})));
+            const int y1 = int(std::floor(std::max({t.a[1], t.b[1], t.c[1]})));
+            for (int x = x0; x <= x1; ++x)
+                for (int y = y0; y <= y1; ++y) {
+                    double a, b, c;
+                    int s;
+                    if (!pointInTriangle2d(x, y, t.a[0], t.a[1], t.b[0], t.b[1], t.c[0], t.c[1], a, b, c, s)) continue;
+                    // SDFGen's sign is -1 for a counter-clockwise projection (normal to +z).
+                    out.push_back(Crossing{columnKey(x, y), a * t.a[2] + b * t.b[2] + c * t.c[2], -s, 0});
+                }
+        }
+    });
+    std::vector<Crossing> cross;
+    size_t n = 0;
+    for (auto& v : local) n += v.size();
+    cross.reserve(n);
+    for (auto& v : local) {
+        cross.insert(cross.end(), v.begin(), v.end());
+        std::vector<Crossing>().swap(v);
+    }
+    tbb::parallel_sort(cross.begin(), cross.end());
+    for (size_t i = cross.size(); i-- > 0;)
+        cross[i].above = cross[i].sign + (i + 1 < cross.size() && cross[i + 1].column == cross[i].column ? cross[i + 1].above : 0);
+    return cross;
+}
+
+/// A triangle near a sub-block with its distance bound. The culling data travels with the
+/// candidate, so the voxel loop streams through one small array instead of the whole mesh.
+struct Cand {
+    double d;
+    Vec3d centre;
+    double radius;
+    Vec3d normal;
+    double offset;
+    uint32_t tri;
+};
+struct CandKey {
+    double d;
+    uint32_t tri, index;
+    bool operator<(const CandKey& o) const { return d != o.d ? d < o.d : tri < o.tri; }
+};
+/// Per-thread buffers of LeafBuilder, reused from sub-block to sub-block.
+struct LeafScratch {
+    std::vector<Cand> cand, sorted;
+    std::vector<CandKey> keys;
+};
+
+/// 3. Leaves: exact distances per voxel, sign from the crossings above it.
+struct LeafBuilder {
+    const std::vector<Tri>& T;
+    const LeafBins& bins;
+    const std::vector<Crossing>& cross; // empty unless raySign
+    double hw, vs;
+    float bg;
+    bool raySign;
+    double subR = hw + kSubHalfDiagonal + kCullSlackVoxels; // sub-block culling radius (voxels)
+
+    std::vector<std::unique_ptr<LeafT>> all() const {
+        std::vector<std::unique_ptr<LeafT>> leaves(bins.leafCount());
+        tbb::enumerable_thread_specific<LeafScratch> scratch;
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, bins.leafCount(), 4), [&](const tbb::blocked_range<size_t>& r) {
+            LeafScratch& s = scratch.local();
+            for (size_t li = r.begin(); li != r.end(); ++li) leaves[li] = makeLeaf(li, s);
+        });
+        return leaves;
+    }
+
+    std::unique_ptr<LeafT> makeLeaf(size_t li, LeafScratch& s) const {
+        const Coord org = leafOrigin(bins.pairs[bins.leafStart[li]].key);
+        auto leaf = std::make_unique<LeafT>(org, bg, false);
+        float dist[LeafT::NUM_VOXELS];
+        bool on[LeafT::NUM_VOXELS];
+        for (int sb = 0; sb < 8; ++sb) {
+            const int sx = (sb >> 2) & 1, sy = (sb >> 1) & 1, sz = sb & 1;
+            const Vec3d c4(org[0] + sx * 4 + 1.5, org[1] + sy * 4 + 1.5, org[2] + sz * 4 + 1.5);
+            candidates(li, c4, s);
+            subBlockDistances(org, sx, sy, sz, c4, s.cand, dist, on);
+        }
+        if (raySign) signByCrossings(org, dist);
+        for (int i = 0; i < int(LeafT::NUM_VOXELS); ++i) {
+            if (on[i]) leaf->setValueOn(openvdb::Index(i), dist[i]);
+            else leaf->setValueOff(openvdb::Index(i), dist[i]);
+        }
+        return leaf;
+    }
+
+    /// The leaf's triangles near the sub-block centred at c4 into s.cand, sorted by a lower
+    /// bound of their distance from c4: the bounding sphere's, tight for small triangles;
+    /// larger ones get the exact distance, which makes the voxels' stopping test tight too.
+    void candidates(size_t li, const Vec3d& c4, LeafScratch& s) const {
+        std::vector<Cand>& cand = s.cand;
+        cand.clear();
+        for (size_t k = bins.leafStart[li]; k < bins.leafStart[li + 1]; ++k) {
+            const Tri& t = T[bins.pairs[k].tri];
+            double lb = (c4 - t.centre).length() - t.radius;
+            if (lb > subR) continue;
+            if (t.radius > kSphereBoundRadiusVoxels) lb = std::sqrt(pointTriangleDistanceSquared(c4, t.a, t.b, t.c));
+            if (lb <= subR) cand.push_back(Cand{lb, t.centre, t.radius, t.normal, t.offset, bins.pairs[k].tri});
+        }
+        // Sort small keys, then gather: cheaper than moving 80-byte candidates.
+        s.keys.clear();
+        for (uint32_t i = 0; i < uint32_t(cand.size()); ++i) s.keys.push_back(CandKey{cand[i].d, cand[i].tri, i});
+        std::sort(s.keys.begin(), s.keys.end());
+        s.sorted.clear();
+        for (const CandKey& k : s.keys) s.sorted.push_back(cand[k.index]);
+        cand.swap(s.sorted);
+    }
+
+    /// Unsigned distances of the 4^3 voxels of sub-block (sx, sy, sz) into dist and on
+    /// (band voxels), by the sorted candidates.
+    void subBlockDistances(const Coord& org, int sx, int sy, int sz, const Vec3d& c4, const std::vector<Cand>& cand,
+                           float* dist, bool* on) const {
+        int64_t prev = -1;
+        for (int x = 0; x < 4; ++x)
+            for (int y = 0; y < 4; ++y)
+                for (int zz = 0; zz < 4; ++zz) {
+                    const int z = (x + y) & 1 ? 3 - zz : zz; // snake order: warm starts stay adjacent
+                    const Vec3d v(org[0] + sx * 4 + x, org[1] + sy * 4 + y, org[2] + sz * 4 + z);
+                    const double rv = (v - c4).length() + kCullSlackVoxels;
+                    double best = hw;
+                    int64_t bestT = -1;
+                    if (prev >= 0) {
+                        const Tri& t = T[size_t(prev)];
+                        const double d = std::sqrt(pointTriangleDistanceSquared(v, t.a, t.b, t.c));
+                        if (d < best) { best = d; bestT = prev; }
+                    }
+                    for (const Cand& cd : cand) {
+                        if (cd.d - rv >= best) break;
+                        if (int64_t(cd.tri) == prev) continue;
+                        const double sr = best + cd.radius;
+                        if ((v - cd.centre).lengthSqr() >= sr * sr) continue;
+                        // The plane's distance bounds the triangle's from below
+                        // (slack: the normal's rounding, ~1e-16 relative).
+                        if (std::abs(cd.normal.dot(v) - cd.offset) >= best + kCullSlackVoxels) continue;
+                        const Tri& t = T[cd.tri];
+                        const double d = std::sqrt(pointTriangleDistanceSquared(v, t.a, t.b, t.c));
+                        if (d < best) { best = d; bestT = cd.tri; }
+                    }
+                    if (bestT >= 0) prev = bestT;
+                    const int off = ((sx * 4 + x) << 6) | ((sy * 4 + y) << 3) | (sz * 4 + z);
+                    const float fv = float(best * vs);
+                    on[off] = bestT >= 0 && fv < bg;
+                    dist[off] = on[off] ? fv : bg;
+                }
+    }
+
+    /// Negates the voxels with a non-zero winding count above them (crossings of their column).
+    void signByCrossings(const Coord& org, float* dist) const {
+        for (int x = 0; x < 8; ++x)
+            for (int y = 0; y < 8; ++y) {
+                const uint64_t col = columnKey(org[0] + x, org[1] + y);
+                auto lo = std::lower_bound(cross.begin(), cross.end(), col,
+                                           [](const Crossing& c, uint64_t k) { return c.column < k; });
+                auto it = lo;
+                for (int z = 0; z < 8; ++z) {
+                    const double zv = org[2] + z;
+                    while (it != cross.end() && it->column == col && it->z <= zv) ++it;
+                    const int w = it != cross.end() && it->column == col ? it->above : 0;
+                    if (w != 0) dist[(x << 6) | (y << 3) | z] = -dist[(x << 6) | (y << 3) | z];
+                }
+            }
+    }
+};
+
 } // namespace
 
 double exactBandScratchBytes(const std::vector<Vec3d>& ip, const std::vector<Vec3I>& tris, double hw) {
@@ -270,193 +497,22 @@ openvdb::FloatGrid::Ptr exactMeshBand(const std::vector<Vec3d>& ip, const std::v
     ExactBandStats st;
     auto t0 = Clock::now();
     const Prepared prep = prepare(ip, triIdx, hw);
-    const std::vector<Tri>& T = prep.tris;
-    for (const Vec3d& q : ip)
-        for (int k = 0; k < 3; ++k)
-            if (!(std::abs(q[k]) < double(kKeyOffset - 2) * kLeafDim - prep.reach)) {
-                std::ostringstream s;
-                s << "a vertex lies " << std::abs(q[k]) << " voxels from the origin; valid: below "
-                  << double(kKeyOffset - 2) * kLeafDim - prep.reach << " voxels (use a larger voxel size)";
-                throw UserError(s.str());
-            }
-
-    // 1. (leaf, triangle) pairs: count per triangle, place by prefix sum, test, sort.
-    std::vector<uint64_t> offset(T.size() + 1, 0);
-    tbb::parallel_for(size_t(0), T.size(), [&](size_t i) {
-        uint64_t n = 0;
-        forEachLeafNear(T[i], prep.R, [&](int, int, int) { ++n; });
-        offset[i + 1] = n;
-    });
-    for (size_t i = 0; i < T.size(); ++i) offset[i + 1] += offset[i];
-    std::vector<LeafPair> pairs(offset.back());
-    tbb::parallel_for(size_t(0), T.size(), [&](size_t i) {
-        LeafPair* out = pairs.data() + offset[i];
-        const Tri& t = T[i];
-        const double R2 = prep.R * prep.R;
-        forEachLeafNear(t, prep.R, [&](int x, int y, int z) {
-            const Vec3d c(x * 8.0 + 3.5, y * 8.0 + 3.5, z * 8.0 + 3.5);
-            // Small triangles: the sphere bound is within two radii of exact, and the
-            // leaf's sub-blocks cull again; larger ones are worth the exact test.
-            const bool keep = (c - t.centre).length() - t.radius <= prep.R &&
-                              (t.radius <= kSphereBoundRadiusVoxels || pointTriangleDistanceSquared(c, t.a, t.b, t.c) <= R2);
-            *out++ = LeafPair{keep ? leafKey(x, y, z) : ~uint64_t(0), uint32_t(i)};
-        });
-    });
-    std::vector<uint64_t>().swap(offset);
-    sortPairsByLeaf(pairs);
-    std::vector<size_t> leafStart;
-    for (size_t i = 0; i < pairs.size(); ++i)
-        if (i == 0 || pairs[i].key != pairs[i - 1].key) leafStart.push_back(i);
-    leafStart.push_back(pairs.size());
-    const size_t nLeaves = leafStart.size() - 1;
-    st.leafCandidates = pairs.size();
+    checkVertexRange(ip, prep.reach);
+    LeafBins bins = binTriangles(prep);
+    st.leafCandidates = bins.pairs.size();
     st.binSeconds = since(t0);
 
-    // 2. Crossings of the z lattice lines, sorted per column, with suffix sums.
     t0 = Clock::now();
     std::vector<Crossing> cross;
     if (opt.raySign) {
-        tbb::enumerable_thread_specific<std::vector<Crossing>> local;
-        tbb::parallel_for(tbb::blocked_range<size_t>(0, T.size(), 256), [&](const tbb::blocked_range<size_t>& r) {
-            auto& out = local.local();
-            for (size_t i = r.begin(); i != r.end(); ++i) {
-                const Tri& t = T[i];
-                const int x0 = int(std::ceil(std::min({t.a[0], t.b[0], t.c[0]})));
-                const int x1 = int(std::floor(std::max({t.a[0], t.b[0], t.c[0]})));
-                const int y0 = int(std::ceil(std::min({t.a[1], t.b[1], t.c[1]})));
-                const int y1 = int(std::floor(std::max({t.a[1], t.b[1], t.c[1]})));
-                for (int x = x0; x <= x1; ++x)
-                    for (int y = y0; y <= y1; ++y) {
-                        double a, b, c;
-                        int s;
-                        if (!pointInTriangle2d(x, y, t.a[0], t.a[1], t.b[0], t.b[1], t.c[0], t.c[1], a, b, c, s)) continue;
-                        // SDFGen's sign is -1 for a counter-clockwise projection (normal to +z).
-                        out.push_back(Crossing{columnKey(x, y), a * t.a[2] + b * t.b[2] + c * t.c[2], -s, 0});
-                    }
-            }
-        });
-        size_t n = 0;
-        for (auto& v : local) n += v.size();
-        cross.reserve(n);
-        for (auto& v : local) {
-            cross.insert(cross.end(), v.begin(), v.end());
-            std::vector<Crossing>().swap(v);
-        }
-        tbb::parallel_sort(cross.begin(), cross.end());
-        for (size_t i = cross.size(); i-- > 0;)
-            cross[i].above = cross[i].sign + (i + 1 < cross.size() && cross[i + 1].column == cross[i].column ? cross[i + 1].above : 0);
+        cross = rayCrossings(prep.tris);
         st.crossings = cross.size();
     }
     st.signSeconds = since(t0);
 
-    // 3. Leaves: exact distances per voxel, sign from the crossings above it.
     t0 = Clock::now();
-    std::vector<std::unique_ptr<LeafT>> leaves(nLeaves);
-    // The culling data travels with the candidate, so the voxel loop streams through
-    // one small array instead of chasing triangle indices into the whole mesh.
-    struct Cand {
-        double d;
-        Vec3d centre;
-        double radius;
-        Vec3d normal;
-        double offset;
-        uint32_t tri;
-    };
-    struct CandKey {
-        double d;
-        uint32_t tri, index;
-        bool operator<(const CandKey& o) const { return d != o.d ? d < o.d : tri < o.tri; }
-    };
-    tbb::enumerable_thread_specific<std::vector<CandKey>> keyBuf;
-    tbb::enumerable_thread_specific<std::vector<Cand>> sortedBuf;
-    const double subR = hw + kSubHalfDiagonal + kCullSlackVoxels;
-    tbb::enumerable_thread_specific<std::vector<Cand>> candBuf;
-    tbb::parallel_for(tbb::blocked_range<size_t>(0, nLeaves, 4), [&](const tbb::blocked_range<size_t>& r) {
-        std::vector<Cand>& cand = candBuf.local();
-        std::vector<CandKey>& keys = keyBuf.local();
-        std::vector<Cand>& sorted = sortedBuf.local();
-        for (size_t li = r.begin(); li != r.end(); ++li) {
-            const Coord org = leafOrigin(pairs[leafStart[li]].key);
-            auto leaf = std::make_unique<LeafT>(org, bg, false);
-            float dist[LeafT::NUM_VOXELS];
-            bool on[LeafT::NUM_VOXELS];
-            for (int sb = 0; sb < 8; ++sb) {
-                const int sx = (sb >> 2) & 1, sy = (sb >> 1) & 1, sz = sb & 1;
-                const Vec3d c4(org[0] + sx * 4 + 1.5, org[1] + sy * 4 + 1.5, org[2] + sz * 4 + 1.5);
-                // Candidates by a lower bound of their distance from c4: the bounding
-                // sphere's, tight for small triangles; larger ones get the exact
-                // distance, which makes the voxels' stopping test tight as well.
-                cand.clear();
-                for (size_t k = leafStart[li]; k < leafStart[li + 1]; ++k) {
-                    const Tri& t = T[pairs[k].tri];
-                    double lb = (c4 - t.centre).length() - t.radius;
-                    if (lb > subR) continue;
-                    if (t.radius > kSphereBoundRadiusVoxels) lb = std::sqrt(pointTriangleDistanceSquared(c4, t.a, t.b, t.c));
-                    if (lb <= subR) cand.push_back(Cand{lb, t.centre, t.radius, t.normal, t.offset, pairs[k].tri});
-                }
-                // Sort small keys, then gather: cheaper than moving 80-byte candidates.
-                keys.clear();
-                for (uint32_t i = 0; i < uint32_t(cand.size()); ++i) keys.push_back(CandKey{cand[i].d, cand[i].tri, i});
-                std::sort(keys.begin(), keys.end());
-                sorted.clear();
-                for (const CandKey& k : keys) sorted.push_back(cand[k.index]);
-                cand.swap(sorted);
-                int64_t prev = -1;
-                for (int x = 0; x < 4; ++x)
-                    for (int y = 0; y < 4; ++y)
-                        for (int zz = 0; zz < 4; ++zz) {
-                            const int z = (x + y) & 1 ? 3 - zz : zz; // snake order: warm starts stay adjacent
-                            const Vec3d v(org[0] + sx * 4 + x, org[1] + sy * 4 + y, org[2] + sz * 4 + z);
-                            const double rv = (v - c4).length() + kCullSlackVoxels;
-                            double best = hw;
-                            int64_t bestT = -1;
-                            if (prev >= 0) {
-                                const Tri& t = T[size_t(prev)];
-                                const double d = std::sqrt(pointTriangleDistanceSquared(v, t.a, t.b, t.c));
-                                if (d < best) { best = d; bestT = prev; }
-                            }
-                            for (const Cand& cd : cand) {
-                                if (cd.d - rv >= best) break;
-                                if (int64_t(cd.tri) == prev) continue;
-                                const double sr = best + cd.radius;
-                                if ((v - cd.centre).lengthSqr() >= sr * sr) continue;
-                                // The plane's distance bounds the triangle's from below
-                                // (slack: the normal's rounding, ~1e-16 relative).
-                                if (std::abs(cd.normal.dot(v) - cd.offset) >= best + kCullSlackVoxels) continue;
-                                const Tri& t = T[cd.tri];
-                                const double d = std::sqrt(pointTriangleDistanceSquared(v, t.a, t.b, t.c));
-                                if (d < best) { best = d; bestT = cd.tri; }
-                            }
-                            if (bestT >= 0) prev = bestT;
-                            const int off = ((sx * 4 + x) << 6) | ((sy * 4 + y) << 3) | (sz * 4 + z);
-                            const float fv = float(best * vs);
-                            on[off] = bestT >= 0 && fv < bg;
-                            dist[off] = on[off] ? fv : bg;
-                        }
-            }
-            if (opt.raySign) {
-                for (int x = 0; x < 8; ++x)
-                    for (int y = 0; y < 8; ++y) {
-                        const uint64_t col = columnKey(org[0] + x, org[1] + y);
-                        auto lo = std::lower_bound(cross.begin(), cross.end(), col,
-                                                   [](const Crossing& c, uint64_t k) { return c.column < k; });
-                        auto it = lo;
-                        for (int z = 0; z < 8; ++z) {
-                            const double zv = org[2] + z;
-                            while (it != cross.end() && it->column == col && it->z <= zv) ++it;
-                            const int w = it != cross.end() && it->column == col ? it->above : 0;
-                            if (w != 0) dist[(x << 6) | (y << 3) | z] = -dist[(x << 6) | (y << 3) | z];
-                        }
-                    }
-            }
-            for (int i = 0; i < int(LeafT::NUM_VOXELS); ++i) {
-                if (on[i]) leaf->setValueOn(openvdb::Index(i), dist[i]);
-                else leaf->setValueOff(openvdb::Index(i), dist[i]);
-            }
-            leaves[li] = std::move(leaf);
-        }
-    });
-    std::vector<LeafPair>().swap(pairs);
+    std::vector<std::unique_ptr<LeafT>> leaves = LeafBuilder{prep.tris, bins, cross, hw, vs, bg, opt.raySign}.all();
+    std::vector<LeafPair>().swap(bins.pairs);
     auto grid = openvdb::FloatGrid::create(bg);
     grid->setTransform(openvdb::math::Transform::createLinearTransform(vs));
     grid->setGridClass(openvdb::GRID_LEVEL_SET);
