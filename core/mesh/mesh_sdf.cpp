@@ -278,129 +278,143 @@ std::vector<Vec3I> windingTriangles(const Analysis& a, uint64_t* flipped, uint64
     return out;
 }
 
-/// Signs an unsigned band by the winding number and fills the inside (file comment).
-void applyWindingSign(openvdb::FloatGrid& grid, const TriangleBvh& bvh, double vs, double bg,
-                      const openvdb::CoordBBox& indexBox) {
-    openvdb::FloatTree& tree = grid.tree();
-    const float outside = float(bg), inside = -float(bg);
-    auto world = [vs](const Coord& c) { return Vec3d(c.x() * vs, c.y() * vs, c.z() * vs); };
+using BandLeaves = openvdb::tree::LeafManager<openvdb::FloatTree>;
+/// Per band leaf and voxel: 1 once the voxel's sign is known, else 0.
+using KnownSigns = std::vector<std::array<signed char, LeafT::NUM_VOXELS>>;
 
-    // 1. Band voxels. Those nearer the surface than kWindingNearVoxels get the sign
-    //    of their own winding number. The others inherit it from a signed 6-neighbour
-    //    b when |a| + |b| > one voxel: then the segment between the two centres cannot
-    //    meet a triangle (a crossing point x would give |a| + |b| <= |a - x| + |x - b|
-    //    = one voxel), so for a closed surface the sign cannot change between them.
-    //    Passes are Jacobi-style (read the previous state, write a copy) so the
-    //    result does not depend on thread scheduling; what stays unreached is
-    //    evaluated directly. Then the inactive voxels of band leaves (scanline fill).
-    openvdb::tree::LeafManager<openvdb::FloatTree> leaves(tree);
+Vec3d worldOf(const Coord& c, double vs) { return Vec3d(c.x() * vs, c.y() * vs, c.z() * vs); }
+
+/// 1a. Band voxels nearer the surface than kWindingNearVoxels: the sign of their own
+/// winding number.
+void signNearVoxels(BandLeaves& leaves, KnownSigns& known, const TriangleBvh& bvh, double vs) {
     const size_t nLeaves = leaves.leafCount();
-    std::vector<std::array<signed char, LeafT::NUM_VOXELS>> known(nLeaves); // 0 unknown, 1 signed
     tbb::parallel_for(tbb::blocked_range<size_t>(0, nLeaves), [&](const tbb::blocked_range<size_t>& r) {
         for (size_t li = r.begin(); li != r.end(); ++li) {
             LeafT& leaf = leaves.leaf(li);
             known[li].fill(0);
             for (auto it = leaf.beginValueOn(); it; ++it) {
                 if (std::abs(*it) >= float(kWindingNearVoxels * vs)) continue;
-                if (bvh.windingNumber(world(it.getCoord())) > kInsideWinding) it.setValue(-std::abs(*it));
+                if (bvh.windingNumber(worldOf(it.getCoord(), vs)) > kInsideWinding) it.setValue(-std::abs(*it));
                 known[li][it.pos()] = 1;
             }
         }
     });
-    {
-        std::map<Coord, size_t> leafIndex; // origin -> leaf, for neighbour look-ups
-        for (size_t li = 0; li < nLeaves; ++li) leafIndex.emplace(leaves.leaf(li).origin(), li);
-        const double link = vs * (1.0 + 1e-6); // strictly more than one voxel apart
-        const Coord nb[6] = {Coord(1, 0, 0), Coord(-1, 0, 0), Coord(0, 1, 0), Coord(0, -1, 0), Coord(0, 0, 1), Coord(0, 0, -1)};
-        for (int pass = 0; pass < kMaxSignPasses; ++pass) {
-            std::vector<std::vector<std::pair<openvdb::Index, bool>>> found(nLeaves); // offset, inside
-            tbb::parallel_for(tbb::blocked_range<size_t>(0, nLeaves), [&](const tbb::blocked_range<size_t>& r) {
-                for (size_t li = r.begin(); li != r.end(); ++li) {
-                    const LeafT& leaf = leaves.leaf(li);
-                    for (auto it = leaf.cbeginValueOn(); it; ++it) {
-                        if (known[li][it.pos()]) continue;
-                        const Coord c = it.getCoord();
-                        for (const Coord& d : nb) {
-                            const Coord q = c + d;
-                            size_t lj = li;
-                            if ((q & ~(kLeafDim - 1)) != leaf.origin()) {
-                                const auto f = leafIndex.find(q & ~(kLeafDim - 1));
-                                if (f == leafIndex.end()) continue;
-                                lj = f->second;
-                            }
-                            const LeafT& other = leaves.leaf(lj);
-                            const openvdb::Index off = LeafT::coordToOffset(q);
-                            if (!other.isValueOn(off) || !known[lj][off]) continue;
-                            const float v = other.getValue(off);
-                            if (std::abs(*it) + std::abs(v) > link) {
-                                found[li].emplace_back(it.pos(), v < 0);
-                                break;
-                            }
+}
+
+/// 1b. The other band voxels inherit the sign of a signed 6-neighbour b when |a| + |b| >
+/// one voxel: then the segment between the two centres cannot meet a triangle (a crossing
+/// point x would give |a| + |b| <= |a - x| + |x - b| = one voxel), so for a closed surface
+/// the sign cannot change between them. Passes are Jacobi-style (read the previous state,
+/// write a copy), so the result does not depend on thread scheduling.
+void propagateSigns(BandLeaves& leaves, KnownSigns& known, double vs) {
+    const size_t nLeaves = leaves.leafCount();
+    std::map<Coord, size_t> leafIndex; // origin -> leaf, for neighbour look-ups
+    for (size_t li = 0; li < nLeaves; ++li) leafIndex.emplace(leaves.leaf(li).origin(), li);
+    const double link = vs * (1.0 + 1e-6); // strictly more than one voxel apart
+    const Coord nb[6] = {Coord(1, 0, 0), Coord(-1, 0, 0), Coord(0, 1, 0), Coord(0, -1, 0), Coord(0, 0, 1), Coord(0, 0, -1)};
+    for (int pass = 0; pass < kMaxSignPasses; ++pass) {
+        std::vector<std::vector<std::pair<openvdb::Index, bool>>> found(nLeaves); // offset, inside
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, nLeaves), [&](const tbb::blocked_range<size_t>& r) {
+            for (size_t li = r.begin(); li != r.end(); ++li) {
+                const LeafT& leaf = leaves.leaf(li);
+                for (auto it = leaf.cbeginValueOn(); it; ++it) {
+                    if (known[li][it.pos()]) continue;
+                    const Coord c = it.getCoord();
+                    for (const Coord& d : nb) {
+                        const Coord q = c + d;
+                        size_t lj = li;
+                        if ((q & ~(kLeafDim - 1)) != leaf.origin()) {
+                            const auto f = leafIndex.find(q & ~(kLeafDim - 1));
+                            if (f == leafIndex.end()) continue;
+                            lj = f->second;
+                        }
+                        const LeafT& other = leaves.leaf(lj);
+                        const openvdb::Index off = LeafT::coordToOffset(q);
+                        if (!other.isValueOn(off) || !known[lj][off]) continue;
+                        const float v = other.getValue(off);
+                        if (std::abs(*it) + std::abs(v) > link) {
+                            found[li].emplace_back(it.pos(), v < 0);
+                            break;
                         }
                     }
                 }
-            });
-            size_t changed = 0;
-            for (size_t li = 0; li < nLeaves; ++li) {
-                LeafT& leaf = leaves.leaf(li);
-                for (const auto& [off, in] : found[li]) {
-                    if (in) leaf.setValueOnly(off, -std::abs(leaf.getValue(off)));
-                    known[li][off] = 1;
-                }
-                changed += found[li].size();
             }
-            if (changed == 0) break;
+        });
+        size_t changed = 0;
+        for (size_t li = 0; li < nLeaves; ++li) {
+            LeafT& leaf = leaves.leaf(li);
+            for (const auto& [off, in] : found[li]) {
+                if (in) leaf.setValueOnly(off, -std::abs(leaf.getValue(off)));
+                known[li][off] = 1;
+            }
+            changed += found[li].size();
         }
+        if (changed == 0) break;
     }
+}
+
+/// 1c. Band voxels the passes did not reach: their own winding number. Then the inactive
+/// voxels of band leaves, by a scanline fill from their leaf's band voxels.
+void finishBandLeaves(BandLeaves& leaves, const KnownSigns& known, const TriangleBvh& bvh, double vs, float outside,
+                      float inside) {
     leaves.foreach([&](LeafT& leaf, size_t li) {
         for (auto it = leaf.beginValueOn(); it; ++it)
-            if (!known[li][it.pos()] && bvh.windingNumber(world(it.getCoord())) > kInsideWinding)
+            if (!known[li][it.pos()] && bvh.windingNumber(worldOf(it.getCoord(), vs)) > kInsideWinding)
                 it.setValue(-std::abs(*it));
     });
     openvdb::tools::SignedFloodFillOp<openvdb::FloatTree> leafFill(outside, inside, 0);
     leaves.foreach([&](LeafT& leaf, size_t) { leafFill(leaf); });
+}
 
-    // 2. Every other 8^3 block of the index box: classify by the winding number.
-    // Outside the mesh's bounding box (so outside its convex hull) |w| <= 1/2: nothing to do.
-    struct Block {
-        Coord origin;
-        int level = 1; // 1: 8^3 tile, 2: 128^3 tile, 0: voxel-by-voxel leaf
-        std::vector<char> insideVoxels;
-    };
+/// An inside block found by classifyBlocks.
+struct InsideBlock {
+    Coord origin;
+    int level = 1; // 1: 8^3 tile, 2: 128^3 tile, 0: voxel-by-voxel leaf
+    std::vector<char> insideVoxels;
+};
+
+Vec3d blockCentre(const Coord& o, int dim, double vs) {
+    const double h = 0.5 * (dim - 1);
+    return Vec3d((o.x() + h) * vs, (o.y() + h) * vs, (o.z() + h) * vs);
+}
+
+/// The 8^3 block at o by the winding number at its centre; voxel by voxel where that is
+/// within kBlockAmbiguity of the threshold.
+void classifyLeafBlock(const Coord& o, const TriangleBvh& bvh, double vs, std::vector<InsideBlock>& out) {
+    const double w = bvh.windingNumber(blockCentre(o, kLeafDim, vs));
+    if (w > kInsideWinding + kBlockAmbiguity) {
+        out.push_back(InsideBlock{o, 1, {}});
+    } else if (w > kInsideWinding - kBlockAmbiguity) {
+        InsideBlock b{o, 0, std::vector<char>(LeafT::NUM_VOXELS, 0)};
+        bool any = false;
+        for (openvdb::Index n = 0; n < LeafT::NUM_VOXELS; ++n) {
+            const Coord c = o + LeafT::offsetToLocalCoord(n);
+            if (bvh.windingNumber(worldOf(c, vs)) > kInsideWinding) b.insideVoxels[n] = any = true;
+        }
+        if (any) out.push_back(std::move(b));
+    }
+}
+
+/// 2. The inside blocks of the index box outside the band leaves, per 128^3 node: the
+/// whole node at once where its centre is clearly inside or outside and it has no leaf.
+std::vector<std::vector<InsideBlock>> classifyBlocks(const openvdb::FloatTree& tree, const TriangleBvh& bvh, double vs,
+                                                     const openvdb::CoordBBox& indexBox) {
     std::vector<Coord> node1s;
     auto alignDown = [](int v, int dim) { return int(std::floor(double(v) / dim)) * dim; };
     for (int x = alignDown(indexBox.min().x(), kNode1Dim); x <= indexBox.max().x(); x += kNode1Dim)
         for (int y = alignDown(indexBox.min().y(), kNode1Dim); y <= indexBox.max().y(); y += kNode1Dim)
             for (int z = alignDown(indexBox.min().z(), kNode1Dim); z <= indexBox.max().z(); z += kNode1Dim)
                 node1s.emplace_back(x, y, z);
-    auto blockCentre = [&](const Coord& o, int dim) {
-        const double h = 0.5 * (dim - 1);
-        return Vec3d((o.x() + h) * vs, (o.y() + h) * vs, (o.z() + h) * vs);
-    };
-    auto classifyLeafBlock = [&](const Coord& o, std::vector<Block>& out) {
-        const double w = bvh.windingNumber(blockCentre(o, kLeafDim));
-        if (w > kInsideWinding + kBlockAmbiguity) {
-            out.push_back(Block{o, 1, {}});
-        } else if (w > kInsideWinding - kBlockAmbiguity) {
-            Block b{o, 0, std::vector<char>(LeafT::NUM_VOXELS, 0)};
-            bool any = false;
-            for (openvdb::Index n = 0; n < LeafT::NUM_VOXELS; ++n) {
-                const Coord c = o + LeafT::offsetToLocalCoord(n);
-                if (bvh.windingNumber(world(c)) > kInsideWinding) b.insideVoxels[n] = any = true;
-            }
-            if (any) out.push_back(std::move(b));
-        }
-    };
-    std::vector<std::vector<Block>> found(node1s.size());
+    std::vector<std::vector<InsideBlock>> found(node1s.size());
     tbb::parallel_for(tbb::blocked_range<size_t>(0, node1s.size(), 1), [&](const tbb::blocked_range<size_t>& r) {
         for (size_t i = r.begin(); i != r.end(); ++i) {
             const Coord o = node1s[i];
             const Node1T* node = tree.probeConstNode<Node1T>(o);
             if (node && node->origin() != o) node = nullptr;
             if (!node) {
-                const double w = bvh.windingNumber(blockCentre(o, kNode1Dim));
+                const double w = bvh.windingNumber(blockCentre(o, kNode1Dim, vs));
                 if (w > kInsideWinding + kBlockAmbiguity) {
-                    found[i].push_back(Block{o, 2, {}});
+                    found[i].push_back(InsideBlock{o, 2, {}});
                     continue;
                 }
                 if (w <= kInsideWinding - kBlockAmbiguity) continue;
@@ -410,12 +424,31 @@ void applyWindingSign(openvdb::FloatGrid& grid, const TriangleBvh& bvh, double v
                     for (int c = 0; c < kNode1Dim; c += kLeafDim) {
                         const Coord lo = o.offsetBy(a, b, c);
                         if (node && node->isChildMaskOn(Node1T::coordToOffset(lo))) continue;
-                        classifyLeafBlock(lo, found[i]);
+                        classifyLeafBlock(lo, bvh, vs, found[i]);
                     }
         }
     });
-    for (auto& list : found)
-        for (Block& b : list) {
+    return found;
+}
+
+/// Signs an unsigned band by the winding number and fills the inside (file comment).
+void applyWindingSign(openvdb::FloatGrid& grid, const TriangleBvh& bvh, double vs, double bg,
+                      const openvdb::CoordBBox& indexBox) {
+    openvdb::FloatTree& tree = grid.tree();
+    const float outside = float(bg), inside = -float(bg);
+
+    // 1. Band voxels: near ones by their winding number, the others inherit the sign from
+    //    a neighbour where that is sure, the rest are evaluated; then the leaves' inactive voxels.
+    BandLeaves leaves(tree);
+    KnownSigns known(leaves.leafCount());
+    signNearVoxels(leaves, known, bvh, vs);
+    propagateSigns(leaves, known, vs);
+    finishBandLeaves(leaves, known, bvh, vs, outside, inside);
+
+    // 2. Every other 8^3 block of the index box: classify by the winding number.
+    // Outside the mesh's bounding box (so outside its convex hull) |w| <= 1/2: nothing to do.
+    for (auto& list : classifyBlocks(tree, bvh, vs, indexBox))
+        for (InsideBlock& b : list) {
             if (b.level > 0) {
                 tree.addTile(openvdb::Index(b.level), b.origin, inside, false);
                 continue;
@@ -516,6 +549,35 @@ double meshArea(const TriangleMesh& m) {
     return area;
 }
 
+/// Engine OpenVdb: meshToVolume, then the repair of its propagated distances; adds the
+/// stages "distance" and "repair" to res.
+void openVdbBand(const TriangleMesh& mesh, const std::vector<openvdb::Vec3d>& ip, const MeshBandOptions& opt, bool flood,
+                 MeshBandResult& res) {
+    const double vs = opt.voxelSize;
+    auto t0 = Clock::now();
+    const IndexSpaceMesh adapter{&ip, &mesh.triangles};
+    auto xform = openvdb::math::Transform::createLinearTransform(vs);
+    const float hw = float(opt.halfWidth);
+    // Flood keeps meshToVolume's renormalization: it fixes the sign of voxels right
+    // at the surface (bunny: 0.25 % of band voxels wrong without it), but leaves values
+    // that are no distance to any triangle (0.25 voxel off), so the repair below
+    // recomputes every one of them from the nearest candidate triangle.
+    const int flags = flood ? 0 : openvdb::tools::UNSIGNED_DISTANCE_FIELD;
+    openvdb::Int32Grid polygonIndex(0);
+    res.grid = openvdb::tools::meshToVolume<openvdb::FloatGrid>(adapter, *xform, hw, hw, flags, &polygonIndex);
+    res.stages.emplace_back("distance", since(t0));
+    t0 = Clock::now();
+    // Voxels whose true distance is inside the band but whose propagated one was
+    // not are one layer beyond the band: add that layer, repair, trim.
+    openvdb::tools::dilateActiveValues(res.grid->tree(), 1, openvdb::tools::NN_FACE_EDGE_VERTEX,
+                                       openvdb::tools::IGNORE_TILES);
+    for (int pass = 0; pass < kRepairPasses; ++pass)
+        if (repairBandDistances(*res.grid, polygonIndex, ip, mesh.triangles, flood) == 0) break;
+    trimBand(*res.grid);
+    res.grid->setGridClass(openvdb::GRID_LEVEL_SET);
+    res.stages.emplace_back("repair", since(t0));
+}
+
 } // namespace
 
 const char* toString(MeshEngine e) { return e == MeshEngine::Dmap ? "dmap" : "openvdb"; }
@@ -595,28 +657,7 @@ MeshBandResult meshToNarrowBand(const TriangleMesh& mesh, const MeshBandOptions&
             res.stages.emplace_back("distance", es.distanceSeconds);
             if (flood) res.stages.emplace_back("ray_sign", es.signSeconds);
         } else {
-            t0 = Clock::now();
-            const IndexSpaceMesh adapter{&ip, &mesh.triangles};
-            auto xform = openvdb::math::Transform::createLinearTransform(vs);
-            const float hw = float(opt.halfWidth);
-            // Flood keeps meshToVolume's renormalization: it fixes the sign of voxels right
-            // at the surface (bunny: 0.25 % of band voxels wrong without it), but leaves values
-            // that are no distance to any triangle (0.25 voxel off), so the repair below
-            // recomputes every one of them from the nearest candidate triangle.
-            const int flags = flood ? 0 : openvdb::tools::UNSIGNED_DISTANCE_FIELD;
-            openvdb::Int32Grid polygonIndex(0);
-            res.grid = openvdb::tools::meshToVolume<openvdb::FloatGrid>(adapter, *xform, hw, hw, flags, &polygonIndex);
-            res.stages.emplace_back("distance", since(t0));
-            t0 = Clock::now();
-            // Voxels whose true distance is inside the band but whose propagated one was
-            // not are one layer beyond the band: add that layer, repair, trim.
-            openvdb::tools::dilateActiveValues(res.grid->tree(), 1, openvdb::tools::NN_FACE_EDGE_VERTEX,
-                                               openvdb::tools::IGNORE_TILES);
-            for (int pass = 0; pass < kRepairPasses; ++pass)
-                if (repairBandDistances(*res.grid, polygonIndex, ip, mesh.triangles, flood) == 0) break;
-            trimBand(*res.grid);
-            res.grid->setGridClass(openvdb::GRID_LEVEL_SET);
-            res.stages.emplace_back("repair", since(t0));
+            openVdbBand(mesh, ip, opt, flood, res);
         }
 
         t0 = Clock::now();
