@@ -585,15 +585,24 @@ void bboxStats(NGrid* grid, const std::vector<LeafRef>& leaves, const std::vecto
     gd.setStdDeviationOn(false);
 }
 
-/// lazy: the leaves are left unwritten and *lazyOut decodes them (see
-/// core/lazy_leaves.h); else every leaf is written here.
-NanoHandle readFloatGrid(Cursor& c, uint32_t compression, bool half, const std::string& name, const std::string& cls,
-                         const LinearMap& map, bool threaded, const std::shared_ptr<const MappedFile>& file,
-                         std::shared_ptr<LazyLeaves>* lazyOut) {
-    if (c.get<int32_t>() != 1) throw Unsupported{}; // buffer count: always 1 since OpenVDB 3
-    const float background = c.get<float>();
-    const uint32_t numTiles = c.get<uint32_t>(), numChildren = c.get<uint32_t>();
+/// Tile values per upper (32^3) and lower (16^3) internal node.
+constexpr uint32_t kUpperDim3 = 1u << 15, kLowerDim3 = 1u << 12;
+
+/// A float tree as the file lists it: the root table, then every internal node and leaf
+/// depth first, which is NanoVDB's breadth-first order per level.
+struct TreeRefs {
+    float background = 0.f;
     std::vector<RootEntry> root;
+    std::vector<UpperRef> uppers;
+    std::vector<LowerRef> lowers;
+    std::vector<LeafRef> leaves;
+};
+
+/// The topology section (RootNode/InternalNode::readTopology): root tiles, then each
+/// child with its internal nodes and the origins of its leaves.
+void readTopology(Cursor& c, uint32_t compression, bool half, TreeRefs& t) {
+    const uint32_t numTiles = c.get<uint32_t>(), numChildren = c.get<uint32_t>();
+    std::vector<RootEntry>& root = t.root;
     for (uint32_t i = 0; i < numTiles; ++i) {
         RootEntry e;
         int32_t v[3];
@@ -603,14 +612,13 @@ NanoHandle readFloatGrid(Cursor& c, uint32_t compression, bool half, const std::
         e.active = c.get<uint8_t>() != 0;
         root.push_back(e);
     }
-    std::vector<UpperRef> uppers;
-    std::vector<LowerRef> lowers;
-    std::vector<LeafRef> leaves;
+    std::vector<UpperRef>& uppers = t.uppers;
+    std::vector<LowerRef>& lowers = t.lowers;
+    std::vector<LeafRef>& leaves = t.leaves;
     // Each leaf takes at least 129 bytes of the file (two masks and a metadata
     // byte): reserving that bound never reallocates, and the pages a large
     // reservation does not use are never touched (so they cost nothing).
     leaves.reserve((c.size() - c.pos()) / 129 + 1);
-    constexpr uint32_t upperDim3 = 1u << 15, lowerDim3 = 1u << 12;
     for (uint32_t i = 0; i < numChildren; ++i) {
         RootEntry e;
         int32_t v[3];
@@ -627,15 +635,15 @@ NanoHandle readFloatGrid(Cursor& c, uint32_t compression, bool half, const std::
         UpperRef& u = uppers.back();
         u.origin = e.key;
         u.firstLower = uint32_t(lowers.size());
-        readInternal(c, u, upperDim3, compression, half);
-        for (uint32_t j = 0; j < upperDim3; ++j) {
+        readInternal(c, u, kUpperDim3, compression, half);
+        for (uint32_t j = 0; j < kUpperDim3; ++j) {
             if (!bitOn(u.childMask, j)) continue;
             lowers.emplace_back();
             LowerRef& l = lowers.back();
             l.origin = childOrigin(u.origin, j, 5, 7);
             l.firstLeaf = uint32_t(leaves.size());
-            readInternal(c, l, lowerDim3, compression, half);
-            for (uint32_t k = 0; k < lowerDim3; ++k) {
+            readInternal(c, l, kLowerDim3, compression, half);
+            for (uint32_t k = 0; k < kLowerDim3; ++k) {
                 if (!bitOn(l.childMask, k)) continue;
                 LeafRef lf;
                 lf.origin = childOrigin(l.origin, k, 4, 3);
@@ -644,9 +652,12 @@ NanoHandle readFloatGrid(Cursor& c, uint32_t compression, bool half, const std::
             }
         }
     }
-    // Buffers: every leaf again, depth first: value mask, then its values.
-    // A chain of dependent reads (each record's size gives the next record), most
-    // of them cache misses: the stream ahead is prefetched (kScanPrefetchBytes).
+}
+
+/// The buffer section: every leaf again, depth first: value mask, then its values.
+/// A chain of dependent reads (each record's size gives the next record), most
+/// of them cache misses: the stream ahead is prefetched (kScanPrefetchBytes).
+void scanLeafBuffers(Cursor& c, uint32_t compression, bool half, std::vector<LeafRef>& leaves) {
     size_t ahead = c.pos();
     for (auto& lf : leaves) {
         lf.record = c.pos();
@@ -654,141 +665,187 @@ NanoHandle readFloatGrid(Cursor& c, uint32_t compression, bool half, const std::
             __builtin_prefetch(c.base() + ahead);
         scanValues(c, 512, c.take(64), compression, half);
     }
-    // Root table in OpenVDB's std::map order; a repeated key is not handled.
+}
+
+/// Root table in OpenVDB's std::map order; a repeated key is not handled.
+void sortRootTable(std::vector<RootEntry>& root) {
     std::stable_sort(root.begin(), root.end(), [](const RootEntry& a, const RootEntry& b) { return a.key < b.key; });
     for (size_t i = 1; i < root.size(); ++i)
         if (root[i].key == root[i - 1].key) throw Unsupported{};
+}
 
-    // Layout as OpenToNanoVDB::initHandle.
-    const uint64_t oTree = NGrid::memUsage();
-    const uint64_t oRoot = oTree + NTree::memUsage();
-    const uint64_t oUpper = oRoot + NRoot::memUsage(uint32_t(root.size()));
-    const uint64_t oLower = oUpper + uppers.size() * NUpper::memUsage();
-    const uint64_t oLeaf = oLower + lowers.size() * NLower::memUsage();
-    const uint64_t total = oLeaf + leaves.size() * sizeof(NLeaf);
-    checkMemoryBudget(double(total), c.path().string() + ": NanoVDB grid \"" + name + "\" of " + formatBytes(double(total)),
-                      "render a smaller grid or raise DMAP_MEMORY_LIMIT_MB");
-    auto buffer = nanovdb::HostBuffer::create(total);
-    // First touch of fresh pages dominates the decode on this VM: huge pages cut the
-    // leaf stage of the 57 MiB sphere grid from ~55-100 ms to ~25-45 ms. (Lazily
-    // decoded leaves go to an arena: their part of the buffer stays untouched.)
-    adviseHugePages(buffer.data(), total);
-    uint8_t* base = buffer.data();
-    auto* grid = reinterpret_cast<NGrid*>(base);
-    auto* tree = reinterpret_cast<NTree*>(base + oTree);
-    auto* rootNode = reinterpret_cast<NRoot*>(base + oRoot);
-    auto upperAt = [&](size_t i) { return reinterpret_cast<NUpper*>(base + oUpper + i * NUpper::memUsage()); };
-    auto lowerAt = [&](size_t i) { return reinterpret_cast<NLower*>(base + oLower + i * NLower::memUsage()); };
-    auto leafAt = [&](size_t i) { return reinterpret_cast<NLeaf*>(base + oLeaf + i * sizeof(NLeaf)); };
+/// The NanoVDB grid buffer of a tree, laid out as OpenToNanoVDB::initHandle does, and
+/// its nodes by index.
+struct NanoNodes {
+    uint8_t* base = nullptr;
+    uint64_t oTree = 0, oRoot = 0, oUpper = 0, oLower = 0, oLeaf = 0, total = 0;
 
-    // Leaves (processLeafs): all 512 values, decoded in parallel; lazily, only
-    // their signs (from values decoded into a scratch that stays in cache).
-    const LeafCodec codec{&c, compression, half, background};
-    std::vector<uint64_t> signs(lazyOut ? leaves.size() * 8 : 0);
+    explicit NanoNodes(const TreeRefs& t) {
+        oTree = NGrid::memUsage();
+        oRoot = oTree + NTree::memUsage();
+        oUpper = oRoot + NRoot::memUsage(uint32_t(t.root.size()));
+        oLower = oUpper + t.uppers.size() * NUpper::memUsage();
+        oLeaf = oLower + t.lowers.size() * NLower::memUsage();
+        total = oLeaf + t.leaves.size() * sizeof(NLeaf);
+    }
+    NGrid* grid() const { return reinterpret_cast<NGrid*>(base); }
+    NTree* tree() const { return reinterpret_cast<NTree*>(base + oTree); }
+    NRoot* root() const { return reinterpret_cast<NRoot*>(base + oRoot); }
+    NUpper* upperAt(size_t i) const { return reinterpret_cast<NUpper*>(base + oUpper + i * NUpper::memUsage()); }
+    NLower* lowerAt(size_t i) const { return reinterpret_cast<NLower*>(base + oLower + i * NLower::memUsage()); }
+    NLeaf* leafAt(size_t i) const { return reinterpret_cast<NLeaf*>(base + oLeaf + i * sizeof(NLeaf)); }
+};
+
+/// Leaves (processLeafs): all 512 values, decoded in parallel; with signs (lazy leaves),
+/// only their signs, from values decoded into a scratch that stays in cache.
+void writeLeaves(const Cursor& c, const LeafCodec& codec, std::vector<LeafRef>& leaves, const NanoNodes& n,
+                 uint64_t* signs) {
     auto leafRange = [&](size_t b, size_t e) {
         alignas(16) float scratch[512];
         for (size_t i = b; i < e; ++i) {
             LeafRef& lf = leaves[i];
             leafBBox(c.base() + lf.record, lf);
-            if (lazyOut) {
+            if (signs) {
                 codec.values(lf, scratch);
                 signMasks(scratch, &signs[i * 8]);
             } else {
-                codec.write(lf, leafAt(i));
+                codec.write(lf, n.leafAt(i));
             }
         }
     };
-    // Internal nodes (processNodes): zeroed (the tile union then has no stray
-    // bytes), origin, masks, tile values, child offsets.
-    auto fillInternal = [&](auto* node, const auto& ref, auto childAt, uint32_t firstChild, uint32_t dim3) {
-        thread_local std::vector<float> tiles;
-        tiles.resize(dim3);
-        decodeValues(ref.tiles, tiles.data(), dim3, ref.valueMask, compression, half, background, c);
-        auto* d = node->data();
-        std::memset(static_cast<void*>(d), 0, std::remove_pointer_t<decltype(node)>::memUsage());
-        d->mBBox[0] = nanovdb::Coord(ref.origin[0], ref.origin[1], ref.origin[2]);
-        std::memcpy(static_cast<void*>(&d->mValueMask), ref.valueMask, dim3 / 8);
-        std::memcpy(static_cast<void*>(&d->mChildMask), ref.childMask, dim3 / 8);
-        uint32_t child = firstChild;
-        for (uint32_t n = 0; n < dim3; ++n) {
-            if (bitOn(ref.childMask, n)) d->setChild(n, childAt(child++));
-            else d->setValue(n, tiles[n]);
+    constexpr size_t kLeafGrain = 64; // leaves per task: ~140 KB of output each
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, leaves.size(), kLeafGrain),
+                      [&](const tbb::blocked_range<size_t>& r) { leafRange(r.begin(), r.end()); });
+}
+
+/// An internal node (processNodes): zeroed (the tile union then has no stray bytes),
+/// origin, masks, tile values, child offsets.
+template <class Node, class Ref, class ChildAt>
+void fillInternal(Node* node, const Ref& ref, ChildAt childAt, uint32_t firstChild, uint32_t dim3, const LeafCodec& codec) {
+    thread_local std::vector<float> tiles;
+    tiles.resize(dim3);
+    decodeValues(ref.tiles, tiles.data(), dim3, ref.valueMask, codec.compression, codec.half, codec.background, *codec.file);
+    auto* d = node->data();
+    std::memset(static_cast<void*>(d), 0, Node::memUsage());
+    d->mBBox[0] = nanovdb::Coord(ref.origin[0], ref.origin[1], ref.origin[2]);
+    std::memcpy(static_cast<void*>(&d->mValueMask), ref.valueMask, dim3 / 8);
+    std::memcpy(static_cast<void*>(&d->mChildMask), ref.childMask, dim3 / 8);
+    uint32_t child = firstChild;
+    for (uint32_t n = 0; n < dim3; ++n) {
+        if (bitOn(ref.childMask, n)) d->setChild(n, childAt(child++));
+        else d->setValue(n, tiles[n]);
+    }
+}
+
+/// Root (processRoot; the float root has padding, so it is zeroed first); returns the
+/// active root tiles.
+uint32_t writeRoot(const NanoNodes& n, const std::vector<RootEntry>& root, float background) {
+    auto* rd = n.root()->data();
+    std::memset(static_cast<void*>(rd), 0, NRoot::memUsage(uint32_t(root.size())));
+    rd->mBackground = background;
+    rd->mMinimum = rd->mMaximum = background;
+    rd->mBBox.min() = nanovdb::Coord::max();
+    rd->mBBox.max() = nanovdb::Coord::min();
+    uint32_t activeRootTiles = 0;
+    for (const auto& e : root) {
+        auto* t = rd->tile(rd->mTableSize++);
+        const nanovdb::Coord k(e.key[0], e.key[1], e.key[2]);
+        if (e.child) {
+            t->setChild(k, n.upperAt(e.upper), rd);
+        } else {
+            t->setValue(k, e.active, e.value);
+            activeRootTiles += e.active ? 1u : 0u;
         }
-    };
+    }
+    return activeRootTiles;
+}
+
+/// Tree (processTree): root, first nodes, node, tile and active voxel counts.
+void writeTree(const NanoNodes& n, const TreeRefs& t, uint32_t activeRootTiles) {
+    auto* td = n.tree()->data();
+    std::memset(static_cast<void*>(td), 0, NTree::memUsage());
+    td->setRoot(n.root());
+    td->setFirstNode(t.uppers.empty() ? nullptr : n.upperAt(0));
+    td->setFirstNode(t.lowers.empty() ? nullptr : n.lowerAt(0));
+    td->setFirstNode(t.leaves.empty() ? nullptr : n.leafAt(0));
+    td->mNodeCount[0] = uint32_t(t.leaves.size());
+    td->mNodeCount[1] = uint32_t(t.lowers.size());
+    td->mNodeCount[2] = uint32_t(t.uppers.size());
+    uint32_t lowerTiles = 0, upperTiles = 0;
+    for (const auto& l : t.lowers) lowerTiles += popcount(l.valueMask, kLowerDim3 / 64);
+    for (const auto& u : t.uppers) upperTiles += popcount(u.valueMask, kUpperDim3 / 64);
+    uint64_t voxels = 0;
+    for (const auto& lf : t.leaves) voxels += lf.activeCount;
+    td->mTileCount[0] = lowerTiles;
+    td->mTileCount[1] = upperTiles;
+    td->mTileCount[2] = activeRootTiles;
+    td->mVoxelCount = voxels + uint64_t(lowerTiles) * NLeaf::NUM_VALUES + uint64_t(upperTiles) * NLower::NUM_VALUES +
+                      uint64_t(activeRootTiles) * NUpper::NUM_VALUES;
+}
+
+/// Grid (processGrid): header, name, class, voxel size and map; no checksum.
+void writeGridData(const NanoNodes& n, const std::string& name, const std::string& cls, const LinearMap& map) {
+    auto* gd = n.grid()->data();
+    std::memset(static_cast<void*>(gd), 0, NGrid::memUsage());
+    gd->mMagic = NANOVDB_MAGIC_NUMBER;
+    gd->mChecksum = ~uint64_t(0); // updateChecksum(ChecksumMode::Disable): GridChecksum::EMPTY
+    gd->mVersion = nanovdb::Version();
+    gd->mFlags = static_cast<uint32_t>(nanovdb::GridFlags::IsBreadthFirst);
+    gd->mGridIndex = 0;
+    gd->mGridCount = 1;
+    gd->mGridSize = n.total;
+    std::strncpy(gd->mGridName, name.c_str(), nanovdb::GridData::MaxNameSize - 1);
+    gd->mWorldBBox = nanovdb::BBox<nanovdb::Vec3R>();
+    if (cls == kLevelSetClass) gd->mGridClass = nanovdb::GridClass::LevelSet;
+    else if (cls == "fog volume") gd->mGridClass = nanovdb::GridClass::FogVolume;
+    else if (cls == "staggered") gd->mGridClass = nanovdb::GridClass::Staggered;
+    else gd->mGridClass = nanovdb::GridClass::Unknown;
+    gd->mGridType = nanovdb::GridType::Float;
+    const Vec3d vs = voxelSize(map.matrix);
+    if (map.uniformScale) gd->mVoxelSize = nanovdb::Vec3R(vs[0]);
+    else gd->mVoxelSize = vs;
+    gd->mMap.set(map.matrix, map.matrix.inverse(), 1.0);
+}
+
+/// lazy: the leaves are left unwritten and *lazyOut decodes them (see
+/// core/lazy_leaves.h); else every leaf is written here.
+NanoHandle readFloatGrid(Cursor& c, uint32_t compression, bool half, const std::string& name, const std::string& cls,
+                         const LinearMap& map, bool threaded, const std::shared_ptr<const MappedFile>& file,
+                         std::shared_ptr<LazyLeaves>* lazyOut) {
+    if (c.get<int32_t>() != 1) throw Unsupported{}; // buffer count: always 1 since OpenVDB 3
+    TreeRefs t;
+    t.background = c.get<float>();
+    readTopology(c, compression, half, t);
+    scanLeafBuffers(c, compression, half, t.leaves);
+    sortRootTable(t.root);
+
+    NanoNodes n(t);
+    checkMemoryBudget(double(n.total), c.path().string() + ": NanoVDB grid \"" + name + "\" of " + formatBytes(double(n.total)),
+                      "render a smaller grid or raise DMAP_MEMORY_LIMIT_MB");
+    auto buffer = nanovdb::HostBuffer::create(n.total);
+    // First touch of fresh pages dominates the decode on this VM: huge pages cut the
+    // leaf stage of the 57 MiB sphere grid from ~55-100 ms to ~25-45 ms. (Lazily
+    // decoded leaves go to an arena: their part of the buffer stays untouched.)
+    adviseHugePages(buffer.data(), n.total);
+    n.base = buffer.data();
+
+    const LeafCodec codec{&c, compression, half, t.background};
+    std::vector<uint64_t> signs(lazyOut ? t.leaves.size() * 8 : 0);
     auto run = [&] {
-        constexpr size_t kLeafGrain = 64; // leaves per task: ~140 KB of output each
-        tbb::parallel_for(tbb::blocked_range<size_t>(0, leaves.size(), kLeafGrain),
-                          [&](const tbb::blocked_range<size_t>& r) { leafRange(r.begin(), r.end()); });
-        tbb::parallel_for(size_t(0), lowers.size(), [&](size_t i) {
-            fillInternal(lowerAt(i), lowers[i], leafAt, lowers[i].firstLeaf, lowerDim3);
+        writeLeaves(c, codec, t.leaves, n, lazyOut ? signs.data() : nullptr);
+        tbb::parallel_for(size_t(0), t.lowers.size(), [&](size_t i) {
+            fillInternal(n.lowerAt(i), t.lowers[i], [&](size_t j) { return n.leafAt(j); }, t.lowers[i].firstLeaf, kLowerDim3,
+                         codec);
         });
-        tbb::parallel_for(size_t(0), uppers.size(), [&](size_t i) {
-            fillInternal(upperAt(i), uppers[i], lowerAt, uppers[i].firstLower, upperDim3);
+        tbb::parallel_for(size_t(0), t.uppers.size(), [&](size_t i) {
+            fillInternal(n.upperAt(i), t.uppers[i], [&](size_t j) { return n.lowerAt(j); }, t.uppers[i].firstLower,
+                         kUpperDim3, codec);
         });
-
-        // Root (processRoot; the float root has padding, so it is zeroed first).
-        auto* rd = rootNode->data();
-        std::memset(static_cast<void*>(rd), 0, NRoot::memUsage(uint32_t(root.size())));
-        rd->mBackground = background;
-        rd->mMinimum = rd->mMaximum = background;
-        rd->mBBox.min() = nanovdb::Coord::max();
-        rd->mBBox.max() = nanovdb::Coord::min();
-        uint32_t activeRootTiles = 0;
-        for (const auto& e : root) {
-            auto* t = rd->tile(rd->mTableSize++);
-            const nanovdb::Coord k(e.key[0], e.key[1], e.key[2]);
-            if (e.child) {
-                t->setChild(k, upperAt(e.upper), rd);
-            } else {
-                t->setValue(k, e.active, e.value);
-                activeRootTiles += e.active ? 1u : 0u;
-            }
-        }
-
-        // Tree (processTree).
-        auto* td = tree->data();
-        std::memset(static_cast<void*>(td), 0, NTree::memUsage());
-        td->setRoot(rootNode);
-        td->setFirstNode(uppers.empty() ? nullptr : upperAt(0));
-        td->setFirstNode(lowers.empty() ? nullptr : lowerAt(0));
-        td->setFirstNode(leaves.empty() ? nullptr : leafAt(0));
-        td->mNodeCount[0] = uint32_t(leaves.size());
-        td->mNodeCount[1] = uint32_t(lowers.size());
-        td->mNodeCount[2] = uint32_t(uppers.size());
-        uint32_t lowerTiles = 0, upperTiles = 0;
-        for (const auto& l : lowers) lowerTiles += popcount(l.valueMask, lowerDim3 / 64);
-        for (const auto& u : uppers) upperTiles += popcount(u.valueMask, upperDim3 / 64);
-        uint64_t voxels = 0;
-        for (const auto& lf : leaves) voxels += lf.activeCount;
-        td->mTileCount[0] = lowerTiles;
-        td->mTileCount[1] = upperTiles;
-        td->mTileCount[2] = activeRootTiles;
-        td->mVoxelCount = voxels + uint64_t(lowerTiles) * NLeaf::NUM_VALUES + uint64_t(upperTiles) * NLower::NUM_VALUES +
-                          uint64_t(activeRootTiles) * NUpper::NUM_VALUES;
-
-        // Grid (processGrid).
-        auto* gd = grid->data();
-        std::memset(static_cast<void*>(gd), 0, NGrid::memUsage());
-        gd->mMagic = NANOVDB_MAGIC_NUMBER;
-        gd->mChecksum = ~uint64_t(0); // updateChecksum(ChecksumMode::Disable): GridChecksum::EMPTY
-        gd->mVersion = nanovdb::Version();
-        gd->mFlags = static_cast<uint32_t>(nanovdb::GridFlags::IsBreadthFirst);
-        gd->mGridIndex = 0;
-        gd->mGridCount = 1;
-        gd->mGridSize = total;
-        std::strncpy(gd->mGridName, name.c_str(), nanovdb::GridData::MaxNameSize - 1);
-        gd->mWorldBBox = nanovdb::BBox<nanovdb::Vec3R>();
-        if (cls == kLevelSetClass) gd->mGridClass = nanovdb::GridClass::LevelSet;
-        else if (cls == "fog volume") gd->mGridClass = nanovdb::GridClass::FogVolume;
-        else if (cls == "staggered") gd->mGridClass = nanovdb::GridClass::Staggered;
-        else gd->mGridClass = nanovdb::GridClass::Unknown;
-        gd->mGridType = nanovdb::GridType::Float;
-        const Vec3d vs = voxelSize(map.matrix);
-        if (map.uniformScale) gd->mVoxelSize = nanovdb::Vec3R(vs[0]);
-        else gd->mVoxelSize = vs;
-        gd->mMap.set(map.matrix, map.matrix.inverse(), 1.0);
-
-        bboxStats(grid, leaves, lowers, uppers, root, lowerAt, upperAt, threaded);
+        const uint32_t activeRootTiles = writeRoot(n, t.root, t.background);
+        writeTree(n, t, activeRootTiles);
+        writeGridData(n, name, cls, map);
+        bboxStats(n.grid(), t.leaves, t.lowers, t.uppers, t.root, [&](size_t i) { return n.lowerAt(i); },
+                  [&](size_t i) { return n.upperAt(i); }, threaded);
     };
     if (threaded) {
         run();
@@ -797,8 +854,8 @@ NanoHandle readFloatGrid(Cursor& c, uint32_t compression, bool half, const std::
         one.execute(run);
     }
     if (lazyOut) {
-        auto lazy = std::make_shared<VdbLazyLeaves>(file, c.path(), std::move(leaves), std::move(signs), compression, half,
-                                                    background, leafAt(0));
+        auto lazy = std::make_shared<VdbLazyLeaves>(file, c.path(), std::move(t.leaves), std::move(signs), compression, half,
+                                                    t.background, n.leafAt(0));
         *lazyOut = std::move(lazy);
     }
     return NanoHandle(std::move(buffer));
