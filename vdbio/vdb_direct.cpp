@@ -808,7 +808,7 @@ void writeGridData(const NanoNodes& n, const std::string& name, const std::strin
 }
 
 /// lazy: the leaves are left unwritten and *lazyOut decodes them (see
-/// core/lazy_leaves.h); else every leaf is written here.
+/// core/grid/lazy_leaves.h); else every leaf is written here.
 NanoHandle readFloatGrid(Cursor& c, uint32_t compression, bool half, const std::string& name, const std::string& cls,
                          const LinearMap& map, bool threaded, const std::shared_ptr<const MappedFile>& file,
                          std::shared_ptr<LazyLeaves>* lazyOut) {

@@ -20,7 +20,7 @@
 // For the renderer the leaves can stay unwritten (lazyLeaves): each leaf's values
 // are decoded once into a scratch for their signs, and a leaf's node is decoded
 // again (a zip or blosc leaf decompressed again), into an arena, when a ray first
-// reaches it (core/lazy_leaves.h). The benchmark sphere's render reaches 8,049 of
+// reaches it (core/grid/lazy_leaves.h). The benchmark sphere's render reaches 8,049 of
 // its 25,853 leaves.
 //
 // Handled: file format version 224 (what OpenVDB 6-10's io::File/io::Stream,
@@ -75,7 +75,7 @@ struct DirectGrid {
 /// the file. Refuses (ResourceError) grids whose buffer would exceed the memory
 /// budget, before allocating.
 /// lazyLeaves: every float grid's leaves are left unwritten, their signs known
-/// (core/lazy_leaves.h): the renderer decodes the leaves its rays reach. The
+/// (core/grid/lazy_leaves.h): the renderer decodes the leaves its rays reach. The
 /// file is still read whole (each leaf's values are decoded once for its signs),
 /// so damaged files are refused here all the same.
 std::optional<std::vector<DirectGrid>> readVdbDirect(const std::filesystem::path& path, bool threaded = true,

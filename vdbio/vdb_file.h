@@ -3,8 +3,8 @@
 //
 // .vdb: float grids, optionally half-float storage; active-mask compression
 // (inactive values dropped; Blender, Houdini and vdb_tool read it). Metadata on
-// written grids follows DESIGN.md (dmap:version, dmap:source, dmap:half_width,
-// dmap:max_error).
+// written grids follows docs/conventions.md (dmap:version, dmap:source,
+// dmap:half_width, dmap:max_error).
 #pragma once
 
 #include "vdbio/nvdb_file.h"

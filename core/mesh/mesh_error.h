@@ -1,5 +1,5 @@
 // mesh_error.h: error of a mesh's distance grid against distances computed
-// independently of the conversion (core/mesh_bvh.h, not OpenVDB's mesh-to-volume).
+// independently of the conversion (core/mesh/mesh_bvh.h, not OpenVDB's mesh-to-volume).
 //
 // Samples: every k-th active voxel in tree order, k = floor(active / kMeshErrorSamples),
 // so that kMeshErrorSamples to twice that many voxels are compared (all of them if the
@@ -20,7 +20,7 @@
 
 namespace dmap {
 
-/// At least this many samples (the mesh issue asks for 10,000).
+/// At least this many samples, as the convert report documents (docs/meshes.md).
 constexpr uint64_t kMeshErrorSamples = 10000;
 /// Samples closer to a triangle than this (voxels) lie on the surface, where the
 /// winding number is 1/2 and a sign means nothing: left out of the sign agreement.

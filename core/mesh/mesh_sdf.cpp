@@ -3,7 +3,7 @@
 //
 // Pipeline: validate -> topology (welded by exact position) -> memory check ->
 // distance -> sign.
-// - Distance, engine Dmap (default): core/mesh_band.h, exact point-triangle distances
+// - Distance, engine Dmap (default): core/mesh/mesh_band.h, exact point-triangle distances
 //   for every band voxel by culled brute force per leaf. Engine OpenVdb (comparison):
 //   tools::meshToVolume, then one repair pass that makes its propagated distances exact.
 // - Sign: Flood = (Dmap) signed ray-crossing counts along z lattice lines, inside where

@@ -1,9 +1,9 @@
-// mesh_sdf.h: triangle meshes -> exact narrow-band level sets (the mesh issue, #4).
+// mesh_sdf.h: triangle meshes -> exact narrow-band level sets.
 //
-// Contract (implemented in core/mesh_sdf.cpp, the only translation unit that
+// Contract (implemented in core/mesh/mesh_sdf.cpp, the only translation unit that
 // instantiates OpenVDB's mesh-to-volume): band voxels hold the exact distance to the
 // nearest triangle in world units; the sign comes from the chosen SignMethod; grid
-// conventions as core/narrowband.h (level-set class, background = halfWidth *
+// conventions as core/levelset/narrowband.h (level-set class, background = halfWidth *
 // voxelSize, interior at -background). `core` sees only plain arrays, never OpenMesh.
 #pragma once
 
@@ -23,7 +23,7 @@ struct TriangleMesh {
 
 enum class SignMethod { Auto, Flood, Winding, Unsigned };
 
-/// Distance engine: dmap's exact band (core/mesh_band.h, the default) or OpenVDB's
+/// Distance engine: dmap's exact band (core/mesh/mesh_band.h, the default) or OpenVDB's
 /// meshToVolume followed by a repair pass (kept for comparison, `--mesh-engine openvdb`).
 enum class MeshEngine { Dmap, OpenVdb };
 
