@@ -39,16 +39,15 @@
 namespace dmap {
 namespace {
 /// zlib level for ZIPS, written through the OpenEXR library (ZIP goes through
-/// libdeflate, kDeflateLevel): 1 wrote a 1920x1080 half RGBA render in about 0.8x
-/// the time of OpenEXR's default 4 for a 1.4x larger file (1.19 vs 0.83 MB).
+/// libdeflate, kDeflateLevel): the fastest, for somewhat larger files than level 4.
 constexpr int kZipLevel = 1;
 /// Lines converted to half and handed to OpenEXR per call: 8 of its 16-line ZIP
 /// blocks, enough for its threads, 2 MB of buffers for a 1920-wide RGBA image.
 constexpr int kExrChunkLines = 128;
 
 constexpr int kZipLines = kExrZipLines;
-/// libdeflate level for ZIP chunks: level 2 compresses the benchmark render 2x
-/// faster than zlib's level 1 and 30% smaller (docs/performance.md).
+/// libdeflate level for ZIP chunks: faster than zlib's level 1, and smaller files
+/// (docs/performance.md).
 constexpr int kDeflateLevel = 2;
 
 /// The EXR ZIP chunk of scanlines [y0, y0 + n): each line's channels in the
@@ -114,9 +113,9 @@ void zipChunk(const ExrImage& im, const std::vector<size_t>& order, int y0, int 
 #endif
     for (; i < len; ++i) pred[i] = (unsigned char)(tmp[i] - tmp[i - 1] + 128);
     std::swap(raw, tmp); // tmp: the predicted bytes; raw: the reordered (kept for the fallback below)
-    // Deflated into the thread's scratch, then copied at its size: a chunk's
-    // output sized to the bound (and zeroed by resize) touched 16 times the
-    // memory it keeps, fresh 4 KiB pages of the worker's arena, each a page fault.
+    // Deflated into the thread's scratch, then copied at its size: an output sized to
+    // the bound (and zeroed by resize) would touch many times the memory it keeps,
+    // fresh pages of the worker's arena, each a page fault.
     if (zbuf.size() < libdeflate_zlib_compress_bound(comp, len)) zbuf.resize(libdeflate_zlib_compress_bound(comp, len));
     const size_t z = libdeflate_zlib_compress(comp, tmp.data(), len, zbuf.data(), zbuf.size());
     if (z == 0 || z >= len) { // stored: the scanlines as they are, undo the reorder

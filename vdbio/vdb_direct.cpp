@@ -56,10 +56,8 @@ using NUpper = nanovdb::NanoUpper<float>;
 using NLower = nanovdb::NanoLower<float>;
 using NLeaf = nanovdb::NanoLeaf<float>;
 
-/// How far ahead of the serial leaf scan the file is prefetched: about five leaf
-/// records of the benchmark sphere. Its 28,000-leaf scan took 12.2 ms without,
-/// 8.7 ms with 4 KiB (medians of 10 alternating runs; 2, 8 and 32 KiB: 9.4, 9.4,
-/// 12.2 ms).
+/// How far ahead of the serial leaf scan the file is prefetched: a few leaf records
+/// (the fastest of the distances measured, 2 to 32 KiB).
 constexpr size_t kScanPrefetchBytes = 4096;
 
 /// Thrown inside the parser for layouts this reader does not handle: the caller
@@ -146,8 +144,7 @@ private:
 
 /// Set bits of `words` 64-bit mask words at p (file bytes: any alignment). By
 /// hand (SWAR): the x86-64 baseline has no popcnt instruction, and
-/// __builtin_popcountll becomes a libgcc call per word, which was most of the
-/// serial leaf scan's own time.
+/// __builtin_popcountll becomes a libgcc call per word of the serial leaf scan.
 uint32_t popcount(const void* p, size_t words) {
     uint32_t n = 0;
     for (size_t i = 0; i < words; ++i) {
@@ -253,8 +250,7 @@ void decodeValues(const ValueRecord& r, float* dst, uint32_t count, const uint8_
         in0 = r.inactive0;
     // Per 64-value word of the mask: a full word is one copy; otherwise the
     // inactive values first (selects, vectorised), then the active ones by their
-    // set bits. A value-by-value branch on the mask mispredicted at every band
-    // edge and was most of the decode's instructions.
+    // set bits: a value-by-value branch on the mask mispredicts at every band edge.
     uint32_t t = 0;
     for (uint32_t w = 0; w < count / 64; ++w) {
         uint64_t m, sel = 0;
@@ -823,9 +819,8 @@ NanoHandle readFloatGrid(Cursor& c, uint32_t compression, bool half, const std::
     checkMemoryBudget(double(n.total), c.path().string() + ": NanoVDB grid \"" + name + "\" of " + formatBytes(double(n.total)),
                       "render a smaller grid or raise DMAP_MEMORY_LIMIT_MB");
     auto buffer = nanovdb::HostBuffer::create(n.total);
-    // First touch of fresh pages dominates the decode on this VM: huge pages cut the
-    // leaf stage of the 57 MiB sphere grid from ~55-100 ms to ~25-45 ms. (Lazily
-    // decoded leaves go to an arena: their part of the buffer stays untouched.)
+    // First touch of fresh pages dominates the decode: huge pages take far fewer
+    // faults. (Lazily decoded leaves go to an arena: their part stays untouched.)
     adviseHugePages(buffer.data(), n.total);
     n.base = buffer.data();
 

@@ -2,8 +2,8 @@
 //
 // Why hand-written: OpenVDB's reader (io::Stream / io::File) is serial and builds a
 // full OpenVDB tree that the renderer would only copy into a NanoVDB buffer
-// (openToNanoVDB); on this VM fresh memory costs ~2.5 ms per MiB on first touch,
-// so two full copies of the grid dominate `dmap render s.vdb`. This reader maps the
+// (openToNanoVDB); fresh memory is costly on first touch, so two full copies of
+// the grid dominate `dmap render s.vdb`. This reader maps the
 // file (its pages are in the page cache: no zeroing), parses the small serial parts
 // (header, metadata, transform, root/internal topology) with a bounded cursor and
 // decodes every leaf in parallel straight into one NanoVDB buffer. No library does
@@ -20,8 +20,7 @@
 // For the renderer the leaves can stay unwritten (lazyLeaves): each leaf's values
 // are decoded once into a scratch for their signs, and a leaf's node is decoded
 // again (a zip or blosc leaf decompressed again), into an arena, when a ray first
-// reaches it (core/grid/lazy_leaves.h). The benchmark sphere's render reaches 8,049 of
-// its 25,853 leaves.
+// reaches it (core/grid/lazy_leaves.h).
 //
 // Handled: file format version 224 (what OpenVDB 6-10's io::File/io::Stream,
 // vdb_tool and dmap's writeVdb write), grid compression none / zip / active mask /

@@ -29,9 +29,8 @@ void writeVdb(const std::filesystem::path& path, const openvdb::GridPtrVec& grid
     try {
         openvdb::io::File file(out.tempPath().string());
         // Active-mask compression only: inactive values are dropped (they are
-        // +-background), active floats barely compress (22 vs 23 MB for the 4.8M
-        // voxel sphere) and Blosc/zip would more than double the write time
-        // (docs/performance.md). Every VDB reader takes this mode.
+        // +-background); active floats barely compress, so Blosc/zip would cost write
+        // time for little (docs/performance.md). Every VDB reader takes this mode.
         file.setCompression(openvdb::io::COMPRESS_ACTIVE_MASK);
         file.write(grids);
         file.close();

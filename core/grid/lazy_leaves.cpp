@@ -61,7 +61,7 @@ void LazyLeaves::decodeSlow(size_t i) {
             return;
         }
         if (s == kDone) return;
-        while (mState[i].load(std::memory_order_acquire) == kBusy) { // another thread is writing it (~2 us)
+        while (mState[i].load(std::memory_order_acquire) == kBusy) { // another thread is writing it (one leaf)
 #if defined(__SSE2__)
             _mm_pause();
 #endif

@@ -1,8 +1,8 @@
 // lazy_leaves.h: the leaves of a NanoVDB float grid decoded on first use.
 //
-// Why: a render of a closed surface reaches about a third of its leaves (the side
-// facing the camera, the outer half of the band: 8,049 of the benchmark sphere's
-// 25,853), and on this VM fresh memory costs 1-3 ms per MiB on first touch.
+// Why: a render of a closed surface reaches only part of its leaves (the side
+// facing the camera, the outer half of the band), and fresh memory is costly on
+// first touch.
 // dmap's direct .vdb reader (vdbio/vdb_direct.h) can leave the NanoVDB buffer's
 // leaves unwritten and hand the renderer this object instead: the sign of every
 // value (all the ray marcher's acceleration masks need, render/march.h) is known

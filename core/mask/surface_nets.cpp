@@ -380,9 +380,8 @@ SurfaceNet buildSurfaceNet(const BinaryMask& mask, bool threaded) {
         if (mask.dims[a] < 1) throw UserError("surface net: the mask has an empty dimension");
     if (mask.inside.size() != size_t(mask.dims[0]) * mask.dims[1] * mask.dims[2])
         throw UserError("surface net: mask data size does not match its dimensions");
-    // Cubes (cx, cy, cz), each in [-1, dims - 1]. Only the mixed cubes are stored (no dense
-    // cube lattice: its allocation alone cost more than the rest of the net on the knee):
-    // per cube row (cy, cz), sorted by cx, found by binary search.
+    // Only the mixed cubes are stored, per cube row and sorted by cx (found by binary
+    // search): a dense cube lattice would grow with the volume, not with the surface.
     SlabScan scan = scanMixedCubes(mask, threaded);
     const SlabStarts starts = slabStarts(scan);
     checkNodeCount(mask, starts.node.back());
@@ -481,19 +480,16 @@ RelaxResult relaxPaper(SurfaceNet& net, const BinaryMask& mask, int maxIt, bool 
     return r;
 }
 
-/// Step of the curvature-variation update (a bi-Laplacian-like operator whose spectrum
-/// lies in [0, 4] on the umbrella's [-2, 0]: explicit steps are stable below 0.5; 0.45
-/// converges about twice as fast as 0.25 at the same final error, measured).
+/// Step of the curvature-variation update: the bi-Laplacian-like operator's spectrum lies
+/// in [0, 4] (the umbrella's in [-2, 0]), so explicit steps are stable below 0.5; near
+/// that bound the flow converges fastest, at the same final error.
 constexpr double kCesnStep = 0.45;
 /// Relative change of the curvature-variation energy per iteration below which cesn has
-/// converged: nodes then move by well under 0.01 voxel per iteration. Measured on voxelized
-/// spheres: 1e-2 stops after 80-130 iterations at 0.046 (r = 3) and 0.030 (r = 10) voxel
-/// mean error; 1e-3 takes three times the iterations for 0.045 and 0.023.
+/// converged: nodes then move by well under 0.01 voxel per iteration.
 constexpr double kCesnEnergyTolerance = 1e-2;
 /// ... for this many consecutive iterations: on anisotropic lattices the energy pauses
 /// after a few iterations before the long inter-slice links relax, and a single calm
-/// iteration stopped there (5 iterations, r = 30 sphere at 0.25 x 0.25 x 1.4: 0.62 voxel
-/// mean error; with 5 calm iterations 197 iterations and 0.31; isotropic results unchanged).
+/// iteration would stop there.
 constexpr int kCesnCalmIterations = 5;
 /// Energy (relative to the initial one) below which the net counts as converged even while
 /// it still falls by more than 1 % per iteration (a geometric decay towards zero).
@@ -636,8 +632,8 @@ public:
                 const Vec3d a = x[i];
                 // sum over the quads (a, B, C, D): N = (C - a) x (D - B) = C x (D - B) - a x (D - B),
                 // grad = (N + S x (D - B)) / 24 = (B x D + C x (D - B)) / 12
-                // (scalar code on plain doubles: gcc's vectorisation of the Vec3d form went
-                // through the stack with a store-forwarding stall, 30 % of the pass)
+                // (scalar code on plain doubles: gcc vectorises the Vec3d form through the
+                // stack, with a store-forwarding stall)
                 double u0 = 0, u1 = 0, u2 = 0; // sum of D - B
                 double c0 = 0, c1 = 0, c2 = 0; // sum of C x (D - B)
                 double b0 = 0, b1 = 0, b2 = 0; // sum of B x D

@@ -25,7 +25,8 @@ constexpr uint64_t kMeshErrorSamples = 10000;
 /// Samples closer to a triangle than this (voxels) lie on the surface, where the
 /// winding number is 1/2 and a sign means nothing: left out of the sign agreement.
 constexpr double kOnSurfaceVoxels = 1e-4;
-/// Triangle-sample pairs summed exactly (about 0.4 s on one core at ~20 ns a pair).
+/// Most triangle-sample pairs the exact reference sums; beyond them the hierarchical
+/// sum keeps the check's cost bounded.
 constexpr double kExactWindingBudget = 2.0e7;
 /// Opening ratio of the reference winding number when the exact sum is too costly:
 /// twice the conversion's, so the two approximations are not the same sum.

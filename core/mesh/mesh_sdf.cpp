@@ -58,8 +58,8 @@ constexpr double kBlockAmbiguity = 0.25;
 /// Inside test threshold of the generalized winding number.
 constexpr double kInsideWinding = 0.5;
 /// Band voxels nearer the surface than this (voxels) get their own winding number;
-/// the rest inherit the sign (applyWindingSign). Half a voxel keeps every link test
-/// between two inherited voxels strict (|a| + |b| > 1 voxel) and evaluates ~1/6 of the band.
+/// the rest inherit the sign (propagateSigns). Half a voxel keeps every link test
+/// between two inherited voxels strict (|a| + |b| > 1 voxel).
 constexpr double kWindingNearVoxels = 0.5;
 /// Sign propagation passes: the band is at most 2 * halfWidth voxels deep, and the
 /// direct evaluation catches whatever is left.
@@ -461,11 +461,11 @@ void applyWindingSign(openvdb::FloatGrid& grid, const TriangleBvh& bvh, double v
 
 /// meshToVolume computes exact distances for the voxels around each triangle and
 /// widens the band by handing each new voxel the closest triangle of a neighbour;
-/// near edges and corners that triangle is not always the closest (we measured up to
-/// 0.05 voxel on the Figure 4 cube). One repair pass gives every band voxel the
-/// nearest of the triangles closest to its 26 neighbours and itself (distances in
-/// double, openvdb::math::closestPointOnTriangleToPoint), computed into a copy so the
-/// result does not depend on the visiting order. Returns the voxels changed.
+/// near edges and corners that triangle is not always the closest. One repair pass
+/// gives every band voxel the nearest of the triangles closest to its 26 neighbours
+/// and itself (distances in double, openvdb::math::closestPointOnTriangleToPoint),
+/// computed into a copy so the result does not depend on the visiting order. Returns
+/// the voxels changed.
 uint64_t repairBandDistances(openvdb::FloatGrid& grid, openvdb::Int32Grid& polygonIndex,
                              const std::vector<openvdb::Vec3d>& ip, const std::vector<Vec3I>& tris,
                              bool renormalized) {
@@ -559,9 +559,8 @@ void openVdbBand(const TriangleMesh& mesh, const std::vector<openvdb::Vec3d>& ip
     auto xform = openvdb::math::Transform::createLinearTransform(vs);
     const float hw = float(opt.halfWidth);
     // Flood keeps meshToVolume's renormalization: it fixes the sign of voxels right
-    // at the surface (bunny: 0.25 % of band voxels wrong without it), but leaves values
-    // that are no distance to any triangle (0.25 voxel off), so the repair below
-    // recomputes every one of them from the nearest candidate triangle.
+    // at the surface, but leaves values that are no distance to any triangle, so the
+    // repair below recomputes every one of them from the nearest candidate triangle.
     const int flags = flood ? 0 : openvdb::tools::UNSIGNED_DISTANCE_FIELD;
     openvdb::Int32Grid polygonIndex(0);
     res.grid = openvdb::tools::meshToVolume<openvdb::FloatGrid>(adapter, *xform, hw, hw, flags, &polygonIndex);
