@@ -14,6 +14,7 @@
 #include "vdbio/scene_file.h"
 
 #include "core/analytic/shapes.h"
+#include "core/base/huge_pages.h"
 
 #include <array>
 #include <filesystem>
@@ -24,7 +25,7 @@ namespace dmap {
 
 struct MaskVolume {
     std::array<int, 3> dims{0, 0, 0};
-    std::vector<float> values;  ///< x fastest; labels are exact up to 2^24
+    HugeVector<float> values;   ///< x fastest; labels are exact up to 2^24
     Mat3d axes = Mat3d::identity(); ///< column a: world step of one voxel along index axis a
     Vec3d origin{0.0};               ///< world position of voxel (0, 0, 0)
     std::string format;              ///< e.g. "NIfTI-1 uint8", for messages and metadata

@@ -26,6 +26,7 @@
 
 #include "core/mesh/mesh_sdf.h"
 #include "core/analytic/shapes.h"
+#include "core/base/huge_pages.h"
 
 #include <array>
 #include <cstdint>
@@ -44,7 +45,7 @@ struct BinaryMask {
     std::array<int, 3> dims{0, 0, 0};
     std::array<int, 3> offset{0, 0, 0}; ///< lattice index of voxel (0,0,0) (crops keep their place)
     Vec3d spacing{1.0};                 ///< world units between voxel centres, per axis
-    std::vector<uint8_t> inside;        ///< 1 inside, 0 outside; size dims product
+    HugeVector<uint8_t> inside;         ///< 1 inside, 0 outside; size dims product
 
     size_t index(int i, int j, int k) const { return (size_t(k) * dims[1] + j) * dims[0] + i; }
     /// 0 beyond the dims.
@@ -73,11 +74,11 @@ struct SurfaceNet {
         std::array<int, 3> voxel;      ///< the inside voxel of the mixed edge
         uint8_t dir;                   ///< 0..5: -x, +x, -y, +y, -z, +z (towards the outside voxel)
     };
-    std::vector<Vec3d> nodes;                ///< local positions, world units
-    std::vector<std::array<int, 3>> cube;    ///< min-corner voxel of each node's cube
-    std::vector<uint32_t> linkStart, links;  ///< CSR: links of node n are links[linkStart[n] .. linkStart[n+1])
-    std::vector<Quad> quads;
-    std::vector<uint8_t> parity;             ///< (cube x+y+z) & 1: linked nodes always differ
+    HugeVector<Vec3d> nodes;                 ///< local positions, world units
+    HugeVector<std::array<int, 3>> cube;     ///< min-corner voxel of each node's cube
+    HugeVector<uint32_t> linkStart, links;   ///< CSR: links of node n are links[linkStart[n] .. linkStart[n+1])
+    HugeVector<Quad> quads;
+    HugeVector<uint8_t> parity;              ///< (cube x+y+z) & 1: linked nodes always differ
     uint64_t ambiguousCubes = 0;             ///< cubes with more than one node
     uint64_t checkerboardFaces = 0;          ///< faces with two diagonal inside corners (seen by quads)
 };

@@ -2,6 +2,7 @@
 #include "core/mesh/mesh_band.h"
 
 #include "core/base/errors.h"
+#include "core/base/huge_pages.h"
 #include "core/analytic/shapes.h"
 
 #include <openvdb/tools/SignedFloodFill.h>
@@ -123,7 +124,7 @@ struct Crossing {
 /// sort on the leaf's rank in its bounding box (lexicographic like the key), so pairs
 /// of one leaf keep their triangle order: the same result as sorting by (key,
 /// triangle), in two or three linear passes instead of a comparison sort.
-void sortPairsByLeaf(std::vector<LeafPair>& pairs) {
+void sortPairsByLeaf(HugeVector<LeafPair>& pairs) {
     size_t n = 0;
     for (const LeafPair& p : pairs)
         if (p.key != ~uint64_t(0)) pairs[n++] = p;
@@ -143,7 +144,7 @@ void sortPairsByLeaf(std::vector<LeafPair>& pairs) {
     };
     const uint64_t maxRank = (hi[0] - lo[0] + 1) * ny * nz; // ranks are below this
     constexpr int kDigitBits = 11;
-    std::vector<LeafPair> tmp(n);
+    HugeVector<LeafPair> tmp(n);
     std::vector<size_t> count(size_t(1) << kDigitBits);
     for (int shift = 0; shift < 64 && (maxRank >> shift) != 0; shift += kDigitBits) {
         std::fill(count.begin(), count.end(), 0);
@@ -205,7 +206,7 @@ double leafHalfWidth(double hw) { return std::max(hw, kTileClearanceVoxels); }
 double leafCullRadius(double hw) { return leafHalfWidth(hw) + kLeafHalfDiagonal + kCullSlackVoxels; }
 
 struct Prepared {
-    std::vector<Tri> tris;
+    HugeVector<Tri> tris;
     double reach = 0; // voxels from a vertex to the farthest voxel a leaf may hold
     double R = 0;     // leaf culling radius around the leaf centre (voxels)
 };
@@ -247,15 +248,15 @@ void checkVertexRange(const std::vector<Vec3d>& ip, double reach) {
 
 /// (leaf, triangle) pairs sorted by leaf: leaf li's are [leafStart[li], leafStart[li + 1]).
 struct LeafBins {
-    std::vector<LeafPair> pairs;
-    std::vector<size_t> leafStart;
+    HugeVector<LeafPair> pairs;
+    HugeVector<size_t> leafStart;
     size_t leafCount() const { return leafStart.size() - 1; }
 };
 
 /// 1. (leaf, triangle) pairs: count per triangle, place by prefix sum, test, sort.
 LeafBins binTriangles(const Prepared& prep) {
-    const std::vector<Tri>& T = prep.tris;
-    std::vector<uint64_t> offset(T.size() + 1, 0);
+    const HugeVector<Tri>& T = prep.tris;
+    HugeVector<uint64_t> offset(T.size() + 1, 0);
     tbb::parallel_for(size_t(0), T.size(), [&](size_t i) {
         uint64_t n = 0;
         forEachLeafNear(T[i], prep.R, [&](int, int, int) { ++n; });
@@ -263,7 +264,7 @@ LeafBins binTriangles(const Prepared& prep) {
     });
     for (size_t i = 0; i < T.size(); ++i) offset[i + 1] += offset[i];
     LeafBins bins;
-    std::vector<LeafPair>& pairs = bins.pairs;
+    HugeVector<LeafPair>& pairs = bins.pairs;
     pairs.resize(offset.back());
     tbb::parallel_for(size_t(0), T.size(), [&](size_t i) {
         LeafPair* out = pairs.data() + offset[i];
@@ -278,7 +279,7 @@ LeafBins binTriangles(const Prepared& prep) {
             *out++ = LeafPair{keep ? leafKey(x, y, z) : ~uint64_t(0), uint32_t(i)};
         });
     });
-    std::vector<uint64_t>().swap(offset);
+    HugeVector<uint64_t>().swap(offset);
     sortPairsByLeaf(pairs);
     for (size_t i = 0; i < pairs.size(); ++i)
         if (i == 0 || pairs[i].key != pairs[i - 1].key) bins.leafStart.push_back(i);
@@ -287,7 +288,7 @@ LeafBins binTriangles(const Prepared& prep) {
 }
 
 /// 2. Crossings of the z lattice lines, sorted per column, with suffix sums.
-std::vector<Crossing> rayCrossings(const std::vector<Tri>& T) {
+std::vector<Crossing> rayCrossings(const HugeVector<Tri>& T) {
     tbb::enumerable_thread_specific<std::vector<Crossing>> local;
     tbb::parallel_for(tbb::blocked_range<size_t>(0, T.size(), 256), [&](const tbb::blocked_range<size_t>& r) {
         auto& out = local.local();
@@ -344,7 +345,7 @@ struct LeafScratch {
 
 /// 3. Leaves: exact distances per voxel, sign from the crossings above it.
 struct LeafBuilder {
-    const std::vector<Tri>& T;
+    const HugeVector<Tri>& T;
     const LeafBins& bins;
     const std::vector<Crossing>& cross; // empty unless raySign
     double hw, vs;
@@ -512,7 +513,7 @@ openvdb::FloatGrid::Ptr exactMeshBand(const std::vector<Vec3d>& ip, const std::v
 
     t0 = Clock::now();
     std::vector<std::unique_ptr<LeafT>> leaves = LeafBuilder{prep.tris, bins, cross, hw, vs, bg, opt.raySign}.all();
-    std::vector<LeafPair>().swap(bins.pairs);
+    HugeVector<LeafPair>().swap(bins.pairs);
     auto grid = openvdb::FloatGrid::create(bg);
     grid->setTransform(openvdb::math::Transform::createLinearTransform(vs));
     grid->setGridClass(openvdb::GRID_LEVEL_SET);

@@ -16,6 +16,7 @@
 #pragma once
 
 #include "core/analytic/shapes.h"
+#include "core/base/huge_pages.h"
 
 #include <openvdb/openvdb.h>
 
@@ -69,8 +70,8 @@ private:
     uint32_t build(uint32_t first, uint32_t count, uint32_t nodeIndex, bool threaded);
     static uint32_t nodesFor(uint32_t count);
 
-    std::vector<Tri> mTris;
-    std::vector<Node> mNodes;
+    HugeVector<Tri> mTris;
+    HugeVector<Node> mNodes;
 };
 
 /// Signed solid angle of triangle (a, b, c) seen from q, divided by 4 pi

@@ -17,6 +17,7 @@
 #include "core/mesh/mesh_sdf.h"
 
 #include "core/base/errors.h"
+#include "core/base/huge_pages.h"
 #include "core/mesh/mesh_band.h"
 #include "core/mesh/mesh_bvh.h"
 #include "core/levelset/narrowband.h"
@@ -110,7 +111,7 @@ void validateMesh(const TriangleMesh& m) {
 
 /// Welded vertex ids: vertices at exactly the same position share one id.
 std::vector<uint32_t> weldVertices(const std::vector<openvdb::Vec3d>& pts) {
-    std::vector<uint32_t> order(pts.size());
+    HugeVector<uint32_t> order(pts.size());
     std::iota(order.begin(), order.end(), 0u);
     auto less = [&](uint32_t a, uint32_t b) {
         const auto &p = pts[a], &q = pts[b];
@@ -148,8 +149,8 @@ uint32_t findRoot(std::vector<uint32_t>& parent, uint32_t x) {
     return x;
 }
 
-std::vector<Edge> edgesOf(const std::vector<Vec3I>& tris, const std::vector<char>& use) {
-    std::vector<Edge> edges;
+HugeVector<Edge> edgesOf(const std::vector<Vec3I>& tris, const std::vector<char>& use) {
+    HugeVector<Edge> edges;
     edges.reserve(tris.size() * 3);
     for (size_t t = 0; t < tris.size(); ++t) {
         if (!use[t]) continue;
@@ -179,7 +180,7 @@ Analysis analyse(const TriangleMesh& m) {
     MeshTopology& top = a.topology;
     top.triangles = m.triangles.size();
     for (size_t i = 0; i < used.size(); ++i) top.vertices += used[i] ? 1 : 0;
-    const std::vector<Edge> edges = edgesOf(a.welded, use);
+    const HugeVector<Edge> edges = edgesOf(a.welded, use);
     for (size_t i = 0; i < edges.size();) {
         size_t j = i;
         while (j < edges.size() && edges[j].lo == edges[i].lo && edges[j].hi == edges[i].hi) ++j;
@@ -232,7 +233,7 @@ std::vector<Vec3I> windingTriangles(const Analysis& a, uint64_t* flipped, uint64
         }
         use[keys[i]] = 1;
     }
-    const std::vector<Edge> edges = edgesOf(W, use);
+    const HugeVector<Edge> edges = edgesOf(W, use);
     // Adjacency across manifold edges: (neighbour, same traversal direction).
     std::vector<std::vector<std::pair<uint32_t, bool>>> adj(W.size());
     for (size_t i = 0; i < edges.size();) {
