@@ -4,6 +4,7 @@
 
 #include "core/base/errors.h"
 #include "core/base/half.h"
+#include "core/base/huge_pages.h"
 
 #include <ImfChannelList.h>
 #include <ImfFloatAttribute.h>
@@ -56,7 +57,7 @@ constexpr int kDeflateLevel = 2;
 /// predictor (+128), and a zlib stream (libdeflate). Stored raw when that is not
 /// smaller, which readers recognise by the size.
 void zipChunk(const ExrImage& im, const std::vector<size_t>& order, int y0, int n, libdeflate_compressor* comp,
-              std::vector<unsigned char>& raw, std::vector<unsigned char>& tmp, std::vector<unsigned char>& zbuf,
+              HugeVector<unsigned char>& raw, HugeVector<unsigned char>& tmp, HugeVector<unsigned char>& zbuf,
               std::vector<unsigned char>& out) {
     size_t lineBytes = 0;
     for (const auto& c : im.channels) lineBytes += size_t(im.width) * (c.half ? 2 : 4);
@@ -138,7 +139,7 @@ void check(exr_result_t r, const char* what) {
 struct ZipScratch {
     std::unique_ptr<libdeflate_compressor, void (*)(libdeflate_compressor*)> comp{
         libdeflate_alloc_compressor(kDeflateLevel), libdeflate_free_compressor};
-    std::vector<unsigned char> raw, tmp, z;
+    HugeVector<unsigned char> raw, tmp, z; // a band's bytes: reused by every chunk the thread compresses
 };
 
 /// Chunk data lists channels in the file's order: sorted by name.

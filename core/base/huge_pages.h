@@ -30,10 +30,11 @@ inline bool adviseHugePages(const void* p, size_t bytes) {
     return b > a && ::madvise(reinterpret_cast<void*>(a), b - a, MADV_HUGEPAGE) == 0;
 }
 
-/// std::allocator for large tables dmap fills itself: a block of half a huge
+/// std::allocator for large tables dmap fills itself: a block of an eighth of a huge
 /// page or more is rounded up to whole huge pages, aligned and advised before its
 /// first touch, so the kernel maps it 2 MiB at a time rather than one 4 KiB fault
-/// at a time; smaller blocks come from operator new.
+/// at a time (a fault costs far more than clearing its page, so a huge page pays
+/// off long before it is full); smaller blocks come from operator new.
 template <class T>
 struct HugePageAllocator {
     using value_type = T;
@@ -54,7 +55,7 @@ struct HugePageAllocator {
         if (n * sizeof(T) < kMinBytes) ::operator delete(p);
         else std::free(p);
     }
-    static constexpr size_t kMinBytes = kHugePageBytes / 2;
+    static constexpr size_t kMinBytes = kHugePageBytes / 8;
     template <class U>
     bool operator==(const HugePageAllocator<U>&) const noexcept { return true; }
     template <class U>
