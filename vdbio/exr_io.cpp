@@ -48,7 +48,7 @@ constexpr int kExrChunkLines = 128;
 
 constexpr int kZipLines = kExrZipLines;
 /// libdeflate level for ZIP chunks: faster than zlib's level 1, and smaller files
-/// (docs/performance.md).
+/// (docs/performance-log.md).
 constexpr int kDeflateLevel = 2;
 
 /// The EXR ZIP chunk of scanlines [y0, y0 + n): each line's channels in the

@@ -5,7 +5,7 @@
 // time, samples, camera, dmap version). Compression: ZIP over 16 scanlines by
 // default, each chunk compressed by libdeflate on `threads` TBB workers and
 // written through OpenEXRCore's chunk API (the OpenEXR library's own ZIP goes
-// through zlib: slower, and larger files; docs/performance.md). None, RLE and
+// through zlib: slower, and larger files; docs/performance-log.md). None, RLE and
 // ZIPS go through the OpenEXR library.
 #pragma once
 

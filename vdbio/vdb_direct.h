@@ -32,11 +32,9 @@
 // register, grid names of 256 characters or more) returns std::nullopt so the
 // caller can use readVdb().
 //
-// It needs no OpenVDB library code (only its header-only math: Coord, Vec3, Mat4),
-// so the front-end program (cli/, docs/performance.md) can render .vdb files
-// without loading libopenvdb: the map, grid-type and grid-class parsing and the
-// half-float conversion OpenVDB would do are dmap's own (vdbformat below, tested
-// against OpenVDB).
+// It needs no OpenVDB library code (only its header-only math: Coord, Vec3, Mat4):
+// the map, grid-type and grid-class parsing and the half-float conversion OpenVDB
+// would do are dmap's own (vdbformat below, tested against OpenVDB).
 #pragma once
 
 #include "core/grid/lazy_leaves.h"

@@ -30,7 +30,7 @@ void writeVdb(const std::filesystem::path& path, const openvdb::GridPtrVec& grid
         openvdb::io::File file(out.tempPath().string());
         // Active-mask compression only: inactive values are dropped (they are
         // +-background); active floats barely compress, so Blosc/zip would cost write
-        // time for little (docs/performance.md). Every VDB reader takes this mode.
+        // time for little (docs/performance-log.md). Every VDB reader takes this mode.
         file.setCompression(openvdb::io::COMPRESS_ACTIVE_MASK);
         file.write(grids);
         file.close();
