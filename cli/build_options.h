@@ -1,6 +1,6 @@
 // build_options.h: command-line overrides for building scene objects (build.h),
-// apart from the builder so code that only passes them on (cli/commands.h, in the
-// front-end program too) does not include OpenVDB's headers.
+// apart from the builder so code that only passes them on (cli/commands.h) does
+// not include OpenVDB's headers.
 #pragma once
 
 #include "core/grid/encoding.h"

@@ -2,8 +2,8 @@
 // grid formats a path names.
 //
 // .nvdb: NanoVDB float, Fp16 or Fp8 grids, uncompressed; they keep name, class and
-// transform only (NanoVDB 10 has no free-form metadata). NanoVDB only: the
-// front-end program (cli/) reads these without libopenvdb. .vdb files: vdb_file.h.
+// transform only (NanoVDB 10 has no free-form metadata). NanoVDB only, no
+// libopenvdb. .vdb files: vdb_file.h.
 #pragma once
 
 #include "core/grid/nano_handle.h"

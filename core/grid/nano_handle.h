@@ -1,8 +1,8 @@
 // nano_handle.h: NanoVDB grids in memory (float, Fp16 or Fp8), without OpenVDB.
 //
 // What the renderer and the .nvdb reader need; the OpenVDB -> NanoVDB conversion
-// is nano.h. Nothing here needs libopenvdb, so the front-end program (cli/) can
-// use it.
+// is nano.h. Nothing here needs libopenvdb, so the renderer (render/, linked
+// without it) can use it.
 #pragma once
 
 #include "core/grid/encoding.h"
