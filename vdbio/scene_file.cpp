@@ -8,6 +8,7 @@
 #include <fstream>
 #include <iterator>
 #include <map>
+#include <optional>
 #include <set>
 #include <sstream>
 
@@ -306,8 +307,99 @@ NormalsSpec parseNormals(const Node& n) {
     return s;
 }
 
+Interpolation parseInterpolation(const Node& n) {
+    return n.string({"linear", "catmull-rom"}) == "catmull-rom" ? Interpolation::CatmullRom : Interpolation::Linear;
+}
+
+/// A key's "frame": an integer, greater than the previous key's.
+int keyFrame(const Node& key, std::optional<int>& previous) {
+    if (!key.has("frame")) key.fail("a key needs a \"frame\" (an integer)");
+    const Node f = key.child("frame");
+    const int frame = f.integer(-1000000000, 1000000000);
+    if (previous && frame <= *previous)
+        f.fail("key frames must increase; this key's frame " + std::to_string(frame) + " follows frame " +
+               std::to_string(*previous));
+    previous = frame;
+    return frame;
+}
+
+/// The keys array of `n` (at least one key), each through `parse`.
+template <class Parse>
+void forEachKey(const Node& n, Parse&& parse) {
+    const Node keys = n.child("keys");
+    if (!keys.j().is_array() || keys.j().empty()) keys.fail("expected a non-empty array of keys");
+    std::optional<int> previous;
+    for (size_t i = 0; i < keys.j().size(); ++i) {
+        const Node k = keys.at(i);
+        if (!k.j().is_object()) k.fail("expected an object (a key)");
+        parse(k, keyFrame(k, previous));
+    }
+}
+
+ObjectMotion parseMotion(const Node& n) {
+    n.requireObject({"keys", "interpolation", "pivot"});
+    ObjectMotion m;
+    if (!n.has("keys")) n.fail("a motion needs \"keys\": [{\"frame\": F, \"translate\": [x, y, z], \"rotation_deg\": [x, y, z]}, ...]");
+    forEachKey(n, [&](const Node& k, int frame) {
+        k.requireObject({"frame", "translate", "rotation_deg"});
+        MotionKey key;
+        key.frame = frame;
+        if (k.has("translate")) key.translate = vec3Finite(k.child("translate"));
+        if (k.has("rotation_deg")) key.rotationDeg = k.child("rotation_deg").vec3(-1e6, 1e6);
+        m.keys.push_back(key);
+    });
+    if (n.has("interpolation")) m.interpolation = parseInterpolation(n.child("interpolation"));
+    if (n.has("pivot")) m.pivot = vec3Finite(n.child("pivot"));
+    return m;
+}
+
+CameraOrbit parseOrbit(const Node& n) {
+    n.requireObject({"center", "axis", "radius", "elevation_deg", "start_deg", "degrees"});
+    CameraOrbit o;
+    if (n.has("center")) o.center = vec3Finite(n.child("center"));
+    if (n.has("axis")) {
+        o.axis = vec3Finite(n.child("axis"));
+        if (!(o.axis.length() > 0)) n.child("axis").fail("axis must be a non-zero vector");
+    }
+    if (!n.has("radius")) n.fail("an orbit needs a \"radius\" (world units, > 0)");
+    o.radius = n.child("radius").number(0, 1e300, true, "a number > 0 (world units)");
+    if (n.has("elevation_deg")) o.elevationDeg = n.child("elevation_deg").number(-89.9, 89.9, false, "[-89.9, 89.9] degrees");
+    if (n.has("start_deg")) o.startDeg = n.child("start_deg").number(-1e6, 1e6);
+    if (n.has("degrees")) o.degrees = n.child("degrees").number(-1e6, 1e6);
+    return o;
+}
+
+void parseCameraKeys(const Node& n, CameraSpec& c) {
+    forEachKey(n, [&](const Node& k, int frame) {
+        k.requireObject({"frame", "eye", "look_at", "up", "fov"});
+        CameraKey key;
+        key.frame = frame;
+        if (k.has("eye")) key.eye = vec3Finite(k.child("eye"));
+        if (k.has("look_at")) key.lookAt = vec3Finite(k.child("look_at"));
+        if (k.has("up")) {
+            key.up = vec3Finite(k.child("up"));
+            if (key.up->length() == 0) k.child("up").fail("up must be a non-zero vector");
+        }
+        if (k.has("fov")) key.fovDeg = k.child("fov").number(0.0, 179.0, true, "(0, 179] degrees");
+        c.keys.push_back(key);
+    });
+}
+
+FrameRange parseFrameRange(const Node& n) {
+    n.requireObject({"start", "end", "step"});
+    FrameRange r;
+    if (!n.has("start") || !n.has("end")) n.fail("frames need \"start\" and \"end\" (integers, start <= end)");
+    r.start = n.child("start").integer(-1000000000, 1000000000);
+    r.end = n.child("end").integer(-1000000000, 1000000000);
+    if (n.has("step")) r.step = n.child("step").integer(1, 1000000000);
+    if (r.end < r.start)
+        n.child("end").fail("the frame range " + std::to_string(r.start) + ".." + std::to_string(r.end) +
+                            " is reversed; end must be >= start");
+    return r;
+}
+
 SceneObject parseObject(const Node& n, const std::filesystem::path& base, size_t index) {
-    n.requireObject({"name", "source", "voxel_size", "half_width", "encoding", "material", "normals"});
+    n.requireObject({"name", "source", "voxel_size", "half_width", "encoding", "material", "normals", "motion"});
     SceneObject o;
     o.name = index == 0 ? "surface" : "surface_" + std::to_string(index);
     if (n.has("name")) {
@@ -332,11 +424,12 @@ SceneObject parseObject(const Node& n, const std::filesystem::path& base, size_t
     }
     if (n.has("material")) o.material = parseMaterial(n.child("material"));
     if (n.has("normals")) o.normals = parseNormals(n.child("normals"));
+    if (n.has("motion")) o.motion = parseMotion(n.child("motion"));
     return o;
 }
 
 CameraSpec parseCamera(const Node& n) {
-    n.requireObject({"projection", "eye", "look_at", "up", "fov", "width"});
+    n.requireObject({"projection", "eye", "look_at", "up", "fov", "width", "orbit", "keys", "interpolation"});
     CameraSpec c;
     if (n.has("projection")) c.orthographic = n.child("projection").string({"perspective", "orthographic"}) == "orthographic";
     if (n.has("eye")) c.eye = vec3Finite(n.child("eye"));
@@ -348,6 +441,16 @@ CameraSpec parseCamera(const Node& n) {
     if (n.has("fov")) c.fovDeg = n.child("fov").number(0.0, 179.0, true, "(0, 179] degrees");
     if (n.has("width")) c.width = n.child("width").number(0, 1e300, true, "a number > 0 (world units)");
     if (c.eye && c.lookAt && (*c.eye - *c.lookAt).length() == 0) n.fail("eye and look_at must differ");
+    if (n.has("orbit") && n.has("keys")) n.fail("a camera has an \"orbit\" or \"keys\", not both");
+    if (n.has("orbit")) {
+        if (n.has("eye") || n.has("look_at")) n.fail("an orbiting camera takes its eye and look_at from the orbit; remove them");
+        c.orbit = parseOrbit(n.child("orbit"));
+    }
+    if (n.has("keys")) parseCameraKeys(n, c);
+    if (n.has("interpolation")) {
+        if (!n.has("keys")) n.child("interpolation").fail("interpolation applies to camera \"keys\" only");
+        c.interpolation = parseInterpolation(n.child("interpolation"));
+    }
     return c;
 }
 
@@ -357,7 +460,7 @@ Scene parseSceneText(const std::string& text, const std::filesystem::path& base,
     LineMap lines;
     const json doc = parseWithLines(text, name, lines);
     const Node root(doc, "", name, lines);
-    root.requireObject({"objects", "camera", "lights", "image"});
+    root.requireObject({"objects", "camera", "lights", "image", "frames"});
     Scene scene;
     if (root.has("objects")) {
         const Node objs = root.child("objects");
@@ -371,6 +474,7 @@ Scene parseSceneText(const std::string& text, const std::filesystem::path& base,
         }
     }
     if (root.has("camera")) scene.camera = parseCamera(root.child("camera"));
+    if (root.has("frames")) scene.frames = parseFrameRange(root.child("frames"));
     if (root.has("lights")) {
         const Node ls = root.child("lights");
         if (!ls.j().is_array()) ls.fail("expected an array of lights");

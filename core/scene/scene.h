@@ -62,6 +62,32 @@ struct NormalsSpec {
     int gaussianSize = 0;
 };
 
+/// How keyframed values move between keys. Before the first key and after the
+/// last, the end key's value holds.
+enum class Interpolation { Linear, CatmullRom };
+
+/// The frames a scene's animation spans: start, start + step, ... <= end.
+struct FrameRange {
+    int start = 1;
+    int end = 1;
+    int step = 1;
+};
+
+/// Rigid motion keys of one object: the object at rest turned by rotationDeg
+/// (about x, then y, then z) about `pivot`, then moved by `translate`. A key
+/// that omits a value keeps the previous key's (the first key's: zero).
+struct MotionKey {
+    int frame = 1;
+    std::optional<Vec3d> translate;
+    std::optional<Vec3d> rotationDeg;
+};
+
+struct ObjectMotion {
+    std::vector<MotionKey> keys; ///< frames strictly increasing; empty: the object does not move
+    Interpolation interpolation = Interpolation::Linear;
+    std::optional<Vec3d> pivot;  ///< world units; default: the centre of the object's bounding box at rest
+};
+
 struct SceneObject {
     std::string name = "surface";
     ObjectSource source = Sphere{};
@@ -73,6 +99,29 @@ struct SceneObject {
     bool encodingSet = false;
     Material material;
     NormalsSpec normals;
+    ObjectMotion motion;
+};
+
+/// A camera circling `center`: at frame f its angle about `axis` is startDeg +
+/// degrees * (f - start) / (end - start + 1) of the scene's frames, raised by
+/// elevationDeg towards the axis; it looks at the centre with the axis up.
+/// Angle 0 lies towards +z (towards +x when the axis is nearly z); angles turn
+/// counter-clockwise seen from the axis' tip.
+struct CameraOrbit {
+    Vec3d center{0.0};
+    Vec3d axis{0.0, 1.0, 0.0};
+    double radius = 1.0;       ///< world units, > 0
+    double elevationDeg = 0.0; ///< (-90, 90)
+    double startDeg = 0.0;
+    double degrees = 360.0;
+};
+
+/// One camera key; a value it omits keeps the previous key's (the first key's:
+/// the camera's own).
+struct CameraKey {
+    int frame = 1;
+    std::optional<Vec3d> eye, lookAt, up;
+    std::optional<double> fovDeg;
 };
 
 struct CameraSpec {
@@ -82,6 +131,11 @@ struct CameraSpec {
     Vec3d up{0.0, 1.0, 0.0};
     double fovDeg = 30.0;         ///< horizontal, perspective
     std::optional<double> width;  ///< orthographic horizontal extent, world units
+    /// Animation: at most one of orbit and keys.
+    std::optional<CameraOrbit> orbit;
+    std::vector<CameraKey> keys;  ///< frames strictly increasing
+    Interpolation interpolation = Interpolation::Linear;
+    bool animated() const { return orbit || !keys.empty(); }
 };
 
 /// A directional light: `direction` is the way the light travels (towards the scene).
@@ -103,6 +157,7 @@ struct Scene {
     std::optional<CameraSpec> camera;
     std::vector<LightSpec> lights; ///< empty: the renderer's two default lights
     ImageSpec image;
+    std::optional<FrameRange> frames; ///< the animation's frames; none: one still frame
 };
 
 } // namespace dmap
