@@ -1,5 +1,7 @@
 #include "render/renderer.h"
 
+#include "core/grid/nanovdb_layout.h"
+
 #include "render/march.h"
 #include "render/start_depth.h"
 
@@ -300,6 +302,9 @@ bool startFrom(const float* start, size_t pixel, double& from, double to) {
     return true;
 }
 
+/// The rest-frame point of world point xw under motion m.
+Vec3d restPoint(const RigidMotion& m, const Vec3d& xw) { return m.rotation.transpose() * (xw - m.translation); }
+
 /// A shaded surface crossing: world normal (unit, outward), point, colour and the
 /// normal's error against an analytic object's exact normal (0 if none).
 struct ShadedHit {
@@ -322,13 +327,17 @@ ShadedHit shadeHit(const Context& ctx, const Tracer& tr, size_t k, const Ray& ra
     h.normal = nw = len > 0.0 ? nw * (1.0 / len) : -ray.dir;
     const Vec3d xw = h.point = ray(hit.t);
     double& err = h.errorDeg;
+    // The analytic source lies in the rest frame: the hit and the normal go back there.
+    const bool moved = !obj.motion.identity();
+    const Vec3d xr = moved ? restPoint(obj.motion, xw) : xw;
+    const Vec3d nr = moved ? obj.motion.rotation.transpose() * nw : nw;
     if (acc) {
         ObjAcc& a = (*acc)[k];
         ++a.hits;
         a.irregular += irregular;
         if (obj.exact) {
-            err = angleDeg(nw, obj.exact->normal(xw));
-            const double he = std::abs(obj.exact->distance(xw)) / obj.voxelSize;
+            err = angleDeg(nr, obj.exact->normal(xr));
+            const double he = std::abs(obj.exact->distance(xr)) / obj.voxelSize;
             a.sumErr += err;
             a.maxErr = std::max(a.maxErr, err);
             a.sumHit += he;
@@ -336,7 +345,7 @@ ShadedHit shadeHit(const Context& ctx, const Tracer& tr, size_t k, const Ray& ra
             a.errors.push_back(float(err));
         }
     } else if (obj.exact) {
-        err = angleDeg(nw, obj.exact->normal(xw));
+        err = angleDeg(nr, obj.exact->normal(xr));
     }
     if (!info.hit) {
         info.hit = true;
@@ -477,6 +486,29 @@ Accels makeAccels(const std::vector<RenderObject>& objects, bool threaded) {
     Accels a;
     for (const auto& o : objects) a.push_back(makeAccel(o, threaded));
     return a;
+}
+
+} // namespace
+
+struct RenderCache::Impl {
+    Accels accels;
+};
+
+RenderCache::RenderCache() = default;
+RenderCache::~RenderCache() = default;
+
+namespace {
+
+/// The objects' Accels: the cache's (built into it on first use), or built into own.
+const Accels& cachedAccels(const std::vector<RenderObject>& objects, bool threaded, RenderCache* cache, Accels& own) {
+    if (!cache) return own = makeAccels(objects, threaded);
+    if (!cache->impl) {
+        cache->impl = std::make_unique<RenderCache::Impl>();
+        cache->impl->accels = makeAccels(objects, threaded);
+    }
+    if (cache->impl->accels.size() != objects.size())
+        throw std::logic_error("render: a RenderCache reused with other objects");
+    return cache->impl->accels;
 }
 
 /// Per object the start-depth raster (start_depth.h), where the settings ask for it
@@ -741,6 +773,53 @@ BBoxd sceneBounds(const std::vector<RenderObject>& objects) {
     return box;
 }
 
+void setMotion(RenderObject& o, const RigidMotion& motion) {
+    auto* grid = reinterpret_cast<nanovdb::GridData*>(o.handle.data());
+    if (!grid) return;
+    if (!o.restMap) {
+        if (motion.identity()) return;
+        o.restMap = grid->mMap;
+    }
+    const nanovdb::Map& rest = *o.restMap;
+    const Mat3d& R = motion.rotation;
+    // world = R (M x + v) + T: matrix R M, inverse M^-1 R^T, translation R v + T.
+    double mat[9], inv[9], vec[3];
+    for (int i = 0; i < 3; ++i) {
+        vec[i] = motion.translation[i];
+        for (int j = 0; j < 3; ++j) {
+            double m = 0.0, n = 0.0;
+            for (int k = 0; k < 3; ++k) {
+                m += R(i, k) * rest.mMatD[3 * k + j];
+                n += rest.mInvMatD[3 * i + k] * R(j, k);
+            }
+            mat[3 * i + j] = m;
+            inv[3 * i + j] = n;
+            vec[i] += R(i, j) * rest.mVecD[j];
+        }
+    }
+    nanovdb::Map& map = grid->mMap;
+    for (int i = 0; i < 9; ++i) {
+        map.mMatD[i] = mat[i];
+        map.mInvMatD[i] = inv[i];
+        map.mMatF[i] = float(mat[i]);
+        map.mInvMatF[i] = float(inv[i]);
+    }
+    for (int i = 0; i < 3; ++i) {
+        map.mVecD[i] = vec[i];
+        map.mVecF[i] = float(vec[i]);
+    }
+    // The world box of the moved index box's corners.
+    const auto& ib = o.handle.gridMetaData()->indexBBox();
+    nanovdb::BBox<nanovdb::Vec3d> wb;
+    for (int c = 0; c < 8; ++c) {
+        const nanovdb::Vec3d x(c & 1 ? ib.max()[0] : ib.min()[0], c & 2 ? ib.max()[1] : ib.min()[1],
+                               c & 4 ? ib.max()[2] : ib.min()[2]);
+        wb.expand(map.applyMap(x));
+    }
+    grid->mWorldBBox = wb;
+    o.motion = motion;
+}
+
 RenderObject prepareObject(NanoHandle handle, const SceneObject& spec, std::shared_ptr<LazyLeaves> lazy) {
     RenderObject r;
     r.encoding = nanoEncoding(handle);
@@ -762,7 +841,8 @@ RenderObject prepareObject(NanoHandle handle, const SceneObject& spec, std::shar
     return r;
 }
 
-RenderResult render(const std::vector<RenderObject>& objects, const Camera& camera, const RenderSettings& s) {
+RenderResult render(const std::vector<RenderObject>& objects, const Camera& camera, const RenderSettings& s,
+                    RenderCache* cache) {
     const auto t0 = Clock::now();
     const int W = camera.width, H = camera.height;
     if (W < 1 || H < 1) throw UserError("image size must be at least 1x1");
@@ -779,7 +859,8 @@ RenderResult render(const std::vector<RenderObject>& objects, const Camera& came
 
     // The grids' acceleration and the start rasters, shared by every tile.
     const Context ctx{objects, camera, s, s.lights.empty() ? defaultLights(camera) : s.lights};
-    const Accels accels = makeAccels(objects, s.threaded);
+    Accels own;
+    const Accels& accels = cachedAccels(objects, s.threaded, cache, own);
     const StartRasters starts = makeStartRasters(accels, camera, s);
     const int nx = int(std::ceil(std::sqrt(double(s.samples))));
     const Frame frame{ctx, res.image, bands ? &*bands : nullptr, starts, tilesX, nx, (s.samples + nx - 1) / nx,

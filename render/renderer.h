@@ -23,6 +23,7 @@
 #include "core/grid/lazy_leaves.h"
 #include "core/grid/nano_handle.h"
 #include "core/analytic/shapes.h"
+#include "core/scene/animation.h"
 #include "core/scene/scene.h"
 
 #include <cstdint>
@@ -63,7 +64,17 @@ struct RenderObject {
     /// The grid's leaves, decoded as rays reach them (float grids from dmap's
     /// direct .vdb reader; core/lazy_leaves.h), or null: the grid is complete.
     std::shared_ptr<LazyLeaves> lazyLeaves;
+    /// Where the object is this frame (setMotion): world = motion * (the grid's map
+    /// at rest). restMap holds that map once the object has moved.
+    RigidMotion motion;
+    std::optional<nanovdb::Map> restMap;
 };
+
+/// Moves object o rigidly to `motion` from its rest pose: the grid's
+/// index-to-world map becomes motion * (the map at rest), so rays reach the grid
+/// through the moved map and no voxel is resampled. The grid's world box
+/// follows; analytic errors are measured in the rest frame.
+void setMotion(RenderObject& o, const RigidMotion& motion);
 
 /// Wraps a NanoVDB grid read from a file (no copy of the grid). lazy: its leaves
 /// decode on first use (the direct .vdb reader's); decoded at once if the object's
@@ -168,9 +179,23 @@ struct RenderResult {
     RenderStats stats;
 };
 
+/// What render() prepares once per object: the marcher's acceleration
+/// structures. The first render() given a cache fills it; later ones with the
+/// same objects reuse it (a batch's frames). The objects' grids must not change,
+/// their maps may (setMotion).
+class RenderCache {
+public:
+    RenderCache();
+    ~RenderCache();
+    RenderCache(const RenderCache&) = delete;
+    RenderCache& operator=(const RenderCache&) = delete;
+    struct Impl;
+    std::unique_ptr<Impl> impl;
+};
+
 /// Renders the objects. Throws ResourceError when the image buffers would not fit.
 RenderResult render(const std::vector<RenderObject>& objects, const Camera& camera,
-                    const RenderSettings& settings);
+                    const RenderSettings& settings, RenderCache* cache = nullptr);
 
 /// Traces the centre of pixel (x, y) serially, printing every march step, hit and
 /// shading term to `log`. Returns the pixel's premultiplied RGBA.
