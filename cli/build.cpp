@@ -46,7 +46,7 @@ BuiltObject buildAnalytic(const SceneObject& o, const ShapeParams& shape, const 
           << ", so its grid is empty; use a voxel size smaller than the shape";
         b.warnings.push_back(s.str());
     }
-    b.stages.emplace_back("distance", secondsSince(t0));
+    addStage(b, "distance", secondsSince(t0));
     b.seconds = secondsSince(t0);
     return b;
 }
@@ -77,12 +77,26 @@ BuiltObject buildFromVdb(const SceneObject& o, const VdbSource& src, const Build
     b.voxelSize = found->voxelSize()[0];
     b.halfWidth = found->background() / b.voxelSize;
     b.sourceDescription = "vdb " + src.path.filename().string();
-    b.stages.emplace_back("load", secondsSince(t0));
+    addStage(b, "load", secondsSince(t0));
     b.seconds = secondsSince(t0);
     return b;
 }
 
 } // namespace
+
+namespace {
+StageListener& listener() {
+    static StageListener l;
+    return l;
+}
+} // namespace
+
+void setStageListener(StageListener l) { listener() = std::move(l); }
+
+void addStage(BuiltObject& b, const std::string& stage, double seconds) {
+    b.stages.emplace_back(stage, seconds);
+    if (listener()) listener()(b.name, stage, seconds);
+}
 
 double resolveVoxelSize(const SceneObject& o, const BuildOptions& opt, const BBoxd& bounds) {
     if (opt.voxelSize) return *opt.voxelSize;

@@ -15,6 +15,7 @@
 #include <nlohmann/json.hpp>
 #include <openvdb/openvdb.h>
 
+#include <functional>
 #include <optional>
 #include <string>
 #include <utility>
@@ -35,6 +36,14 @@ struct BuiltObject {
     std::vector<std::pair<std::string, double>> stages; ///< seconds per stage
     double seconds = 0.0;
 };
+
+/// Told of every build stage as it ends (object name, stage, seconds): the
+/// progress of convert and render in logs. Empty (the default): silent.
+using StageListener = std::function<void(const std::string&, const std::string&, double)>;
+void setStageListener(StageListener listener);
+
+/// Appends the stage to b.stages and tells the listener.
+void addStage(BuiltObject& b, const std::string& stage, double seconds);
 
 /// Builds the grid(s) of one scene object (a mask with several labels gives one
 /// grid per label). Throws UserError on bad input.

@@ -157,10 +157,10 @@ auto timed(BuiltObject& b, const std::string& name, F&& f) {
     const auto t = Clock::now();
     if constexpr (std::is_void_v<decltype(f())>) {
         f();
-        b.stages.emplace_back(name, since(t));
+        addStage(b, name, since(t));
     } else {
         auto r = f();
-        b.stages.emplace_back(name, since(t));
+        addStage(b, name, since(t));
         return r;
     }
 }
@@ -247,7 +247,7 @@ std::optional<TriangleMesh> buildNet(const MaskJob& j, BuiltObject& b, nlohmann:
     // The net is closed and outward-oriented: flood-fill signs.
     MeshBandResult r = timed(b, "distance", [&] { return meshToNarrowBand(mesh, bandOptions(b, SignMethod::Flood, j.threaded)); });
     b.grid = r.grid;
-    for (const auto& st : r.stages) b.stages.emplace_back("distance/" + st.first, st.second);
+    for (const auto& st : r.stages) addStage(b, "distance/" + st.first, st.second);
     info["iterations"] = rr.iterations;
     info["converged"] = rr.converged;
     info["energy_initial"] = rr.energyInitial;

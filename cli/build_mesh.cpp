@@ -42,7 +42,7 @@ std::vector<BuiltObject> buildMeshObject(const SceneObject& o, const MeshSource&
 
     MeshFileInfo info;
     const TriangleMesh mesh = readMeshFile(src.path, &info);
-    b.stages.emplace_back("load", secondsSince(t0));
+    addStage(b, "load", secondsSince(t0));
 
     const BBoxd bounds = meshBounds(mesh);
     if (!opt.voxelSize && !opt.resolution && !o.voxelSizeSet) {
@@ -73,11 +73,11 @@ std::vector<BuiltObject> buildMeshObject(const SceneObject& o, const MeshSource&
     }
     b.grid = r.grid;
     b.grid->setName(b.name);
-    for (const auto& st : r.stages) b.stages.push_back(st);
+    for (const auto& st : r.stages) addStage(b, st.first, st.second);
 
     const auto tErr = std::chrono::steady_clock::now();
     const MeshErrorStats err = measureMeshBandError(*b.grid, mesh, r.signUsed != SignMethod::Unsigned, opt.threaded);
-    b.stages.emplace_back("error", secondsSince(tErr));
+    addStage(b, "error", secondsSince(tErr));
 
     const MeshTopology& t = r.topology;
     b.extra["mesh"] = {{"path", src.path.string()},

@@ -5,6 +5,7 @@
 #include "core/base/errors.h"
 #include "core/levelset/nano.h"
 #include "cli/build.h"
+#include "cli/build_progress.h"
 #include "vdbio/vdb_file.h"
 
 #include <tbb/global_control.h>
@@ -140,6 +141,7 @@ int runConvert(const ConvertArgs& a) {
     nlohmann::json warnings = nlohmann::json::array();
 
     const auto buildStart = Clock::now();
+    const BuildProgress progress("convert", a.quiet);
     for (const auto& o : scene.objects) {
         for (BuiltObject& b : buildObject(o, a.build)) {
             checkEncodingRange(b.encoding, b.halfWidth * b.voxelSize);

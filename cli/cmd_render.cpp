@@ -3,9 +3,10 @@
 // Scene objects are built in memory (cli/build.h) and converted to NanoVDB for
 // the marcher (buildRenderObjects, render_openvdb.cpp); .vdb/.nvdb inputs render
 // every level-set grid (or --grid NAME), .nvdb Fp16/Fp8 grids as they are stored.
-#include "cli/commands.h"
+#include "cli/render_frame.h"
 
 #include "core/base/errors.h"
+#include "core/scene/animation.h"
 #include "render/renderer.h"
 #include "vdbio/exr_io.h"
 #include "vdbio/nvdb_file.h"
@@ -86,6 +87,8 @@ std::string lowerExt(const std::filesystem::path& p) {
     return e;
 }
 
+} // namespace
+
 void checkOutputPath(const std::filesystem::path& p, const std::string& ext, const std::string& flag) {
     if (lowerExt(p) != ext) throw UserError(flag + " " + p.string() + ": the file name must end in " + ext);
     const auto dir = p.parent_path().empty() ? std::filesystem::path(".") : p.parent_path();
@@ -93,6 +96,8 @@ void checkOutputPath(const std::filesystem::path& p, const std::string& ext, con
     if (!std::filesystem::is_directory(dir, ec)) throw UserError(p.string() + ": folder " + dir.string() + " does not exist");
     if (std::filesystem::is_directory(p, ec)) throw UserError(p.string() + ": is a folder, not a file");
 }
+
+namespace {
 
 /// Every level-set grid of a .vdb / .nvdb file (or the one named by --grid).
 std::vector<RenderObject> loadGridFile(const RenderArgs& a, const SceneObject& proto, Stages& stages) {
@@ -174,17 +179,10 @@ std::string fmt(const Vec3d& v) {
     return s.str();
 }
 
-/// The flags that need parsing, checked before any input is read.
-struct RenderRequest {
-    AovFlags aov;
-    std::optional<std::pair<int, int>> res;
-    std::optional<std::pair<int, int>> debugPixel;
-};
+} // namespace
 
 RenderRequest parseRequest(const RenderArgs& a) {
     RenderRequest q;
-    if (a.debugPixel.empty()) checkOutputPath(a.output, ".exr", "-o");
-    if (!a.png.empty()) checkOutputPath(a.png, ".png", "--png");
     q.aov = parseAov(a.aov);
     if (!a.res.empty()) q.res = parseRes(a.res);
     if (!a.projection.empty() && a.projection != "perspective" && a.projection != "orthographic")
@@ -197,9 +195,9 @@ RenderRequest parseRequest(const RenderArgs& a) {
     return q;
 }
 
-/// Camera, image size and lights: the scene's, then the flags.
-Camera sceneCamera(const RenderArgs& a, const Scene& scene, const RenderRequest& q, const std::vector<RenderObject>& objects) {
-    CameraSpec cam = scene.camera ? *scene.camera : CameraSpec{};
+Camera frameCamera(const RenderArgs& a, const Scene& scene, const RenderRequest& q, const std::vector<RenderObject>& objects,
+                   int frame, const FrameRange& range) {
+    CameraSpec cam = scene.camera ? cameraAtFrame(*scene.camera, range, frame) : CameraSpec{};
     if (!a.eye.empty()) cam.eye = parseVec(a.eye, "--eye");
     if (!a.lookAt.empty()) cam.lookAt = parseVec(a.lookAt, "--look-at");
     if (!a.up.empty()) cam.up = parseVec(a.up, "--up");
@@ -224,6 +222,8 @@ RenderSettings renderSettings(const RenderArgs& a, const Scene& scene, const Ren
     rs.irregularFallback = !a.noIrregularFallback;
     return rs;
 }
+
+namespace {
 
 const char* const kRgbaNames[4] = {"R", "G", "B", "A"};
 
@@ -289,42 +289,120 @@ void writeImages(const RenderArgs& a, const RenderResult& rr, const RenderSettin
     }
 }
 
-json renderReport(const RenderArgs& a, const RenderResult& rr, const RenderSettings& rs, const Camera& camera,
-                  const std::vector<RenderObject>& objects, const Stages& stages, const json& warnings, int threads,
-                  double seconds) {
+/// Per object its hits and errors; with lazily decoded leaves how many the rays reached.
+json objectsJson(const RenderResult& rr, const std::vector<RenderObject>& objects) {
+    json objs = json::array();
+    for (size_t k = 0; k < rr.stats.objects.size(); ++k) {
+        objs.push_back(errorJson(rr.stats.objects[k]));
+        if (const auto& lazy = objects[k].lazyLeaves)
+            objs.back()["leaves"] = {{"total", lazy->count()}, {"decoded", lazy->decodedCount()}};
+    }
+    return objs;
+}
+
+json stagesJson(const Stages& stages) {
+    json st = json::object();
+    for (const auto& [k, v] : stages) st[k] = v;
+    return st;
+}
+
+/// Places every moving object where it is at `frame`.
+void moveObjects(PreparedInput& in, int frame) {
+    for (size_t k = 0; k < in.objects.size(); ++k) {
+        if (in.source[k] == size_t(-1)) continue;
+        const ObjectMotion& m = in.scene.objects[in.source[k]].motion;
+        if (!m.keys.empty()) setMotion(in.objects[k], motionAtFrame(m, frame, in.restCenter[k]));
+    }
+}
+
+} // namespace
+
+PreparedInput prepareInput(const RenderArgs& a, Scene scene) {
+    const auto t0 = Clock::now();
+    PreparedInput in;
+    if (inputKind(a.input) == InputKind::Grid) {
+        std::error_code ec;
+        if (!std::filesystem::is_regular_file(a.input, ec)) throw UserError(a.input.string() + ": no such file");
+        in.objects = loadGridFile(a, SceneObject{}, in.stages);
+        in.source.assign(in.objects.size(), size_t(-1));
+    } else {
+        in.scene = std::move(scene);
+        in.objects = buildRenderObjects(a, in.scene, in.warnings, in.stages, in.source);
+    }
+    for (const RenderObject& o : in.objects) {
+        const auto& wb = o.handle.gridMetaData()->worldBBox();
+        in.restCenter.push_back(Vec3d(0.5 * (wb.min()[0] + wb.max()[0]), 0.5 * (wb.min()[1] + wb.max()[1]),
+                                      0.5 * (wb.min()[2] + wb.max()[2])));
+    }
+    in.seconds = since(t0);
+    return in;
+}
+
+FrameResult renderFrame(const RenderArgs& a, PreparedInput& in, const RenderRequest& q, int frame,
+                        const FrameRange& range, RenderCache& cache, std::function<void(double)> progress) {
+    const auto t0 = Clock::now();
+    FrameResult f;
+    moveObjects(in, frame);
+    f.camera = frameCamera(a, in.scene, q, in.objects, frame, range);
+    f.rs = renderSettings(a, in.scene, q);
+    f.rs.halfRgba = !a.floatOut && a.png.empty(); // the EXR's half RGBA is all that is kept
+    const std::unique_ptr<ExrZipChunks> chunks = bandSink(f.rs, f.camera.width, f.camera.height);
+    f.rs.progress = std::move(progress);
+    f.rr = render(in.objects, f.camera, f.rs, &cache);
+    f.stages.emplace_back("render", f.rr.stats.seconds);
+
+    const auto tw = Clock::now();
+    f.threads = int(tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism));
+    writeImages(a, f.rr, f.rs, f.camera, chunks.get(), f.threads);
+    f.stages.emplace_back("write", since(tw));
+    f.seconds = since(t0);
+    return f;
+}
+
+json renderReport(const RenderArgs& a, const FrameResult& f, const PreparedInput& in, double seconds) {
+    const RenderResult& rr = f.rr;
     json report;
     report["command"] = "render";
     report["input"] = a.input.string();
     report["output"] = a.output.string();
     report["dmap_version"] = DMAP_VERSION;
-    report["threads"] = threads;
+    report["threads"] = f.threads;
     report["seconds"] = seconds;
     report["render_seconds"] = rr.stats.seconds;
     report["width"] = rr.image.width;
     report["height"] = rr.image.height;
-    report["samples"] = rs.samples;
+    report["samples"] = f.rs.samples;
     report["rays"] = rr.stats.rays;
     report["rays_per_second"] = rr.stats.seconds > 0 ? double(rr.stats.rays) / rr.stats.seconds : 0.0;
-    report["camera"] = cameraText(camera);
-    json objs = json::array();
-    for (size_t k = 0; k < rr.stats.objects.size(); ++k) {
-        objs.push_back(errorJson(rr.stats.objects[k]));
-        // Grids read with lazily decoded leaves: how many the rays reached.
-        if (const auto& lazy = objects[k].lazyLeaves)
-            objs.back()["leaves"] = {{"total", lazy->count()}, {"decoded", lazy->decodedCount()}};
-    }
-    report["objects"] = objs;
-    json st = json::object();
-    for (const auto& [k, v] : stages) st[k] = v;
-    report["stages"] = st;
-    report["warnings"] = warnings;
+    report["camera"] = cameraText(f.camera);
+    report["objects"] = objectsJson(rr, in.objects);
+    Stages stages = in.stages;
+    stages.insert(stages.end(), f.stages.begin(), f.stages.end());
+    report["stages"] = stagesJson(stages);
+    report["warnings"] = in.warnings;
     return report;
 }
 
-void printSummary(const RenderArgs& a, const RenderResult& rr, const RenderSettings& rs, double seconds) {
-    const RenderStats& s = rr.stats;
-    std::cerr << "dmap render: " << a.output.string() << " " << rr.image.width << "x" << rr.image.height << ", " << rs.samples
-              << " sample(s), " << s.rays << " rays in " << s.seconds << " s ("
+json frameReport(const RenderArgs& a, const FrameResult& f, const PreparedInput& in, int frame) {
+    const RenderResult& rr = f.rr;
+    json j;
+    j["input"] = a.input.string();
+    j["frame"] = frame;
+    j["output"] = a.output.string();
+    if (!a.png.empty()) j["png"] = a.png.string();
+    j["seconds"] = f.seconds;
+    j["stages"] = stagesJson(f.stages);
+    j["rays"] = rr.stats.rays;
+    j["rays_per_second"] = rr.stats.seconds > 0 ? double(rr.stats.rays) / rr.stats.seconds : 0.0;
+    j["camera"] = cameraText(f.camera);
+    j["objects"] = objectsJson(rr, in.objects);
+    return j;
+}
+
+void printSummary(const RenderArgs& a, const FrameResult& f, double seconds) {
+    const RenderStats& s = f.rr.stats;
+    std::cerr << "dmap render: " << a.output.string() << " " << f.rr.image.width << "x" << f.rr.image.height << ", "
+              << f.rs.samples << " sample(s), " << s.rays << " rays in " << s.seconds << " s ("
               << (s.seconds > 0 ? s.rays / s.seconds / 1e6 : 0.0) << " Mrays/s), total " << seconds << " s\n";
     for (const auto& o : s.objects) {
         std::cerr << "  " << o.name << ": " << o.hits << " hits";
@@ -334,50 +412,6 @@ void printSummary(const RenderArgs& a, const RenderResult& rr, const RenderSetti
                       << o.hitErrorMaxVoxels << ")";
         std::cerr << ", irregular " << (o.hits ? double(o.irregular) / o.hits : 0.0) << "\n";
     }
-}
-
-} // namespace
-
-int runRender(const RenderArgs& a) {
-    const auto t0 = Clock::now();
-    const RenderRequest q = parseRequest(a);
-
-    Scene scene;
-    std::vector<RenderObject> objects;
-    json warnings = json::array();
-    Stages stages;
-    if (inputKind(a.input) == InputKind::Grid) {
-        std::error_code ec;
-        if (!std::filesystem::is_regular_file(a.input, ec)) throw UserError(a.input.string() + ": no such file");
-        objects = loadGridFile(a, SceneObject{}, stages);
-    } else {
-        objects = buildRenderObjects(a, scene, warnings, stages);
-    }
-
-    const Camera camera = sceneCamera(a, scene, q, objects);
-    RenderSettings rs = renderSettings(a, scene, q);
-    if (q.debugPixel) {
-        debugPixel(objects, camera, rs, q.debugPixel->first, q.debugPixel->second, std::cout);
-        return 0;
-    }
-    rs.halfRgba = !a.floatOut && a.png.empty(); // the EXR's half RGBA is all that is kept
-    const std::unique_ptr<ExrZipChunks> chunks = bandSink(rs, camera.width, camera.height);
-    const bool tty = !a.quiet && isatty(2);
-    if (tty) rs.progress = [](double f) { std::cerr << "\rdmap render: " << int(f * 100.0 + 0.5) << "%" << std::flush; };
-    const RenderResult rr = render(objects, camera, rs);
-    if (tty) std::cerr << "\r                  \r";
-    stages.emplace_back("render", rr.stats.seconds);
-
-    const auto tw = Clock::now();
-    const int threads = int(tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism));
-    writeImages(a, rr, rs, camera, chunks.get(), threads);
-    stages.emplace_back("write", since(tw));
-
-    const double seconds = since(t0);
-    if (!a.report.empty())
-        writeJsonReport(a.report, renderReport(a, rr, rs, camera, objects, stages, warnings, threads, seconds));
-    if (!a.quiet) printSummary(a, rr, rs, seconds);
-    return 0;
 }
 
 } // namespace dmap::cli

@@ -43,7 +43,11 @@ struct InfoArgs {
 
 /// dmap render: flags as strings where they need parsing ("1.5,1.5,2.5", "1920x1080").
 struct RenderArgs {
-    std::filesystem::path input, output, png, report;
+    std::vector<std::filesystem::path> inputs;
+    std::filesystem::path input;   ///< the input being rendered (one of inputs)
+    std::filesystem::path output, png, report; ///< output and png: patterns (batch.h) until a job expands them
+    std::string frames, shard;     ///< --frames A-B[:S], --shard I/N | slurm
+    bool skipExisting = false;
     std::string res, eye, lookAt, up, aov, grid, projection, debugPixel;
     std::optional<double> fov, orthoWidth;
     std::optional<int> samples;
@@ -61,11 +65,11 @@ int runConvert(const ConvertArgs& args);
 int runRender(const RenderArgs& args);
 int runInfo(const InfoArgs& args);
 
-/// render of a scene, mesh or mask input: parses the input into
-/// `scene`, builds its objects for the renderer (stage "build"), reports their
-/// warnings (unless --quiet) and adds them to `warnings`.
-std::vector<RenderObject> buildRenderObjects(const RenderArgs& args, Scene& scene, nlohmann::json& warnings,
-                                             Stages& stages);
+/// render of a scene, mesh or mask input, parsed into `scene`: builds its
+/// objects for the renderer (stage "build"), reports their warnings (unless
+/// --quiet) and adds them to `warnings`; source[k]: object k's scene object.
+std::vector<RenderObject> buildRenderObjects(const RenderArgs& args, const Scene& scene, nlohmann::json& warnings,
+                                             Stages& stages, std::vector<size_t>& source);
 
 /// render of a .vdb file the direct reader declines, or re-encoded: every grid through OpenVDB's reader, described as the direct reader
 /// describes them; the float grids `take` accepts are converted to NanoVDB in

@@ -4,6 +4,7 @@
 #include "cli/commands.h"
 
 #include "core/base/errors.h"
+#include "vdbio/atomic_file.h"
 
 #include <CLI/CLI.hpp>
 #include <tbb/global_control.h>
@@ -56,9 +57,12 @@ int main(int argc, char** argv) {
     dmap::cli::RenderArgs rend;
     std::string rendEncoding;
     auto* r = app.add_subcommand("render", "scene or grid file -> EXR image");
-    r->add_option("input", rend.input, "scene .json or grid file")->required();
-    r->add_option("-o,--output", rend.output, "output .exr")->required();
-    r->add_option("--png", rend.png, "also write an sRGB PNG preview");
+    r->add_option("inputs", rend.inputs, "scene .json, grid, mesh or mask files")->required();
+    r->add_option("-o,--output", rend.output, "output .exr, or a pattern: {name}, {frame}, {frame:04d}")->required();
+    r->add_option("--png", rend.png, "also write an sRGB PNG preview (a pattern like -o)");
+    r->add_option("--frames", rend.frames, "frames A-B[:STEP] (overrides the scene's \"frames\")");
+    r->add_option("--shard", rend.shard, "render shard I/N of the jobs (0 <= I < N), or slurm (job array)");
+    r->add_flag("--skip-existing", rend.skipExisting, "leave frames whose outputs are complete and valid");
     r->add_option("--res", rend.res, "image size WxH");
     r->add_option("--samples", rend.samples, "samples per pixel (stratified)")->check(CLI::Range(1, 4096));
     r->add_option("--eye", rend.eye, "camera position X,Y,Z");
@@ -83,6 +87,8 @@ int main(int argc, char** argv) {
     i->add_option("file", info.file, ".vdb or .nvdb file")->required();
     i->add_flag("--json", info.json, "print JSON");
 
+    // A signal mid-write removes the file in flight; finished outputs stay.
+    dmap::removeTemporariesOnSignals();
     try {
         app.parse(argc, argv);
     } catch (const CLI::ParseError& e) {

@@ -11,19 +11,20 @@
 
 namespace dmap::cli {
 
-std::vector<RenderObject> buildRenderObjects(const RenderArgs& a, Scene& scene, nlohmann::json& warnings,
-                                             Stages& stages) {
-    scene = sceneForInput(a.input, a.flags);
+std::vector<RenderObject> buildRenderObjects(const RenderArgs& a, const Scene& scene, nlohmann::json& warnings,
+                                             Stages& stages, std::vector<size_t>& source) {
     if (!a.grid.empty()) throw UserError("--grid selects a grid of a .vdb/.nvdb input; " + a.input.string() + " is not one");
     const auto tb = std::chrono::steady_clock::now();
     std::vector<RenderObject> objects;
-    for (const auto& so : scene.objects) {
+    for (size_t i = 0; i < scene.objects.size(); ++i) {
+        const SceneObject& so = scene.objects[i];
         for (auto& b : buildObject(so, a.build)) {
             for (const auto& w : b.warnings) {
                 warnings.push_back(w);
                 if (!a.quiet) warn(w);
             }
             objects.push_back(prepareObject(b, so));
+            source.push_back(i);
         }
     }
     stages.emplace_back("build", std::chrono::duration<double>(std::chrono::steady_clock::now() - tb).count());

@@ -12,7 +12,7 @@ target_compile_definitions(dmap_tests PRIVATE
   DMAP_SCENES_DIR="${PROJECT_SOURCE_DIR}/scenes")
 add_dependencies(dmap_tests dmap)
 
-set(DMAP_CLI_TEST_FILES test_cli_convert test_mesh_cli test_program test_render_cli)
+set(DMAP_CLI_TEST_FILES test_batch_cli test_cli_convert test_mesh_cli test_program test_render_cli)
 foreach(src ${DMAP_TEST_SOURCES})
   get_filename_component(name ${src} NAME_WE)
   if(name STREQUAL "test_main")
@@ -35,3 +35,8 @@ foreach(py ${DMAP_PY_TESTS})
   add_test(NAME cli.${name} COMMAND /usr/bin/python3 ${py} $<TARGET_FILE:dmap> ${CMAKE_CURRENT_BINARY_DIR}/${name})
   set_tests_properties(cli.${name} PROPERTIES LABELS cli)
 endforeach()
+
+# A real single-node Slurm runs a job array of dmap renders (skipped, exit 77,
+# without Slurm's packages or root).
+add_test(NAME cli.slurm_array COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/slurm_array_test.sh $<TARGET_FILE:dmap>)
+set_tests_properties(cli.slurm_array PROPERTIES LABELS cli SKIP_RETURN_CODE 77 TIMEOUT 300)

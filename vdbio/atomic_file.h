@@ -24,6 +24,12 @@ public:
 private:
     std::filesystem::path mTarget, mTemp;
     bool mDone = false;
+    int mSlot = -1; ///< this temporary's entry in the table the signal handler removes
 };
+
+/// SIGINT, SIGTERM and SIGHUP remove every temporary still open (files being
+/// written) and end the process with status 128 + the signal's number (130, 143,
+/// 129): outputs already committed stay, the one in flight leaves nothing.
+void removeTemporariesOnSignals();
 
 } // namespace dmap
