@@ -306,6 +306,23 @@ json stagesJson(const Stages& stages) {
     return st;
 }
 
+/// --normals: distance, binary, gaussian7, gaussian13 or gaussian19.
+NormalsSpec parseNormalsFlag(const std::string& v) {
+    NormalsSpec n;
+    if (v == "distance") return n;
+    if (v == "binary") {
+        n.kind = NormalsSpec::Kind::Binary;
+        return n;
+    }
+    for (int size : {7, 13, 19})
+        if (v == "gaussian" + std::to_string(size)) {
+            n.kind = NormalsSpec::Kind::Gaussian;
+            n.gaussianSize = size;
+            return n;
+        }
+    throw UserError("--normals \"" + v + "\" is unknown; valid: distance, binary, gaussian7, gaussian13, gaussian19");
+}
+
 /// Places every moving object where it is at `frame`.
 void moveObjects(PreparedInput& in, int frame) {
     for (size_t k = 0; k < in.objects.size(); ++k) {
@@ -327,6 +344,8 @@ PreparedInput prepareInput(const RenderArgs& a, Scene scene) {
         in.source.assign(in.objects.size(), size_t(-1));
     } else {
         in.scene = std::move(scene);
+        if (!a.normals.empty())
+            for (SceneObject& o : in.scene.objects) o.normals = parseNormalsFlag(a.normals);
         in.objects = buildRenderObjects(a, in.scene, in.warnings, in.stages, in.source);
     }
     for (const RenderObject& o : in.objects) {

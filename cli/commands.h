@@ -36,6 +36,16 @@ struct ConvertArgs {
     bool quiet = false;
 };
 
+/// dmap sweep: convert (and render) over the product of --vary values.
+struct SweepArgs {
+    std::filesystem::path input, output; ///< output: a folder
+    std::vector<std::string> vary;       ///< "KNOB=V1,V2,..."
+    int repeat = 1;
+    bool render = false;                 ///< also render (implied by render knobs)
+    bool quiet = false;
+    std::filesystem::path plotScript;    ///< empty: no plots
+};
+
 struct InfoArgs {
     std::filesystem::path file;
     bool json = false;
@@ -54,6 +64,7 @@ struct RenderArgs {
     bool floatOut = false;
     bool quiet = false;
     bool noIrregularFallback = false; ///< keep central differences at irregular hits
+    std::string normals;           ///< --normals: every object's estimator (distance, binary, gaussian7|13|19)
     BuildOptions build;
     InputFlags flags;
 };
@@ -64,6 +75,13 @@ using Stages = std::vector<std::pair<std::string, double>>;
 int runConvert(const ConvertArgs& args);
 int runRender(const RenderArgs& args);
 int runInfo(const InfoArgs& args);
+int runSweep(const SweepArgs& args);
+/// sweep_plot.py: beside the source tree's cli/ (a build) or in ../share/dmap
+/// from the program (an install); empty if neither exists.
+std::filesystem::path sweepPlotScript(const char* argv0);
+
+/// A JSON file (UserError naming it if it cannot be read or parsed).
+nlohmann::json readJsonFile(const std::filesystem::path& path);
 
 /// render of a scene, mesh or mask input, parsed into `scene`: builds its
 /// objects for the renderer (stage "build"), reports their warnings (unless

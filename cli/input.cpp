@@ -132,6 +132,16 @@ void writeJsonReport(const std::filesystem::path& path, const nlohmann::json& re
     out.commit();
 }
 
+nlohmann::json readJsonFile(const std::filesystem::path& path) {
+    std::ifstream in(path, std::ios::binary);
+    if (!in) throw UserError(path.string() + ": cannot open");
+    try {
+        return nlohmann::json::parse(in);
+    } catch (const nlohmann::json::exception& e) {
+        throw UserError(path.string() + ": not valid JSON: " + e.what());
+    }
+}
+
 void warn(const std::string& message) { std::cerr << "dmap: warning: " << message << "\n"; }
 
 } // namespace dmap::cli

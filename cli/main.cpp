@@ -82,6 +82,19 @@ int main(int argc, char** argv) {
     addBuildFlags(r, rend.build, rendEncoding);
     addInputFlags(r, rend.flags);
 
+    dmap::cli::SweepArgs sweep;
+    bool noPlots = false;
+    auto* sw = app.add_subcommand("sweep", "convert (and render) over the product of knob values: error against time");
+    sw->add_option("input", sweep.input, "scene .json, mesh or mask file")->required();
+    sw->add_option("-o,--output", sweep.output, "output folder (sweep.csv, plots, the runs' files)")->required();
+    sw->add_option("--vary", sweep.vary, "KNOB=V1,V2,...: voxel-size, resolution, encoding, half-width, method, normals, samples, threads")
+        ->required();
+    sw->add_option("--repeat", sweep.repeat, "runs per setting; the median is kept (default 1)");
+    sw->add_flag("--render", sweep.render, "also render each setting (implied by normals and samples)");
+    sw->add_flag("--no-plots", noPlots, "write sweep.csv only");
+    sw->add_flag("--quiet", sweep.quiet, "no progress on stderr");
+    r->add_option("--normals", rend.normals, "every object's normals: distance|binary|gaussian7|gaussian13|gaussian19");
+
     dmap::cli::InfoArgs info;
     auto* i = app.add_subcommand("info", "describe the grids in a .vdb or .nvdb file");
     i->add_option("file", info.file, ".vdb or .nvdb file")->required();
@@ -105,6 +118,10 @@ int main(int argc, char** argv) {
         if (c->parsed()) return dmap::cli::runConvert(conv);
         if (r->parsed()) return dmap::cli::runRender(rend);
         if (i->parsed()) return dmap::cli::runInfo(info);
+        if (sw->parsed()) {
+            if (!noPlots) sweep.plotScript = dmap::cli::sweepPlotScript(argv[0]);
+            return dmap::cli::runSweep(sweep);
+        }
     } catch (const dmap::UserError& e) {
         std::cerr << "dmap: error: " << e.what() << "\n";
         return 1;
