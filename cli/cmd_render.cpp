@@ -36,13 +36,7 @@ using Clock = std::chrono::steady_clock;
 using json = nlohmann::json;
 double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
 
-std::vector<std::string> split(const std::string& s, char sep) {
-    std::vector<std::string> out;
-    std::stringstream ss(s);
-    std::string item;
-    while (std::getline(ss, item, sep)) out.push_back(item);
-    return out;
-}
+std::vector<std::string> split(const std::string& s, char sep) { return splitOn(s, sep); }
 
 double number(const std::string& s, const std::string& flag) {
     try {

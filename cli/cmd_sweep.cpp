@@ -42,14 +42,6 @@ const Knob& knob(const std::string& name) {
     throw UserError("--vary " + name + ": unknown knob; valid: " + valid);
 }
 
-std::vector<std::string> splitOn(const std::string& s, char sep) {
-    std::vector<std::string> out;
-    std::stringstream ss(s);
-    std::string item;
-    while (std::getline(ss, item, sep)) out.push_back(item);
-    return out;
-}
-
 struct Axis {
     std::string knob;
     std::vector<std::string> values;

@@ -80,6 +80,9 @@ int runSweep(const SweepArgs& args);
 /// from the program (an install); empty if neither exists.
 std::filesystem::path sweepPlotScript(const char* argv0);
 
+/// The pieces of s between the separators ("a,,b" -> "a", "", "b").
+std::vector<std::string> splitOn(const std::string& s, char sep);
+
 /// A JSON file (UserError naming it if it cannot be read or parsed).
 nlohmann::json readJsonFile(const std::filesystem::path& path);
 

@@ -23,13 +23,7 @@ std::string fullExtension(const std::filesystem::path& p) {
     return ext;
 }
 
-std::vector<std::string> splitList(const std::string& s) {
-    std::vector<std::string> out;
-    std::stringstream ss(s);
-    std::string item;
-    while (std::getline(ss, item, ',')) out.push_back(item);
-    return out;
-}
+std::vector<std::string> splitList(const std::string& s) { return splitOn(s, ','); }
 
 double parseNumber(const std::string& s, const std::string& flag) {
     try {
@@ -130,6 +124,14 @@ void writeJsonReport(const std::filesystem::path& path, const nlohmann::json& re
         if (!os) throw UserError(path.string() + ": cannot write the report");
     }
     out.commit();
+}
+
+std::vector<std::string> splitOn(const std::string& s, char sep) {
+    std::vector<std::string> out;
+    std::stringstream ss(s);
+    std::string item;
+    while (std::getline(ss, item, sep)) out.push_back(item);
+    return out;
 }
 
 nlohmann::json readJsonFile(const std::filesystem::path& path) {
