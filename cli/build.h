@@ -34,6 +34,9 @@ struct BuiltObject {
     std::vector<std::string> warnings;
     nlohmann::json extra = nlohmann::json::object(); ///< "mesh" / "mask" report blocks, "error" if measured
     std::vector<std::pair<std::string, double>> stages; ///< seconds per stage
+    /// The source's "error" block measured on the values an encoding stores
+    /// (meshes: the independent BVH again), or empty: no such reference.
+    std::function<nlohmann::json(const openvdb::FloatGrid&)> measureStored;
     double seconds = 0.0;
 };
 

@@ -8,6 +8,7 @@
 #include "core/mesh/mesh_sdf.h"
 
 #include <chrono>
+#include <memory>
 #include <sstream>
 
 namespace dmap {
@@ -30,6 +31,21 @@ SignMethod parseSign(const std::string& s, const std::filesystem::path& path) {
     throw UserError(path.string() + ": sign method \"" + s + "\" is unknown; valid: auto, flood, winding, unsigned");
 }
 
+/// A mesh grid's report "error" block.
+nlohmann::json meshErrorJson(const MeshErrorStats& err) {
+    nlohmann::json e = {{"max_abs_voxels", err.maxAbsVoxels},
+                        {"mean_abs_voxels", err.meanAbsVoxels},
+                        {"samples", err.samples},
+                        {"reference", "exact point-triangle distance (BVH, independent of the band engines)"}};
+    if (err.signAgreement >= 0) {
+        e["sign_agreement"] = err.signAgreement;
+        e["sign_reference"] = err.signReference;
+    } else {
+        e["sign_agreement"] = nullptr;
+    }
+    return e;
+}
+
 } // namespace
 
 std::vector<BuiltObject> buildMeshObject(const SceneObject& o, const MeshSource& src, const BuildOptions& opt) {
@@ -41,7 +57,8 @@ std::vector<BuiltObject> buildMeshObject(const SceneObject& o, const MeshSource&
     const SignMethod sign = parseSign(src.sign, src.path);
 
     MeshFileInfo info;
-    const TriangleMesh mesh = readMeshFile(src.path, &info);
+    const auto meshOwner = std::make_shared<const TriangleMesh>(readMeshFile(src.path, &info));
+    const TriangleMesh& mesh = *meshOwner;
     addStage(b, "load", secondsSince(t0));
 
     const BBoxd bounds = meshBounds(mesh);
@@ -96,17 +113,12 @@ std::vector<BuiltObject> buildMeshObject(const SceneObject& o, const MeshSource&
                        {"sign_requested", toString(sign)},
                        {"sign_method", toString(r.signUsed)},
                        {"engine", toString(mo.engine)}};
-    nlohmann::json e = {{"max_abs_voxels", err.maxAbsVoxels},
-                        {"mean_abs_voxels", err.meanAbsVoxels},
-                        {"samples", err.samples},
-                        {"reference", "exact point-triangle distance (BVH, independent of the band engines)"}};
-    if (err.signAgreement >= 0) {
-        e["sign_agreement"] = err.signAgreement;
-        e["sign_reference"] = err.signReference;
-    } else {
-        e["sign_agreement"] = nullptr;
-    }
-    b.extra["error"] = e;
+    b.extra["error"] = meshErrorJson(err);
+    // The same measurement of the values an encoding stores (.nvdb fp16 / fp8).
+    const bool measureSign = r.signUsed != SignMethod::Unsigned;
+    b.measureStored = [meshOwner, measureSign, threaded = opt.threaded](const openvdb::FloatGrid& stored) {
+        return meshErrorJson(measureMeshBandError(stored, *meshOwner, measureSign, threaded));
+    };
 
     if (sign == SignMethod::Flood && (t.boundaryEdges > 0 || t.nonmanifoldEdges > 0)) {
         std::ostringstream s;

@@ -8,6 +8,8 @@
 #include "cli/build_progress.h"
 #include "vdbio/vdb_file.h"
 
+#include <nanovdb/util/NanoToOpenVDB.h>
+
 #include <tbb/global_control.h>
 
 #include <chrono>
@@ -59,6 +61,11 @@ struct OutputGrids {
 /// Encodes one built grid for the output, measures its error where an exact
 /// source exists, and returns its report entry; source blocks ("mesh", "mask")
 /// also go to the top level of `report` for the first grid that has them.
+/// The values a NanoVDB grid stores, as a FloatGrid (fp16 / fp8 decoded).
+openvdb::FloatGrid::Ptr storedValues(const NanoHandle& h) {
+    return openvdb::gridPtrCast<openvdb::FloatGrid>(nanovdb::nanoToOpenVDB(h));
+}
+
 nlohmann::json encodeGrid(BuiltObject& b, OutputGrids& out, nlohmann::json& report, bool quiet) {
     const auto tEnc = Clock::now();
     nlohmann::json g;
@@ -77,9 +84,11 @@ nlohmann::json encodeGrid(BuiltObject& b, OutputGrids& out, nlohmann::json& repo
     if (out.kind == GridFileKind::Nvdb) {
         NanoHandle h = toNano(*b.grid, b.encoding);
         if (exact) err = measureNanoError(*b.grid, h, exact);
+        b.extra.erase("error"); // measured on the float grid, not what is stored
+        if (!exact && b.measureStored)
+            if (const auto stored = storedValues(h)) b.extra["error"] = b.measureStored(*stored);
         g["memory_bytes"] = h.size();
         out.nano.push_back(std::move(h));
-        b.extra.erase("error"); // measured on the float grid, not what is stored
     } else {
         // Analytic float/half grids arrive measured by the sampler itself.
         if (exact && !b.extra.contains("error")) err = measureGridError(*b.grid, b.encoding, exact);

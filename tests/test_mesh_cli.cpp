@@ -10,6 +10,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <sstream>
 
 namespace fs = std::filesystem;
@@ -94,6 +95,30 @@ TEST_CASE("dmap convert MESH: report with mesh and error blocks, stages, the wri
     CHECK(bad.status == 1);
     CHECK(bad.err.find("dmap, openvdb") != std::string::npos);
     CHECK_FALSE(fs::exists(dir / "x.vdb"));
+    fs::remove_all(dir);
+}
+
+TEST_CASE("dmap convert MESH to .nvdb: the error is measured on the stored values, fp8 and fp16 included") {
+    const fs::path dir = scratch("dmap_test_mesh_nvdb");
+    const std::string bunny = std::string(DMAP_SCENES_DIR) + "/bunny.ply";
+    std::map<std::string, nlohmann::json> err;
+    for (const char* enc : {"float", "fp16", "fp8"}) {
+        const fs::path rep = dir / (std::string(enc) + ".json");
+        const Run r = runDmap(bunny + " -o " + (dir / (std::string(enc) + ".nvdb")).string() +
+                                  " --resolution 64 --encoding " + enc + " --report " + rep.string() + " --quiet",
+                              dir);
+        REQUIRE(r.status == 0);
+        std::ifstream is(rep);
+        err[enc] = nlohmann::json::parse(is)["grids"][0]["error"];
+        REQUIRE_MESSAGE(err[enc].is_object(), enc);
+        CHECK(err[enc]["samples"].get<int>() >= 10000);
+        CHECK(err[enc]["sign_agreement"].get<double>() > 0.999);
+    }
+    const double f = err["float"]["max_abs_voxels"], h = err["fp16"]["max_abs_voxels"], q = err["fp8"]["max_abs_voxels"];
+    CHECK(f < 1e-3);
+    CHECK(h > f);
+    CHECK(q > h);
+    CHECK(q < 3.0 * 2.0 / 255.0 + 1e-3); // fp8's quantum: the band's 2 x 3 voxels in 255 steps
     fs::remove_all(dir);
 }
 
