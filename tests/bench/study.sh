@@ -111,7 +111,12 @@ print("- Normal estimators on the radius-3 sphere at 1 voxel: distance %.2f, bin
       "of mean error; the wide Gaussians need the whole binary field built and smoothed (render seconds above), the "
       "distance normal only the grid." % (d["distance"], d["binary"], d["gaussian7"], d["gaussian13"], d["gaussian19"]))
 print("- The .nvdb file sizes of these small grids are mostly NanoVDB's fixed upper-node tables, so fp8 saves little "
-      "here; docs/performance.md has the sizes of large grids.")
-print("- Mesh inputs written as .nvdb have no distance error in the report yet (the bunny table's empty columns).")
+      "here; the bunny rows below show the saving growing with the grid.")
+rows = load("bunny_resolution")
+for res in ("64", "128", "256"):
+    fl = next(r for r in rows if r["resolution"] == res and r["encoding"] == "float")
+    e8 = next(r for r in rows if r["resolution"] == res and r["encoding"] == "fp8")
+    print("- Bunny at resolution %s: fp8 stores distances to %.4f voxels (float %.2g) in %.0f %% of the bytes."
+          % (res, f(e8, "error_max_voxels"), f(fl, "error_max_voxels"), 100.0 * f(e8, "file_bytes") / f(fl, "file_bytes")))
 PY
 echo "study: docs/error-vs-time.md and $figs"
