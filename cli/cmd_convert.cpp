@@ -8,8 +8,6 @@
 #include "cli/build_progress.h"
 #include "vdbio/vdb_file.h"
 
-#include <nanovdb/util/NanoToOpenVDB.h>
-
 #include <tbb/global_control.h>
 
 #include <chrono>
@@ -61,11 +59,6 @@ struct OutputGrids {
 /// Encodes one built grid for the output, measures its error where an exact
 /// source exists, and returns its report entry; source blocks ("mesh", "mask")
 /// also go to the top level of `report` for the first grid that has them.
-/// The values a NanoVDB grid stores, as a FloatGrid (fp16 / fp8 decoded).
-openvdb::FloatGrid::Ptr storedValues(const NanoHandle& h) {
-    return openvdb::gridPtrCast<openvdb::FloatGrid>(nanovdb::nanoToOpenVDB(h));
-}
-
 nlohmann::json encodeGrid(BuiltObject& b, OutputGrids& out, nlohmann::json& report, bool quiet) {
     const auto tEnc = Clock::now();
     nlohmann::json g;
@@ -86,7 +79,7 @@ nlohmann::json encodeGrid(BuiltObject& b, OutputGrids& out, nlohmann::json& repo
         if (exact) err = measureNanoError(*b.grid, h, exact);
         b.extra.erase("error"); // measured on the float grid, not what is stored
         if (!exact && b.measureStored)
-            if (const auto stored = storedValues(h)) b.extra["error"] = b.measureStored(*stored);
+            if (const auto stored = fromNano(h)) b.extra["error"] = b.measureStored(*stored);
         g["memory_bytes"] = h.size();
         out.nano.push_back(std::move(h));
     } else {

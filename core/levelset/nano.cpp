@@ -3,6 +3,7 @@
 
 #include "core/base/errors.h"
 
+#include <nanovdb/util/NanoToOpenVDB.h>
 #include <nanovdb/util/OpenToNanoVDB.h>
 
 namespace dmap {
@@ -24,6 +25,14 @@ NanoHandle toNano(const openvdb::FloatGrid& grid, Encoding e, NanoUse use) {
     case Encoding::Half: break;
     }
     throw UserError("encoding half exists only in .vdb files; for .nvdb use float, fp16 or fp8");
+}
+
+openvdb::FloatGrid::Ptr fromNano(const NanoHandle& handle) {
+    const auto* m = handle.gridMetaData();
+    if (!m) return nullptr;
+    const nanovdb::GridType t = m->gridType();
+    if (t != nanovdb::GridType::Float && t != nanovdb::GridType::Fp16 && t != nanovdb::GridType::Fp8) return nullptr;
+    return openvdb::gridPtrCast<openvdb::FloatGrid>(nanovdb::nanoToOpenVDB(handle));
 }
 
 } // namespace dmap

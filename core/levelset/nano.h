@@ -1,4 +1,4 @@
-// nano.h: OpenVDB FloatGrid -> NanoVDB grid (float, Fp16 or Fp8).
+// nano.h: OpenVDB FloatGrid -> NanoVDB grid (float, Fp16 or Fp8) and back.
 //
 // Fp16/Fp8 quantize each leaf as code * quantum + minimum (NanoVDB's FpN with
 // rounding, no dithering), error <= quantum / 2; see encoding.h for the bound in
@@ -18,5 +18,9 @@ enum class NanoUse { File, Render };
 
 /// Converts a float grid; encoding must be Float, Fp16 or Fp8 (UserError otherwise).
 NanoHandle toNano(const openvdb::FloatGrid& grid, Encoding encoding, NanoUse use = NanoUse::File);
+
+/// The values a NanoVDB float, Fp16 or Fp8 grid stores, decoded into a FloatGrid
+/// of the same topology; null for other grid types.
+openvdb::FloatGrid::Ptr fromNano(const NanoHandle& handle);
 
 } // namespace dmap
