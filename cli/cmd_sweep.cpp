@@ -1,9 +1,13 @@
-// dmap sweep: convert (and render) over the product of knob values, each run a
-// child process of this program measured as its report measures it, the median
-// of --repeat runs kept; one CSV row per setting, then the plots (sweep_plot.py).
+// dmap sweep: convert (and render) over the product of knob values, each run in
+// a forked child (so its peak memory is its own) measured as its report measures
+// it, the median of --repeat runs kept; one CSV row per setting, then the plots
+// (sweep_plot.py).
 #include "cli/commands.h"
 
 #include "core/base/errors.h"
+#include "core/grid/encoding.h"
+
+#include <tbb/global_control.h>
 
 #include <sys/resource.h>
 #include <sys/wait.h>
@@ -14,6 +18,8 @@
 #include <fstream>
 #include <iostream>
 #include <map>
+#include <memory>
+#include <optional>
 #include <sstream>
 
 namespace dmap::cli {
@@ -21,17 +27,14 @@ namespace {
 
 using json = nlohmann::json;
 
-/// A knob: its flag for convert / render, and whether render needs it.
+/// A knob, and whether convert and render take it.
 struct Knob {
     const char* name;
-    const char* flag;
     bool convert, render;
 };
 constexpr Knob kKnobs[] = {
-    {"voxel-size", "--voxel-size", true, true}, {"resolution", "--resolution", true, true},
-    {"encoding", "--encoding", true, true},     {"half-width", "--half-width", true, true},
-    {"method", "--method", true, true},         {"normals", "--normals", false, true},
-    {"samples", "--samples", false, true},      {"threads", "--threads", true, true},
+    {"voxel-size", true, true}, {"resolution", true, true}, {"encoding", true, true}, {"half-width", true, true},
+    {"method", true, true},     {"normals", false, true},   {"samples", false, true}, {"threads", true, true},
 };
 
 const Knob& knob(const std::string& name) {
@@ -40,6 +43,40 @@ const Knob& knob(const std::string& name) {
     std::string valid;
     for (const Knob& k : kKnobs) valid += (valid.empty() ? "" : ", ") + std::string(k.name);
     throw UserError("--vary " + name + ": unknown knob; valid: " + valid);
+}
+
+/// One run's arguments: what convert and render take, as their flags would set them.
+struct RunArgs {
+    BuildOptions build;
+    InputFlags flags;
+    std::string normals;
+    std::optional<int> samples;
+    int threads = 0; ///< 0: all cores
+};
+
+double knobNumber(const std::string& knobName, const std::string& v, double lo, double hi, bool integer) {
+    try {
+        size_t n = 0;
+        const double x = std::stod(v, &n);
+        if (n == v.size() && std::isfinite(x) && x >= lo && x <= hi && (!integer || x == std::floor(x))) return x;
+    } catch (const std::exception&) {
+    }
+    std::ostringstream s;
+    s << "--vary " << knobName << ": \"" << v << "\" is not valid; valid: " << (integer ? "integers" : "numbers")
+      << " in [" << lo << ", " << hi << "]";
+    throw UserError(s.str());
+}
+
+/// Sets knob `name` to `v` in r (UserError for a value the knob does not take).
+void applyKnob(const std::string& name, const std::string& v, RunArgs& r) {
+    if (name == "voxel-size") r.build.voxelSize = knobNumber(name, v, 1e-300, 1e300, false);
+    else if (name == "resolution") r.build.resolution = int(knobNumber(name, v, 1, 1 << 20, true));
+    else if (name == "encoding") r.build.encoding = parseEncoding(v, "--vary encoding");
+    else if (name == "half-width") r.build.halfWidth = knobNumber(name, v, 0.5, 256, false);
+    else if (name == "method") r.flags.method = v;
+    else if (name == "normals") r.normals = v;
+    else if (name == "samples") r.samples = int(knobNumber(name, v, 1, 4096, true));
+    else if (name == "threads") r.threads = int(knobNumber(name, v, 1, 4096, true));
 }
 
 struct Axis {
@@ -55,8 +92,11 @@ std::vector<Axis> parseVary(const std::vector<std::string>& vary) {
             throw UserError("--vary \"" + v + "\" must be KNOB=V1,V2,... (e.g. voxel-size=0.1,0.05)");
         Axis a{v.substr(0, eq), splitOn(v.substr(eq + 1), ',')};
         knob(a.knob);
-        for (const auto& x : a.values)
+        for (const auto& x : a.values) {
             if (x.empty()) throw UserError("--vary \"" + v + "\": an empty value");
+            RunArgs check;
+            applyKnob(a.knob, x, check); // every value is checked before any run
+        }
         for (const Axis& b : axes)
             if (b.knob == a.knob) throw UserError("--vary " + a.knob + " is given twice");
         axes.push_back(a);
@@ -65,19 +105,29 @@ std::vector<Axis> parseVary(const std::vector<std::string>& vary) {
     return axes;
 }
 
-/// Runs this program with `args`; its exit status and peak memory (KiB).
-int runSelf(const std::vector<std::string>& args, long& maxRssKb, const std::filesystem::path& log) {
+/// Runs `command` in a child process (this process forked, no other program
+/// started), its stderr appended to `log`; its exit status (dmap's: 0, 1 bad
+/// input, 2 internal error) and peak memory (KiB, the child's alone).
+int runChild(const std::function<int()>& command, int threads, long& maxRssKb, const std::filesystem::path& log) {
+    std::cerr << std::flush;
     const pid_t pid = fork();
     if (pid < 0) throw std::runtime_error("sweep: fork failed");
     if (pid == 0) {
-        std::vector<char*> argv;
-        static const std::string self = "/proc/self/exe";
-        argv.push_back(const_cast<char*>("dmap"));
-        for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
-        argv.push_back(nullptr);
-        if (!std::freopen(log.c_str(), "a", stderr) || !std::freopen("/dev/null", "w", stdout)) _exit(126);
-        execv(self.c_str(), argv.data());
-        _exit(127);
+        int code = 2;
+        try {
+            if (!std::freopen(log.c_str(), "a", stderr) || !std::freopen("/dev/null", "w", stdout)) _exit(2);
+            std::unique_ptr<tbb::global_control> control;
+            if (threads > 0)
+                control = std::make_unique<tbb::global_control>(tbb::global_control::max_allowed_parallelism, size_t(threads));
+            code = command();
+        } catch (const UserError& e) {
+            std::cerr << "dmap: error: " << e.what() << "\n";
+            code = 1;
+        } catch (const std::exception& e) {
+            std::cerr << "dmap: internal error: " << e.what() << "\n";
+        }
+        std::fflush(stderr);
+        _exit(code);
     }
     int status = 0;
     struct rusage ru {};
@@ -121,23 +171,11 @@ const std::vector<std::pair<std::string, std::string>> kRenderColumns = {
     {"irregular_fraction", "/objects/0/irregular_fraction"},
 };
 
-/// The flags of one setting for convert (render: also its knobs).
-std::vector<std::string> flagsOf(const std::vector<Axis>& axes, const std::vector<size_t>& pick, bool render,
-                                 std::string& threads) {
-    std::vector<std::string> f;
-    for (size_t i = 0; i < axes.size(); ++i) {
-        const Knob& k = knob(axes[i].knob);
-        const std::string& v = axes[i].values[pick[i]];
-        if (std::string(k.name) == "threads") {
-            threads = v;
-            continue;
-        }
-        if (render ? k.render : k.convert) {
-            f.push_back(k.flag);
-            f.push_back(v);
-        }
-    }
-    return f;
+/// The arguments of one setting.
+RunArgs argsOf(const std::vector<Axis>& axes, const std::vector<size_t>& pick) {
+    RunArgs r;
+    for (size_t i = 0; i < axes.size(); ++i) applyKnob(axes[i].knob, axes[i].values[pick[i]], r);
+    return r;
 }
 
 } // namespace
@@ -184,32 +222,35 @@ int runSweep(const SweepArgs& a) {
         std::map<std::string, std::vector<double>> cols;
         int status = 0;
         for (int rep = 0; rep < a.repeat && status == 0; ++rep) {
-            std::string threads;
-            std::vector<std::string> conv = flagsOf(axes, pick, false, threads);
-            const std::filesystem::path grid = a.output / ("run" + std::to_string(s) + ext);
-            const std::filesystem::path crep = a.output / ("run" + std::to_string(s) + ".convert.json");
-            std::vector<std::string> args;
-            if (!threads.empty()) args = {"--threads", threads};
-            args.insert(args.end(), {"convert", a.input.string(), "-o", grid.string(), "--report", crep.string(), "--quiet"});
-            args.insert(args.end(), conv.begin(), conv.end());
+            const RunArgs run = argsOf(axes, pick);
+            const std::string stem = "run" + std::to_string(s);
+            ConvertArgs conv;
+            conv.input = a.input;
+            conv.output = a.output / (stem + ext);
+            conv.report = a.output / (stem + ".convert.json");
+            conv.build = run.build;
+            conv.flags = run.flags;
+            conv.quiet = true;
             long kb = 0;
-            status = runSelf(args, kb, log);
+            status = runChild([&] { return runConvert(conv); }, run.threads, kb, log);
             if (status != 0) break;
-            const json cr = readJsonFile(crep);
+            const json cr = readJsonFile(conv.report);
             for (const auto& c : kConvertColumns) cols[c.first].push_back(at(cr, c.second));
-            cols["file_bytes"].push_back(double(std::filesystem::file_size(grid)));
+            cols["file_bytes"].push_back(double(std::filesystem::file_size(conv.output)));
             cols["convert_peak_kb"].push_back(double(kb));
             if (!render) continue;
-            std::vector<std::string> rend = flagsOf(axes, pick, true, threads);
-            const std::filesystem::path rrep = a.output / ("run" + std::to_string(s) + ".render.json");
-            args.clear();
-            if (!threads.empty()) args = {"--threads", threads};
-            args.insert(args.end(), {"render", a.input.string(), "-o", (a.output / ("run" + std::to_string(s) + ".exr")).string(),
-                                     "--report", rrep.string(), "--quiet"});
-            args.insert(args.end(), rend.begin(), rend.end());
-            status = runSelf(args, kb, log);
+            RenderArgs rend;
+            rend.inputs = {a.input};
+            rend.output = a.output / (stem + ".exr");
+            rend.report = a.output / (stem + ".render.json");
+            rend.build = run.build;
+            rend.flags = run.flags;
+            rend.normals = run.normals;
+            rend.samples = run.samples;
+            rend.quiet = true;
+            status = runChild([&] { return runRender(rend); }, run.threads, kb, log);
             if (status != 0) break;
-            const json rr = readJsonFile(rrep);
+            const json rr = readJsonFile(rend.report);
             for (const auto& c : kRenderColumns) cols[c.first].push_back(at(rr, c.second));
             cols["render_peak_kb"].push_back(double(kb));
         }
@@ -246,8 +287,9 @@ std::filesystem::path sweepPlotScript(const char* argv0) {
     std::error_code ec;
     const std::filesystem::path source = DMAP_SWEEP_PLOT;
     if (std::filesystem::is_regular_file(source, ec)) return source;
-    const auto exe = std::filesystem::read_symlink("/proc/self/exe", ec);
-    const auto installed = (ec ? std::filesystem::path(argv0) : exe).parent_path() / "../share/dmap/sweep_plot.py";
+    const std::filesystem::path program(argv0);
+    if (!program.has_parent_path()) return {}; // found on PATH: no folder to look beside
+    const auto installed = program.parent_path() / "../share/dmap/sweep_plot.py";
     if (std::filesystem::is_regular_file(installed, ec)) return installed;
     return {};
 }
