@@ -317,6 +317,8 @@ NormalsSpec parseNormalsFlag(const std::string& v) {
     throw UserError("--normals \"" + v + "\" is unknown; valid: distance, binary, gaussian7, gaussian13, gaussian19");
 }
 
+} // namespace
+
 /// Places every moving object where it is at `frame`.
 void moveObjects(PreparedInput& in, int frame) {
     for (size_t k = 0; k < in.objects.size(); ++k) {
@@ -325,8 +327,6 @@ void moveObjects(PreparedInput& in, int frame) {
         if (!m.keys.empty()) setMotion(in.objects[k], motionAtFrame(m, frame, in.restCenter[k]));
     }
 }
-
-} // namespace
 
 PreparedInput prepareInput(const RenderArgs& a, Scene scene) {
     const auto t0 = Clock::now();

@@ -237,9 +237,7 @@ int debugOnePixel(const RenderArgs& a, const Plan& p, const RenderRequest& q) {
     one.input = in.path;
     PreparedInput prep = prepareInput(one, in.scene);
     const int frame = in.frames.start;
-    for (size_t k = 0; k < prep.objects.size(); ++k)
-        if (prep.source[k] != size_t(-1) && !prep.scene.objects[prep.source[k]].motion.keys.empty())
-            setMotion(prep.objects[k], motionAtFrame(prep.scene.objects[prep.source[k]].motion, frame, prep.restCenter[k]));
+    moveObjects(prep, frame);
     const Camera camera = frameCamera(one, prep.scene, q, prep.objects, frame, in.animation);
     debugPixel(prep.objects, camera, renderSettings(one, prep.scene, q), q.debugPixel->first, q.debugPixel->second,
                std::cout);

@@ -41,6 +41,9 @@ struct PreparedInput {
 /// Builds or reads a.input (parsed already into `scene` unless it is a grid file).
 PreparedInput prepareInput(const RenderArgs& a, Scene scene);
 
+/// Places every moving object of `in` where it is at `frame`.
+void moveObjects(PreparedInput& in, int frame);
+
 /// One rendered and written frame.
 struct FrameResult {
     RenderResult rr;
