@@ -70,6 +70,19 @@ TEST_CASE("every source kind and normals form") {
     CHECK(analyticShape(s.objects[0].source));
 }
 
+TEST_CASE("line numbers stay right deep into a long file; nesting is bounded") {
+    // 200,000 array lines before the bad key: its line is counted once, incrementally.
+    std::string text = "{\"lights\": [\n";
+    for (int i = 0; i < 200000; ++i) text += "0,\n";
+    text += "0],\n\"objects\": [{\"source\": {\"sphere\": {\"radius\": -1}}}]}";
+    const std::string late = errorOf(text);
+    CHECK(late.find("/objects/0/source/sphere/radius (line 200003)") != std::string::npos);
+    // 200,000 nested arrays: refused at depth 32 with the line, not parsed.
+    const std::string deep = errorOf(std::string(200000, '[') + std::string(200000, ']'));
+    CHECK(deep.find("nested deeper than 32 levels") != std::string::npos);
+    CHECK(deep.find("line 1") != std::string::npos);
+}
+
 TEST_CASE("errors name the key, its JSON pointer and line, and the valid range") {
     const std::string unknown = errorOf("{\n \"objects\": [\n  {\"source\": {\"sphere\": {\"raduis\": 3}}}\n ]\n}");
     CHECK(unknown.find("s.json") != std::string::npos);

@@ -40,11 +40,22 @@ struct TrackingIt {
 /// JSON pointer -> line of that key or value in the text.
 using LineMap = std::map<std::string, int>;
 
+/// Deepest nesting a scene file may have (valid scenes nest at most 8 levels).
+constexpr size_t kMaxNesting = 32;
+
 json parseWithLines(const std::string& text, const std::string& name, LineMap& lines) {
     const char* begin = text.data();
     const char* furthest = begin;
+    // Lines counted incrementally: the lexer only moves forward, so each character is
+    // counted once and parsing stays linear in the text.
+    const char* counted = begin;
+    int countedLine = 1;
     auto lineAt = [&](const char* pos) {
-        return 1 + int(std::count(begin, std::min(pos, begin + text.size()), '\n'));
+        pos = std::min(pos, begin + text.size());
+        if (pos < counted) return 1 + int(std::count(begin, pos, '\n'));
+        countedLine += int(std::count(counted, pos, '\n'));
+        counted = pos;
+        return countedLine;
     };
     struct Frame {
         bool array;
@@ -73,6 +84,10 @@ json parseWithLines(const std::string& text, const std::string& name, LineMap& l
                 path = childPath(stack.back());
                 if (stack.back().array) lines[path] = line, ++stack.back().index;
             }
+            if (stack.size() >= kMaxNesting)
+                throw UserError(name + ": " + (path.empty() ? std::string("/") : path) + " (line " + std::to_string(line) +
+                                "): arrays and objects nested deeper than " + std::to_string(kMaxNesting) +
+                                " levels; scenes nest at most 8 levels (docs/scene-format.md)");
             stack.push_back({ev == json::parse_event_t::array_start, 0, path, ""});
             break;
         }
