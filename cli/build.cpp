@@ -3,6 +3,8 @@
 #include "vdbio/vdb_file.h"
 
 #include "core/base/errors.h"
+#include "core/levelset/error_metrics.h"
+#include "core/levelset/nano.h"
 #include "core/levelset/narrowband.h"
 
 #include <chrono>
@@ -77,6 +79,18 @@ BuiltObject buildFromVdb(const SceneObject& o, const VdbSource& src, const Build
     b.voxelSize = found->voxelSize()[0];
     b.halfWidth = found->background() / b.voxelSize;
     b.sourceDescription = "vdb " + src.path.filename().string();
+    if (src.reference) b.reference.emplace(*src.reference);
+    else if (const std::string ref = referenceMetadata(*found); !ref.empty())
+        b.reference.emplace(parseShapeJson(ref, src.path.string() + ": grid \"" + found->getName() + "\" metadata " + kReferenceMeta));
+    if (b.reference) { // the stored values against the shape's exact distance
+        const AnalyticSdf sdf = *b.reference;
+        b.measureStored = [sdf](const openvdb::FloatGrid& g) {
+            const ErrorStats e = measureGridError(g, Encoding::Float, [&sdf](const Vec3d& p) { return sdf.distance(p); });
+            return nlohmann::json{{"max_abs_voxels", e.maxAbsVoxels}, {"mean_abs_voxels", e.meanAbsVoxels}, {"samples", e.samples},
+                                  {"reference", "the exact distance of " + sdf.describe()}};
+        };
+        b.extra["error"] = b.measureStored(*b.grid);
+    }
     addStage(b, "load", secondsSince(t0));
     b.seconds = secondsSince(t0);
     return b;

@@ -31,6 +31,9 @@ struct BuiltObject {
     Encoding encoding = Encoding::Float;
     std::string sourceDescription;       ///< dmap:source metadata
     std::optional<AnalyticSdf> exact;    ///< analytic sources: the exact distance
+    /// Masks and grid files: the analytic shape the surface approximates (a scene's
+    /// "reference" or the file's dmap:reference metadata), for errors; not the stored distance.
+    std::optional<AnalyticSdf> reference;
     std::vector<std::string> warnings;
     nlohmann::json extra = nlohmann::json::object(); ///< "mesh" / "mask" report blocks, "error" if measured
     std::vector<std::pair<std::string, double>> stages; ///< seconds per stage

@@ -265,15 +265,45 @@ std::optional<TriangleMesh> buildNet(const MaskJob& j, BuiltObject& b, nlohmann:
 /// voxels between sheets closer than a voxel (one-voxel folds); the generalised
 /// winding number is exact for the closed net but costs more, so only then.
 void checkSigns(const MaskJob& j, const std::optional<TriangleMesh>& mesh, BuiltObject& b, nlohmann::json& info) {
-    auto agreementOf = [&] { return b.grid->tree().empty() ? 0.0 : signAgreement(*b.grid, j.mask, j.frame, j.threaded); };
-    double agreement = timed(b, "sign_check", agreementOf);
-    if (mesh && agreement < kMinSignAgreement) {
+    auto agreementOf = [&] { return b.grid->tree().empty() ? SignAgreement{0.0, 0.0, 0, 0} : signAgreement(*b.grid, j.mask, j.frame, j.threaded); };
+    SignAgreement agreement = timed(b, "sign_check", agreementOf);
+    if (mesh && agreement.all < kMinSignAgreement) {
         b.grid = timed(b, "distance_winding", [&] { return meshToNarrowBand(*mesh, bandOptions(b, SignMethod::Winding, j.threaded)).grid; });
-        info["sign_agreement_flood"] = agreement;
+        info["sign_agreement_flood"] = agreement.all;
         agreement = timed(b, "sign_check_winding", agreementOf);
     }
     info["sign_method"] = mesh ? (info.contains("sign_agreement_flood") ? "winding" : "flood") : "none";
-    info["sign_agreement"] = agreement;
+    info["sign_agreement"] = agreement.all;
+    info["sign_agreement_boundary"] = agreement.boundary;
+    info["boundary_voxels"] = agreement.boundaryVoxels;
+    info["boundary_voxels_wrong"] = agreement.boundaryWrong;
+}
+
+/// With a reference shape: how far the net (nodes and triangle centroids) and the
+/// grid's zero crossings lie from its exact surface, in voxels of the grid; the
+/// stored values' error against its exact distance is the "error" block, measured
+/// on what the output stores.
+void measureAgainstReference(const MaskJob& j, const std::optional<TriangleMesh>& mesh, BuiltObject& b, nlohmann::json& info) {
+    const AnalyticSdf sdf(*j.src.reference);
+    b.reference.emplace(sdf);
+    const ExactDistance exact = [sdf](const Vec3d& p) { return sdf.distance(p); };
+    const double vs = b.voxelSize;
+    auto block = [&](const SurfaceError& e) {
+        return nlohmann::json{{"mean_abs_voxels", e.meanAbs / vs}, {"max_abs_voxels", e.maxAbs / vs}, {"samples", e.samples}};
+    };
+    timed(b, "reference_error", [&] {
+        info["reference"] = sdf.describe();
+        if (mesh) info["net_error"] = block(meshError(*mesh, exact));
+        info["crossing_error"] = block(surfaceError(*b.grid, exact));
+        return 0;
+    });
+    const Encoding storage = b.encoding == Encoding::Half ? Encoding::Half : Encoding::Float;
+    b.measureStored = [exact, storage](const openvdb::FloatGrid& g) {
+        const ErrorStats e = measureGridError(g, storage, exact);
+        return nlohmann::json{{"max_abs_voxels", e.maxAbsVoxels}, {"mean_abs_voxels", e.meanAbsVoxels}, {"samples", e.samples},
+                              {"reference", "the exact distance of the mask's reference shape"}};
+    };
+    b.extra["error"] = b.measureStored(*b.grid);
 }
 
 /// One selection's grid: the cropped mask, the voxel size, the method, the sign check.
@@ -316,6 +346,7 @@ BuiltObject buildSelection(const SceneObject& o, const MaskSource& src, const Ma
     if (src.method == "edt") buildEdt(job, b, info);
     else mesh = buildNet(job, b, info);
     checkSigns(job, mesh, b, info);
+    if (src.reference) measureAgainstReference(job, mesh, b, info);
     b.grid->setName(b.name);
     b.extra["mask"] = info;
     return b;

@@ -112,7 +112,8 @@ nlohmann::json encodeGrid(BuiltObject& b, OutputGrids& out, nlohmann::json& repo
         if (!report.contains(it.key())) report[it.key()] = it.value();
     }
     if (out.kind == GridFileKind::Vdb) {
-        stampMetadata(*b.grid, b.sourceDescription, b.halfWidth, maxErr);
+        const AnalyticSdf* ref = b.exact ? &*b.exact : b.reference ? &*b.reference : nullptr;
+        stampMetadata(*b.grid, b.sourceDescription, b.halfWidth, maxErr, ref ? shapeJson(ref->params()) : std::string());
         out.vdb.push_back(b.grid);
     }
     if (!quiet) {

@@ -11,6 +11,7 @@
 #include "vdbio/exr_io.h"
 #include "vdbio/nvdb_file.h"
 #include "vdbio/png_io.h"
+#include "vdbio/scene_file.h"
 #include "vdbio/vdb_direct.h"
 
 #include <tbb/global_control.h>
@@ -113,10 +114,12 @@ std::vector<RenderObject> loadGridFile(const RenderArgs& a, const SceneObject& p
             throw UserError(a.input.string() + ": grid \"" + g.name + "\" has non-uniform voxels; dmap renders uniform voxels only");
         return true;
     };
-    auto add = [&](NanoHandle h, const std::string& name, std::shared_ptr<LazyLeaves> lazy = nullptr) {
+    auto add = [&](NanoHandle h, const std::string& name, std::shared_ptr<LazyLeaves> lazy = nullptr, const std::string& reference = {}) {
         SceneObject so = proto;
         so.name = name;
         out.push_back(prepareObject(std::move(h), so, std::move(lazy)));
+        if (!reference.empty()) // render errors against the analytic shape the file names
+            out.back().exact.emplace(parseShapeJson(reference, a.input.string() + ": grid \"" + name + "\" metadata dmap:reference"));
     };
     if (gridFileKind(a.input) == GridFileKind::Vdb) {
         // Float .vdb (the default): decoded straight into NanoVDB by the direct
@@ -130,7 +133,7 @@ std::vector<RenderObject> loadGridFile(const RenderArgs& a, const SceneObject& p
         if (!grids) grids = readVdbWithOpenVdb(a.input, vdbEncoding, take, convertSeconds);
         for (auto& g : *grids) {
             note(g.name, g.valueType, g.gridClass);
-            if (g.nano && take(g)) add(std::move(*g.nano), g.name, g.lazy); // (take() holds for what OpenVDB's path converted)
+            if (g.nano && take(g)) add(std::move(*g.nano), g.name, g.lazy, g.reference); // (take() holds for what OpenVDB's path converted)
         }
     } else {
         for (auto& h : readNvdb(a.input)) {

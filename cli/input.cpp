@@ -59,7 +59,9 @@ Scene sceneForInput(const std::filesystem::path& input, const InputFlags& f) {
     SceneObject o;
     o.name = "surface";
     if (kind == InputKind::Grid) {
-        o.source = VdbSource{input, ""};
+        VdbSource v;
+        v.path = input;
+        o.source = v;
     } else if (kind == InputKind::Mesh) {
         const std::vector<std::string> valid{"auto", "flood", "winding", "unsigned"};
         if (std::find(valid.begin(), valid.end(), f.sign) == valid.end())

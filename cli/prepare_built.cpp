@@ -10,7 +10,7 @@ RenderObject prepareObject(const BuiltObject& built, const SceneObject& spec) {
     const Encoding e = built.encoding == Encoding::Half ? Encoding::Float : built.encoding;
     RenderObject r = prepareObject(toNano(*built.grid, e, NanoUse::Render), spec);
     r.name = built.name;
-    r.exact = built.exact;
+    r.exact = built.exact ? built.exact : built.reference;
     return r;
 }
 

@@ -2,6 +2,9 @@
 // exits 1, names the problem and writes nothing.
 #include "cli_util.h"
 
+#include "core/grid/encoding.h"
+#include "vdbio/vdb_file.h"
+
 #include <doctest/doctest.h>
 
 using namespace dmap::test;
@@ -151,13 +154,22 @@ TEST_CASE("command-line overrides and re-encoding an existing grid") {
     const auto g = readJson(t / "r.json")["grids"][0];
     CHECK(g["voxel_size"].get<double>() == doctest::Approx(24.0 / 64.0)); // diameter 24 over 64 voxels
     CHECK(g["half_width"].get<double>() == 2.5);
-    // A .vdb input is re-encoded: its grid, as fp8 in a .nvdb; no exact source, so error is null.
+    // A .vdb input is re-encoded: its grid, as fp8 in a .nvdb, measured against the sphere
+    // its dmap:reference names; without that metadata there is no reference: error null.
     const auto r = runDmap("convert " + (t / "r.vdb") + " -o " + (t / "r.nvdb") + " --encoding fp8 --report " + (t / "n.json"));
     REQUIRE(r.status == 0);
     const auto n = readJson(t / "n.json")["grids"][0];
     CHECK(n["encoding"] == "fp8");
     CHECK(n["active_voxels"] == g["active_voxels"]);
-    CHECK(n["error"].is_null());
+    REQUIRE(n["error"].is_object());
+    CHECK(n["error"]["max_abs_voxels"].get<double>() <= dmap::errorBoundVoxels(dmap::Encoding::Fp8, 2.5, 24.0 / 64.0));
+    CHECK(n["error"]["max_abs_voxels"].get<double>() > 1e-4);                // really the fp8 values
+    dmap::initVdb();
+    auto grid = dmap::readVdb(t / "r.vdb")[0];
+    grid->removeMeta("dmap:reference");
+    dmap::writeVdb(t / "plain.vdb", {grid});
+    REQUIRE(runDmap("convert " + (t / "plain.vdb") + " -o " + (t / "p.nvdb") + " --encoding fp8 --report " + (t / "p.json")).status == 0);
+    CHECK(readJson(t / "p.json")["grids"][0]["error"].is_null());
     CHECK(runDmap("convert " + (t / "r.vdb") + " -o " + (t / "r.vdb")).status == 1); // would overwrite its input
 }
 

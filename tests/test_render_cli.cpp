@@ -79,7 +79,7 @@ TEST_CASE("dmap render --float, --samples, orthographic flags and a .vdb input")
     std::ifstream rf(tmp / "r.json");
     const auto rep = nlohmann::json::parse(rf);
     CHECK(rep["rays"] == 800);
-    CHECK(rep["objects"][0]["normal_error_deg"].is_null()); // a grid file: no exact surface
+    CHECK(rep["objects"][0]["normal_error_deg"].is_object()); // the file's dmap:reference names the sphere
     // Its leaves decode as rays reach them: the side facing the camera only.
     const auto& leaves = rep["objects"][0]["leaves"];
     REQUIRE(leaves.is_object());

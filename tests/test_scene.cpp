@@ -81,6 +81,29 @@ TEST_CASE("line numbers stay right deep into a long file; nesting is bounded") {
     const std::string deep = errorOf(std::string(200000, '[') + std::string(200000, ']'));
     CHECK(deep.find("nested deeper than 32 levels") != std::string::npos);
     CHECK(deep.find("line 1") != std::string::npos);
+    // A reference is an analytic source; another kind is refused.
+    CHECK(errorOf(R"({"objects": [{"source": {"mask": {"path": "m.nii", "reference": {"mesh": {"path": "a.obj"}}}}}]})")
+              .find("a reference is an analytic shape") != std::string::npos);
+}
+
+TEST_CASE("a reference shape and its JSON round trip exactly") {
+    const Scene s = parseSceneText(R"({"objects": [
+      {"name": "m", "source": {"mask": {"path": "m.nii", "reference": {"torus": {"center": [0.1, 0.2, 0.3], "major_radius": 5, "minor_radius": 1.25, "axis": [0, 0, 1]}}}}},
+      {"name": "v", "source": {"vdb": {"path": "x.vdb", "reference": {"box": {"size": [1, 2, 3], "rotation_deg": [10, 20, 30]}}}}}]})",
+                                   "/base", "s.json");
+    const auto& ref = std::get<MaskSource>(s.objects[0].source).reference;
+    REQUIRE(ref);
+    const Torus& t = std::get<Torus>(*ref);
+    CHECK(t.center == Vec3d(0.1, 0.2, 0.3));
+    CHECK(t.minorRadius == 1.25);
+    REQUIRE(std::get<VdbSource>(s.objects[1].source).reference);
+    for (const ShapeParams& shape : {*ref, *std::get<VdbSource>(s.objects[1].source).reference}) {
+        const ShapeParams back = parseShapeJson(shapeJson(shape), "meta");
+        const AnalyticSdf a(shape), b(back);
+        for (const Vec3d& p : {Vec3d(0.3, -0.7, 1.1), Vec3d(4.9, 0.1, 0.2)}) CHECK(a.distance(p) == b.distance(p)); // bit for bit
+        CHECK(shapeJson(back) == shapeJson(shape));
+    }
+    CHECK_THROWS_WITH_AS(parseShapeJson(R"({"vdb": {"path": "x.vdb"}})", "meta"), doctest::Contains("analytic shape"), UserError);
 }
 
 TEST_CASE("errors name the key, its JSON pointer and line, and the valid range") {

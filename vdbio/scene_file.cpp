@@ -261,8 +261,14 @@ ObjectSource parseSource(const Node& n, const std::filesystem::path& base) {
         if (s.has("engine")) m.engine = s.child("engine").string({"dmap", "openvdb"});
         return m;
     }
+    // An analytic shape the file's surface approximates: errors are measured against it.
+    auto reference = [&](const Node& r) -> ShapeParams {
+        auto shape = analyticShape(parseSource(r, base));
+        if (!shape) r.fail("a reference is an analytic shape: one of sphere, torus, box, tetrahedron");
+        return *shape;
+    };
     if (kind == "mask") {
-        s.requireObject({"path", "label", "labels", "threshold", "method", "iterations"});
+        s.requireObject({"path", "label", "labels", "threshold", "method", "iterations", "reference"});
         MaskSource m;
         if (!s.has("path")) s.fail("mask needs \"path\" (relative to the scene file)");
         m.path = path(s.child("path"));
@@ -282,13 +288,15 @@ ObjectSource parseSource(const Node& n, const std::filesystem::path& base) {
         if (s.has("threshold")) m.threshold = s.child("threshold").number(-1e300, 1e300);
         if (s.has("method")) m.method = s.child("method").string({"cesn", "cesn-paper", "naive", "gaussian", "edt"});
         if (s.has("iterations")) m.iterations = s.child("iterations").integer(0, 1000000);
+        if (s.has("reference")) m.reference = reference(s.child("reference"));
         return m;
     }
-    s.requireObject({"path", "grid"});
+    s.requireObject({"path", "grid", "reference"});
     VdbSource v;
     if (!s.has("path")) s.fail("vdb needs \"path\" (relative to the scene file)");
     v.path = path(s.child("path"));
     if (s.has("grid")) v.grid = s.child("grid").string();
+    if (s.has("reference")) v.reference = reference(s.child("reference"));
     return v;
 }
 
@@ -519,6 +527,28 @@ Scene parseSceneText(const std::string& text, const std::filesystem::path& base,
         }
     }
     return scene;
+}
+
+std::string shapeJson(const ShapeParams& shape) {
+    auto v = [](const Vec3d& x) { return json::array({x[0], x[1], x[2]}); };
+    json j;
+    if (auto* p = std::get_if<Sphere>(&shape)) j["sphere"] = {{"center", v(p->center)}, {"radius", p->radius}};
+    else if (auto* t = std::get_if<Torus>(&shape))
+        j["torus"] = {{"center", v(t->center)}, {"major_radius", t->majorRadius}, {"minor_radius", t->minorRadius}, {"axis", v(t->axis)}};
+    else if (auto* b = std::get_if<Box>(&shape))
+        j["box"] = {{"center", v(b->center)}, {"size", v(b->size)}, {"rotation_deg", v(b->rotationDeg)}};
+    else if (auto* h = std::get_if<Tetrahedron>(&shape))
+        j["tetrahedron"] = {{"center", v(h->center)}, {"edge", h->edge}, {"rotation_deg", v(h->rotationDeg)}};
+    return j.dump(); // doubles printed round-trip exact
+}
+
+ShapeParams parseShapeJson(const std::string& text, const std::string& displayName) {
+    LineMap lines;
+    const json doc = parseWithLines(text, displayName, lines);
+    const Node root(doc, "", displayName, lines);
+    auto shape = analyticShape(parseSource(root, {}));
+    if (!shape) root.fail("expected an analytic shape: one of sphere, torus, box, tetrahedron");
+    return *shape;
 }
 
 Scene parseSceneFile(const std::filesystem::path& file) {

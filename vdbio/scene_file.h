@@ -19,4 +19,10 @@ Scene parseSceneFile(const std::filesystem::path& file);
 Scene parseSceneText(const std::string& text, const std::filesystem::path& baseDir,
                      const std::string& displayName);
 
+/// An analytic shape as the JSON of a scene source ({"sphere": {...}}), the text
+/// dmap stores in a grid's "dmap:reference" metadata; printed doubles read back exactly.
+std::string shapeJson(const ShapeParams& shape);
+/// The inverse of shapeJson; UserError naming displayName for anything else.
+ShapeParams parseShapeJson(const std::string& text, const std::string& displayName);
+
 } // namespace dmap

@@ -282,8 +282,8 @@ void decodeValues(const ValueRecord& r, float* dst, uint32_t count, const uint8_
 }
 
 /// Skips a MetaMap (count, then name, type name, size-prefixed value), keeping
-/// the "name" and "class" strings.
-void readMeta(Cursor& c, std::string* name, std::string* cls) {
+/// the "name", "class" and "dmap:reference" strings.
+void readMeta(Cursor& c, std::string* name, std::string* cls, std::string* reference = nullptr) {
     const uint32_t n = c.get<uint32_t>();
     for (uint32_t i = 0; i < n; ++i) {
         const std::string key = c.str();
@@ -293,6 +293,7 @@ void readMeta(Cursor& c, std::string* name, std::string* cls) {
         if (type == "string") {
             if (name && key == "name") *name = std::string(reinterpret_cast<const char*>(p), bytes);
             if (cls && key == "class") *cls = std::string(reinterpret_cast<const char*>(p), bytes);
+            if (reference && key == "dmap:reference") *reference = std::string(reinterpret_cast<const char*>(p), bytes);
         }
     }
 }
@@ -894,7 +895,7 @@ std::vector<DirectGrid> parse(const std::shared_ptr<const MappedFile>& file, con
         const uint32_t compression = c.get<uint32_t>();
         if (compression & ~(kZip | kActiveMask | kBlosc)) throw Unsupported{};
         std::string cls;
-        readMeta(c, &dg.name, &cls);
+        readMeta(c, &dg.name, &cls, &dg.reference);
         if (dg.name.size() >= size_t(nanovdb::GridData::MaxNameSize)) throw Unsupported{}; // long names: blind data
         dg.gridClass = vdbformat::gridClassName(cls);
         if (type != kFloatTree) {

@@ -57,6 +57,7 @@ struct DirectGrid {
     std::string name;      ///< grid name (the "name" metadata, as GridBase::getName())
     std::string valueType; ///< as GridBase::valueType(), e.g. "float", "vec3s"
     std::string gridClass; ///< as GridBase::gridClassToString(), e.g. "level set"
+    std::string reference; ///< the "dmap:reference" metadata (an analytic shape's JSON), or ""
     bool uniformVoxels = true;       ///< the map has a uniform scale (float grids)
     std::optional<NanoHandle> nano;  ///< NanoVDB float grid; only for FloatGrids
     /// With lazyLeaves: nano's leaves, unwritten until decoded (keeps the file

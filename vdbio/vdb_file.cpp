@@ -16,11 +16,18 @@ void initVdb() {
     std::call_once(once, [] { openvdb::initialize(); });
 }
 
-void stampMetadata(openvdb::GridBase& g, const std::string& source, double hw, double maxErr) {
+void stampMetadata(openvdb::GridBase& g, const std::string& source, double hw, double maxErr, const std::string& reference) {
     g.insertMeta("dmap:version", openvdb::StringMetadata(DMAP_VERSION));
     g.insertMeta("dmap:source", openvdb::StringMetadata(source));
     g.insertMeta("dmap:half_width", openvdb::DoubleMetadata(hw));
     if (maxErr >= 0) g.insertMeta("dmap:max_error", openvdb::DoubleMetadata(maxErr));
+    if (!reference.empty()) g.insertMeta(kReferenceMeta, openvdb::StringMetadata(reference));
+    else g.removeMeta(kReferenceMeta);
+}
+
+std::string referenceMetadata(const openvdb::GridBase& g) {
+    const auto m = g.getMetadata<openvdb::StringMetadata>(kReferenceMeta);
+    return m ? m->value() : std::string();
 }
 
 void writeVdb(const std::filesystem::path& path, const openvdb::GridPtrVec& grids) {

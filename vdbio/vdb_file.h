@@ -27,8 +27,15 @@ void writeVdb(const std::filesystem::path& path, const openvdb::GridPtrVec& grid
 /// Reads every grid (UserError if the file is missing, truncated or not a VDB file).
 openvdb::GridPtrVec readVdb(const std::filesystem::path& path);
 
-/// Adds dmap's metadata to a grid about to be written.
+/// Metadata key of the analytic shape a grid approximates (scene-source JSON).
+constexpr const char* kReferenceMeta = "dmap:reference";
+
+/// Adds dmap's metadata to a grid about to be written; `referenceJson` (if not
+/// empty) is the analytic shape the grid approximates, as shapeJson() prints it.
 void stampMetadata(openvdb::GridBase& grid, const std::string& source, double halfWidthVoxels,
-                   double maxErrorVoxels /* < 0: unknown */);
+                   double maxErrorVoxels /* < 0: unknown */, const std::string& referenceJson = {});
+
+/// The grid's dmap:reference metadata, or "" if it has none.
+std::string referenceMetadata(const openvdb::GridBase& grid);
 
 } // namespace dmap

@@ -299,7 +299,7 @@ SurfaceError meshError(const TriangleMesh& mesh, const ExactDistance& exact) {
     return {s.meanAbsVoxels, s.maxAbsVoxels, s.samples};
 }
 
-double signAgreement(const openvdb::FloatGrid& grid, const BinaryMask& m, const MaskFrame& frame, bool threaded) {
+SignAgreement signAgreement(const openvdb::FloatGrid& grid, const BinaryMask& m, const MaskFrame& frame, bool threaded) {
     const int nz = m.dims[2] + 2, W = m.dims[0] + 4; // rows padded to i = -2 .. dims0 + 1
     // Grid index position of voxel (i, j, k): affine in (i, j, k) when the grid's map is
     // linear (always, for dmap's uniform voxels), else per voxel through the transform.
@@ -307,12 +307,20 @@ double signAgreement(const openvdb::FloatGrid& grid, const BinaryMask& m, const 
     auto toIndex = [&](double i, double j, double k) { return xf.worldToIndex(openvdb::Vec3d(frame.toWorld(m.position(i, j, k)))); };
     const bool affine = xf.isLinear();
     const openvdb::Vec3d p0 = toIndex(0, 0, 0), di = toIndex(1, 0, 0) - p0, dj = toIndex(0, 1, 0) - p0, dk = toIndex(0, 0, 1) - p0;
-    std::vector<uint64_t> bad(size_t(nz), 0), total(size_t(nz), 0);
+    std::vector<uint64_t> bad(size_t(nz), 0), total(size_t(nz), 0), edgeBad(size_t(nz), 0), edgeTotal(size_t(nz), 0);
+    auto set = [&](int i, int j, int k) {
+        return i >= 0 && j >= 0 && k >= 0 && i < m.dims[0] && j < m.dims[1] && k < m.dims[2] && m.inside[m.index(i, j, k)];
+    };
+    // A centre (inside the dims or one beyond) with a 6-neighbour of the other class.
+    auto boundary = [&](int i, int j, int k, bool in) {
+        return set(i - 1, j, k) != in || set(i + 1, j, k) != in || set(i, j - 1, k) != in || set(i, j + 1, k) != in ||
+               set(i, j, k - 1) != in || set(i, j, k + 1) != in;
+    };
     forRange(size_t(nz), threaded, [&](size_t s) {
         const int k = int(s) - 1;
         auto acc = grid.getConstAccessor();
         std::vector<uint8_t> rowAny(static_cast<size_t>(W)), rowAll(static_cast<size_t>(W));
-        uint64_t b = 0, t = 0;
+        uint64_t b = 0, t = 0, eb = 0, et = 0;
         for (int j = -1; j <= m.dims[1]; ++j) {
             // A centre whose 3x3x3 neighbourhood mixes inside and outside is a corner of a
             // surface cube and may lie close to the surface: sample it trilinearly. Any other
@@ -351,18 +359,30 @@ double signAgreement(const openvdb::FloatGrid& grid, const BinaryMask& m, const 
                                                     int(std::floor(x[2] + 0.5))));
                 }
                 ++t;
-                if (in ? !(v < 0) : !(v > 0)) ++b;
+                const bool wrong = in ? !(v < 0) : !(v > 0);
+                b += wrong;
+                if (near && boundary(i, j, k, in)) { // boundary centres are near ones
+                    ++et;
+                    eb += wrong;
+                }
             }
         }
         bad[s] = b;
         total[s] = t;
+        edgeBad[s] = eb;
+        edgeTotal[s] = et;
     });
     uint64_t B = 0, T = 0;
+    SignAgreement r;
     for (size_t s = 0; s < bad.size(); ++s) {
         B += bad[s];
         T += total[s];
+        r.boundaryWrong += edgeBad[s];
+        r.boundaryVoxels += edgeTotal[s];
     }
-    return T ? 1.0 - double(B) / double(T) : 1.0;
+    r.all = T ? 1.0 - double(B) / double(T) : 1.0;
+    r.boundary = r.boundaryVoxels ? 1.0 - double(r.boundaryWrong) / double(r.boundaryVoxels) : 1.0;
+    return r;
 }
 
 } // namespace dmap

@@ -62,9 +62,16 @@ SurfaceError surfaceError(const openvdb::FloatGrid& grid, const ExactDistance& e
 /// Exact distance at the vertices and triangle centroids of a mesh (world units).
 SurfaceError meshError(const TriangleMesh& mesh, const ExactDistance& exact);
 
-/// Fraction of mask voxel centres (in the lattice box grown by one voxel) whose sign in
-/// `grid` matches the mask: trilinear value < 0 inside, > 0 outside.
-double signAgreement(const openvdb::FloatGrid& grid, const BinaryMask& mask, const MaskFrame& frame,
-                     bool threaded = true);
+/// How faithfully a grid's sign reproduces a mask at the mask's voxel centres.
+struct SignAgreement {
+    double all = 1.0;      ///< fraction of centres in the lattice box grown by one voxel
+    double boundary = 1.0; ///< fraction of boundary centres: set voxels with an unset
+                           ///< 6-neighbour (beyond the dims counts as unset) and unset ones with a set 6-neighbour
+    uint64_t boundaryVoxels = 0, boundaryWrong = 0;
+};
+
+/// Sign agreement of `grid` with the mask: trilinear value < 0 inside, > 0 outside.
+SignAgreement signAgreement(const openvdb::FloatGrid& grid, const BinaryMask& mask, const MaskFrame& frame,
+                            bool threaded = true);
 
 } // namespace dmap

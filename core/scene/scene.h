@@ -32,11 +32,17 @@ struct MaskSource {
     std::array<int, 3> rawDims{0, 0, 0};
     Vec3d rawSpacing{1.0};
     std::string rawType = "u8";       ///< u8 | u16 | f32
+    /// The analytic shape the mask was voxelised from, if known: the report then
+    /// measures the net and the grid against its exact surface, render its normals.
+    std::optional<ShapeParams> reference;
 };
 
 struct VdbSource {
     std::filesystem::path path;
     std::string grid; ///< empty: the first level-set grid
+    /// The analytic shape the grid approximates (else the file's dmap:reference
+    /// metadata, if any): render errors are measured against it.
+    std::optional<ShapeParams> reference;
 };
 
 using ObjectSource = std::variant<Sphere, Torus, Box, Tetrahedron, MeshSource, MaskSource, VdbSource>;
