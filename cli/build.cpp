@@ -72,6 +72,8 @@ BuiltObject buildFromVdb(const SceneObject& o, const VdbSource& src, const Build
                         (src.grid.empty() ? std::string("float level-set grid") : "float grid named \"" + src.grid + "\"") +
                         "; grids in the file: " + (names.empty() ? "none" : names));
     }
+    if (const std::string bad = describeNonFinite(*found); !bad.empty())
+        throw UserError(nonFiniteMessage(src.path.string(), found->getName(), bad));
     if (!found->hasUniformVoxels())
         throw UserError(src.path.string() + ": grid \"" + found->getName() + "\" has non-uniform voxels; dmap needs uniform voxels");
     b.grid = found;

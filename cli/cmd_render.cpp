@@ -143,6 +143,8 @@ std::vector<RenderObject> loadGridFile(const RenderArgs& a, const SceneObject& p
             const bool floaty = m->gridType() == nanovdb::GridType::Float || m->gridType() == nanovdb::GridType::Fp16 ||
                                 m->gridType() == nanovdb::GridType::Fp8;
             if (!floaty || !wanted(name, m->gridClass() == nanovdb::GridClass::LevelSet)) continue;
+            if (const std::string bad = describeNonFinite(h); !bad.empty())
+                throw UserError(nonFiniteMessage(a.input.string(), name, bad));
             add(std::move(h), name);
         }
     }

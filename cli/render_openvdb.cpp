@@ -40,7 +40,10 @@ std::vector<DirectGrid> readVdbWithOpenVdb(const std::filesystem::path& path, En
         d.valueType = g->valueType();
         d.gridClass = openvdb::GridBase::gridClassToString(g->getGridClass());
         d.uniformVoxels = g->hasUniformVoxels();
+        d.reference = referenceMetadata(*g);
         if (auto fg = openvdb::gridPtrCast<openvdb::FloatGrid>(g); fg && take(d)) {
+            if (const std::string bad = describeNonFinite(*fg); !bad.empty())
+                throw UserError(nonFiniteMessage(path.string(), d.name, bad));
             const auto tc = std::chrono::steady_clock::now();
             d.nano = toNano(*fg, encoding, NanoUse::Render);
             convertSeconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - tc).count();

@@ -31,6 +31,7 @@
 #include <cctype>
 #include <cmath>
 #include <cstring>
+#include <sstream>
 
 namespace dmap {
 namespace {
@@ -595,6 +596,13 @@ struct TreeRefs {
     std::vector<LeafRef> leaves;
 };
 
+/// A NaN or infinite value: the file is not a distance map dmap can trust.
+[[noreturn]] void nonFinite(const Cursor& c, float v, const Coord& ijk) {
+    std::ostringstream s;
+    s << "value " << v << " at voxel (" << ijk.x() << ", " << ijk.y() << ", " << ijk.z() << ")";
+    throw UserError(nonFiniteMessage(c.path().string(), "", s.str()));
+}
+
 /// The topology section (RootNode/InternalNode::readTopology): root tiles, then each
 /// child with its internal nodes and the origins of its leaves.
 void readTopology(Cursor& c, uint32_t compression, bool half, TreeRefs& t) {
@@ -606,6 +614,7 @@ void readTopology(Cursor& c, uint32_t compression, bool half, TreeRefs& t) {
         std::memcpy(v, c.take(12), 12);
         e.key = Coord(v[0], v[1], v[2]);
         e.value = c.get<float>();
+        if (!std::isfinite(e.value)) nonFinite(c, e.value, e.key);
         e.active = c.get<uint8_t>() != 0;
         root.push_back(e);
     }
@@ -702,12 +711,16 @@ void writeLeaves(const Cursor& c, const LeafCodec& codec, std::vector<LeafRef>& 
         for (size_t i = b; i < e; ++i) {
             LeafRef& lf = leaves[i];
             leafBBox(c.base() + lf.record, lf);
+            const float* values = scratch;
             if (signs) {
                 codec.values(lf, scratch);
                 signMasks(scratch, &signs[i * 8]);
             } else {
                 codec.write(lf, n.leafAt(i));
+                values = n.leafAt(i)->data()->mValues;
             }
+            if (const size_t k = firstNonFinite(values, 512); k < 512)
+                nonFinite(c, values[k], lf.origin.offsetBy(int(k >> 6), int(k >> 3 & 7), int(k & 7)));
         }
     };
     constexpr size_t kLeafGrain = 64; // leaves per task: ~140 KB of output each
@@ -722,6 +735,7 @@ void fillInternal(Node* node, const Ref& ref, ChildAt childAt, uint32_t firstChi
     thread_local std::vector<float> tiles;
     tiles.resize(dim3);
     decodeValues(ref.tiles, tiles.data(), dim3, ref.valueMask, codec.compression, codec.half, codec.background, *codec.file);
+    if (const size_t k = firstNonFinite(tiles.data(), dim3); k < dim3) nonFinite(*codec.file, tiles[k], Coord(ref.origin[0], ref.origin[1], ref.origin[2]));
     auto* d = node->data();
     std::memset(static_cast<void*>(d), 0, Node::memUsage());
     d->mBBox[0] = nanovdb::Coord(ref.origin[0], ref.origin[1], ref.origin[2]);
@@ -812,6 +826,7 @@ NanoHandle readFloatGrid(Cursor& c, uint32_t compression, bool half, const std::
     if (c.get<int32_t>() != 1) throw Unsupported{}; // buffer count: always 1 since OpenVDB 3
     TreeRefs t;
     t.background = c.get<float>();
+    if (!std::isfinite(t.background)) nonFinite(c, t.background, Coord(0));
     readTopology(c, compression, half, t);
     scanLeafBuffers(c, compression, half, t.leaves);
     sortRootTable(t.root);

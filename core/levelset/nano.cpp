@@ -6,6 +6,9 @@
 #include <nanovdb/util/NanoToOpenVDB.h>
 #include <nanovdb/util/OpenToNanoVDB.h>
 
+#include <cmath>
+#include <sstream>
+
 namespace dmap {
 
 NanoHandle toNano(const openvdb::FloatGrid& grid, Encoding e, NanoUse use) {
@@ -33,6 +36,18 @@ openvdb::FloatGrid::Ptr fromNano(const NanoHandle& handle) {
     const nanovdb::GridType t = m->gridType();
     if (t != nanovdb::GridType::Float && t != nanovdb::GridType::Fp16 && t != nanovdb::GridType::Fp8) return nullptr;
     return openvdb::gridPtrCast<openvdb::FloatGrid>(nanovdb::nanoToOpenVDB(handle));
+}
+
+std::string describeNonFinite(const openvdb::FloatGrid& grid) {
+    auto text = [](const char* what, float v, const openvdb::Coord& c) {
+        std::ostringstream s;
+        s << what << " " << v << " at voxel (" << c.x() << ", " << c.y() << ", " << c.z() << ")";
+        return s.str();
+    };
+    if (!std::isfinite(grid.background())) return text("background", grid.background(), openvdb::Coord(0));
+    for (auto it = grid.tree().cbeginValueAll(); it; ++it) // tiles and voxels, active or not
+        if (!std::isfinite(*it)) return text(it.isVoxelValue() ? "value" : "tile value", *it, it.getCoord());
+    return {};
 }
 
 } // namespace dmap

@@ -10,6 +10,8 @@
 
 #include <openvdb/openvdb.h>
 
+#include <string>
+
 namespace dmap {
 
 /// What a converted grid is for: a file (full statistics and checksum) or the
@@ -22,5 +24,9 @@ NanoHandle toNano(const openvdb::FloatGrid& grid, Encoding encoding, NanoUse use
 /// The values a NanoVDB float, Fp16 or Fp8 grid stores, decoded into a FloatGrid
 /// of the same topology; null for other grid types.
 openvdb::FloatGrid::Ptr fromNano(const NanoHandle& handle);
+
+/// Text naming the first NaN or infinite value of the grid (background, tiles,
+/// voxels, active or not), e.g. "value nan at voxel (1, 2, 3)", or "" if none.
+std::string describeNonFinite(const openvdb::FloatGrid& grid);
 
 } // namespace dmap
