@@ -72,7 +72,7 @@ TEST_CASE("sweep: voxel size x encoding gives one row each, finer voxels smaller
 TEST_CASE("sweep refuses unknown knobs and malformed --vary, writing nothing") {
     TempDir t;
     writeText(t / "ball.json", R"({"objects": [{"source": {"sphere": {"radius": 1}}}]})");
-    for (const std::string& vary : {"colour=red", "voxel-size", "voxel-size=0.1,,0.2"}) {
+    for (const char* vary : {"colour=red", "voxel-size", "voxel-size=0.1,,0.2"}) {
         const auto r = runDmap("sweep " + t / "ball.json" + " -o " + t / "out --vary " + vary);
         CHECK_MESSAGE(r.status == 1, vary << ": " << r.output);
         CHECK(!std::filesystem::exists(t / "out"));
