@@ -299,6 +299,48 @@ json objectsJson(const RenderResult& rr, const std::vector<RenderObject>& object
     return objs;
 }
 
+/// What this render built and what it left out, and why: every optional piece
+/// of work a scene may or may not ask for, counted.
+json workJson(const FrameResult& f, const std::vector<RenderObject>& objects) {
+    json built = json::object(), skipped = json::object();
+    const AovFlags& aov = f.rs.aov;
+    json aovs = json::array();
+    for (const auto& [on, name] : {std::pair{aov.depth, "depth"}, {aov.normal, "normal"}, {aov.error, "error"}, {aov.irregular, "irregular"}})
+        if (on) aovs.push_back(name);
+    if (aovs.empty()) skipped["aovs"] = "no --aov asked: no AOV buffer allocated or written";
+    else built["aovs"] = aovs;
+    json fields = json::object(), references = json::array();
+    long long decoded = 0, total = 0, lazyObjects = 0;
+    for (const RenderObject& o : objects) {
+        if (o.normalField) {
+            const auto& d = o.normalField->dims();
+            fields[o.name] = {{"estimator", o.normals.kind == NormalsSpec::Kind::Binary ? "binary" : "gaussian" + std::to_string(o.normals.gaussianSize)},
+                              {"voxels", (long long)d[0] * d[1] * d[2]}};
+        }
+        if (o.exact) references.push_back(o.name);
+        if (o.lazyLeaves) {
+            ++lazyObjects;
+            decoded += (long long)o.lazyLeaves->decodedCount();
+            total += (long long)o.lazyLeaves->count();
+        }
+    }
+    if (fields.empty()) skipped["normal_fields"] = "every object uses distance normals: no binary or Gaussian field built";
+    else built["normal_fields"] = fields;
+    if (references.empty()) skipped["error_reference"] = "no object has an analytic reference: normal and hit errors not measured";
+    else built["error_reference"] = references;
+    if (lazyObjects) {
+        built["leaves_decoded"] = decoded;
+        if (decoded < total) skipped["leaves"] = std::to_string(total - decoded) + " of " + std::to_string(total) + " leaves no ray reached stay undecoded";
+    }
+    const RenderWork& w = f.rr.stats.work;
+    if (w.compositingLoop) built["compositing_loop"] = "several objects or a transparent one";
+    else skipped["compositing_loop"] = "one opaque object: its rays take the one-object path";
+    built["start_rasters"] = w.startRasters;
+    if (w.rgbaImage) built["rgba_image"] = "a whole-image RGBA buffer";
+    else skipped["rgba_image"] = "half RGBA only: bands go to the EXR as they finish";
+    return {{"built", built}, {"skipped", skipped}};
+}
+
 json stagesJson(const Stages& stages) {
     json st = json::object();
     for (const auto& [k, v] : stages) st[k] = v;
@@ -348,6 +390,19 @@ PreparedInput prepareInput(const RenderArgs& a, Scene scene) {
         in.objects = buildRenderObjects(a, in.scene, in.warnings, in.stages, in.source);
     }
     for (const RenderObject& o : in.objects) {
+        // The distance normal's 6-point stencil reaches 1 voxel either side of a hit and
+        // interpolates voxels up to 2 from the surface: a narrower band clamps them.
+        const double hw = nanoBackground(o.handle) / o.voxelSize;
+        if (o.normals.kind == NormalsSpec::Kind::Distance && hw < kNormalStencilHalfWidth) {
+            std::ostringstream w;
+            w << o.name << ": the band's half-width of " << hw << " voxels is below the " << kNormalStencilHalfWidth
+              << " the distance normal's stencil reads, so normals degrade (a sphere at half-width 1: 1.9 degrees mean error, "
+                 "at 2: 0.006); convert with --half-width 2 or more";
+            in.warnings.push_back(w.str());
+            if (!a.quiet) warn(w.str());
+        }
+    }
+    for (const RenderObject& o : in.objects) {
         const auto& wb = o.handle.gridMetaData()->worldBBox();
         in.restCenter.push_back(Vec3d(0.5 * (wb.min()[0] + wb.max()[0]), 0.5 * (wb.min()[1] + wb.max()[1]),
                                       0.5 * (wb.min()[2] + wb.max()[2])));
@@ -394,6 +449,7 @@ json renderReport(const RenderArgs& a, const FrameResult& f, const PreparedInput
     report["rays_per_second"] = rr.stats.seconds > 0 ? double(rr.stats.rays) / rr.stats.seconds : 0.0;
     report["camera"] = cameraText(f.camera);
     report["objects"] = objectsJson(rr, in.objects);
+    report["work"] = workJson(f, in.objects);
     Stages stages = in.stages;
     stages.insert(stages.end(), f.stages.begin(), f.stages.end());
     report["stages"] = stagesJson(stages);
@@ -414,6 +470,7 @@ json frameReport(const RenderArgs& a, const FrameResult& f, const PreparedInput&
     j["rays_per_second"] = rr.stats.seconds > 0 ? double(rr.stats.rays) / rr.stats.seconds : 0.0;
     j["camera"] = cameraText(f.camera);
     j["objects"] = objectsJson(rr, in.objects);
+    j["work"] = workJson(f, in.objects);
     return j;
 }
 

@@ -889,6 +889,9 @@ RenderResult render(const std::vector<RenderObject>& objects, const Camera& came
         renderTiles(0, nTiles);
 
     res.stats = mergeStats(objects, tileAcc, (long long)W * H * s.samples);
+    res.stats.work.compositingLoop = !frame.oneOpaque;
+    for (const float* p : starts.ptr) res.stats.work.startRasters += p != nullptr;
+    res.stats.work.rgbaImage = !bands;
     res.stats.seconds = std::chrono::duration<double>(Clock::now() - t0).count();
     return res;
 }

@@ -48,6 +48,9 @@ constexpr double kIrregularGradientTolerance = 0.1;
 /// central differences also drop below 0.9) no one-sided choice comes that close
 /// and the central difference is the better estimate.
 constexpr double kFallbackAcceptTolerance = 0.02;
+/// Half-width (voxels) the distance normal needs: its 6-point stencil reaches 1 voxel
+/// either side of a hit and interpolates voxels up to 2 voxels from the surface.
+constexpr double kNormalStencilHalfWidth = 2.0;
 /// The trilinear zero crossing is refined until the bracket is this small (voxels).
 constexpr double kRootToleranceVoxels = 1e-6;
 
@@ -168,10 +171,18 @@ struct ObjectStats {
     double hitErrorMeanVoxels = 0.0, hitErrorMaxVoxels = 0.0; ///< analytic only
 };
 
+/// What one render() built and ran, for the report's built/skipped lists.
+struct RenderWork {
+    bool compositingLoop = false; ///< the general front-to-back loop (else the one-opaque-object path)
+    int startRasters = 0;         ///< objects given a start-depth raster
+    bool rgbaImage = false;       ///< a whole-image RGBA buffer (else bands handed over as they finish)
+};
+
 struct RenderStats {
     double seconds = 0.0;                  ///< tracing and shading only
     long long rays = 0;                    ///< primary rays
     std::vector<ObjectStats> objects;
+    RenderWork work;
 };
 
 struct RenderResult {
