@@ -2,6 +2,13 @@
 # AOVs. NanoVDB grids only: it does not link libopenvdb and includes nothing from
 # vdbio/ (finished bands of the image leave through RenderSettings::halfBands).
 dmap_component(dmap_render render DEPENDS dmap_scene dmap_grid dmap_analytic dmap_base)
+# A measuring build only (tests/bench/bench_unused_paths.sh): the renderer without
+# the code for AOVs, binary/Gaussian normals and the compositing loop, to show that
+# a scene using none of them pays nothing for it.
+option(DMAP_RENDER_PLAIN_ONLY "Renderer without AOV, normal-field and compositing code (benchmark builds)" OFF)
+if(DMAP_RENDER_PLAIN_ONLY)
+  target_compile_definitions(dmap_render PRIVATE DMAP_RENDER_PLAIN_ONLY)
+endif()
 
 # Every object of the OpenVDB-free libraries linked into a program without
 # libopenvdb: one of them that uses libopenvdb fails this link.

@@ -229,11 +229,16 @@ Vec3d estimateGradient(const Stencil& st, const RenderObject& obj, const Vec3d& 
     const double dev = std::abs(g.length() - 1.0);
     irregular = dev > kIrregularGradientTolerance;
     trace([&](std::ostream& os) { os << "  gradient " << g << " |g|=" << g.length() << (irregular ? " IRREGULAR" : "") << "\n"; });
+#ifndef DMAP_RENDER_PLAIN_ONLY
     if (obj.normals.kind != NormalsSpec::Kind::Distance && obj.normalField) {
         const Vec3d n = obj.normalField->outward(p);
         if (n.length() > 0.0) return n;
         return g; // the mask is flat over the stencil: keep the distance normal
     }
+#else
+    (void)obj;
+    (void)p;
+#endif
     if (irregular && fallback) {
         // One-sided differences, per axis forward or backward: of the 8 choices keep
         // the one whose magnitude is closest to 1 (a true distance has |grad| = 1 on
@@ -629,7 +634,7 @@ struct Frame {
 };
 
 /// The samples of pixel (x, y), summed into sum; the first's record in first.
-void samplePixel(const Frame& f, const Tracers& tracers, std::vector<ObjRay>& st, std::vector<ObjAcc>& acc, int x, int y,
+[[maybe_unused]] void samplePixel(const Frame& f, const Tracers& tracers, std::vector<ObjRay>& st, std::vector<ObjAcc>& acc, int x, int y,
                  double sum[4], SampleInfo& first) {
     const RenderSettings& s = f.ctx.settings;
     const Camera& camera = f.ctx.camera;
@@ -664,11 +669,15 @@ void writePixel(const Frame& f, int x, int y, int x0, const double sum[4], const
     } else {
         for (int i = 0; i < 4; ++i) img.rgba[4 * p + i] = float(sum[i] * invSamples);
     }
+#ifndef DMAP_RENDER_PLAIN_ONLY
     if (s.aov.depth) img.depth[p] = first.hit ? float(first.depth) : 0.0f;
     if (s.aov.normal)
         for (int i = 0; i < 3; ++i) img.normal[3 * p + i] = float(first.normal[i]);
     if (s.aov.error) img.error[p] = float(first.errorDeg);
     if (s.aov.irregular) img.irregular[p] = first.irregular ? 1.0f : 0.0f;
+#else
+    (void)first;
+#endif
 }
 
 /// Every pixel of one tile; its statistics in acc. One opaque object with one
@@ -700,12 +709,18 @@ void renderTile(const Frame& f, const Tracers& tracers, std::vector<ObjRay>& st,
                 traceOpaqueN(f.ctx, *tracers[0], &acc, n, rays, groupInfo, f.starts.get() ? f.starts.get()[0] : nullptr,
                              pixels, groupC);
             }
+#ifndef DMAP_RENDER_PLAIN_ONLY
             if (grouped) { // the group's result for this pixel (sum = 0 + c, as samplePixel's)
                 for (int j = 0; j < 4; ++j) sum[j] += groupC[gi][j];
                 first = groupInfo[gi];
             } else {
                 samplePixel(f, tracers, st, acc, x, y, sum, first);
             }
+#else
+            for (int j = 0; j < 4; ++j) sum[j] += groupC[gi][j];
+            first = groupInfo[gi];
+            (void)st;
+#endif
             writePixel(f, x, y, x0, sum, first, rowHalf);
         }
         if (s.halfRgba)
@@ -847,6 +862,15 @@ RenderResult render(const std::vector<RenderObject>& objects, const Camera& came
     const int W = camera.width, H = camera.height;
     if (W < 1 || H < 1) throw UserError("image size must be at least 1x1");
     if (s.samples < 1) throw UserError("samples must be >= 1");
+#ifdef DMAP_RENDER_PLAIN_ONLY
+    // The measuring build (docs/performance.md): one opaque object, one sample,
+    // distance normals, no AOVs; anything else is refused, never rendered wrong.
+    const AovFlags& a = s.aov;
+    if (objects.size() != 1 || objects[0].material.opacity < 1.0 || s.samples != 1 || !s.oneObjectPath || a.depth ||
+        a.normal || a.error || a.irregular || objects[0].normals.kind != NormalsSpec::Kind::Distance)
+        throw UserError("this dmap was built with DMAP_RENDER_PLAIN_ONLY: it renders one opaque object, 1 sample, "
+                        "distance normals, no AOVs");
+#endif
     RenderResult res;
     res.image = makeImage(objects, camera, s);
 
