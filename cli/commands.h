@@ -24,7 +24,7 @@ struct InputFlags {
     std::optional<int> label;
     std::string labels;            ///< "A,B,..." or "all"
     std::optional<double> threshold;
-    std::string method = "cesn";
+    std::string method; ///< empty: the mask source's own (cesn for mask files)
     int iterations = -1;
     std::string dims, spacing, type = "u8"; ///< raw only
 };

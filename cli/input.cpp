@@ -52,7 +52,22 @@ InputKind inputKind(const std::filesystem::path& p) {
 
 Scene sceneForInput(const std::filesystem::path& input, const InputFlags& f) {
     const InputKind kind = inputKind(input);
-    if (kind == InputKind::Scene) return parseSceneFile(input);
+    const std::vector<std::string> methods{"cesn", "cesn-paper", "naive", "gaussian", "edt"};
+    if (!f.method.empty() && std::find(methods.begin(), methods.end(), f.method) == methods.end())
+        throw UserError("--method \"" + f.method + "\" is unknown; valid: cesn, cesn-paper, naive, gaussian, edt");
+    if (kind == InputKind::Scene) {
+        Scene scene = parseSceneFile(input);
+        if (f.method.empty()) return scene;
+        // --method wins over the scene's mask sources, as the other overrides do.
+        bool any = false;
+        for (SceneObject& o : scene.objects)
+            if (auto* m = std::get_if<MaskSource>(&o.source)) {
+                m->method = f.method;
+                any = true;
+            }
+        if (!any) throw UserError("--method applies to mask sources; " + input.string() + " has none");
+        return scene;
+    }
     std::error_code ec;
     if (!std::filesystem::is_regular_file(input, ec)) throw UserError(input.string() + ": no such file");
     Scene scene;
@@ -72,10 +87,7 @@ Scene sceneForInput(const std::filesystem::path& input, const InputFlags& f) {
     } else {
         MaskSource m;
         m.path = input;
-        const std::vector<std::string> methods{"cesn", "cesn-paper", "naive", "gaussian", "edt"};
-        if (std::find(methods.begin(), methods.end(), f.method) == methods.end())
-            throw UserError("--method \"" + f.method + "\" is unknown; valid: cesn, cesn-paper, naive, gaussian, edt");
-        m.method = f.method;
+        if (!f.method.empty()) m.method = f.method;
         m.iterations = f.iterations;
         if (f.label) m.labels = {*f.label};
         if (!f.labels.empty()) {

@@ -20,7 +20,7 @@ void addInputFlags(CLI::App* c, dmap::cli::InputFlags& f) {
     c->add_option("--label", f.label, "mask inputs: one label value");
     c->add_option("--labels", f.labels, "mask inputs: A,B,... or all (one grid per label)");
     c->add_option("--threshold", f.threshold, "mask inputs: inside where value >= T");
-    c->add_option("--method", f.method, "mask inputs: cesn|cesn-paper|naive|gaussian|edt");
+    c->add_option("--method", f.method, "masks (files and a scene's mask sources): cesn (default)|cesn-paper|naive|gaussian|edt");
     c->add_option("--iterations", f.iterations, "mask inputs: relaxation iteration budget");
     c->add_option("--dims", f.dims, "raw masks: X,Y,Z");
     c->add_option("--spacing", f.spacing, "raw masks: SX,SY,SZ (world units)");

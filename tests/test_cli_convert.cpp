@@ -195,4 +195,20 @@ TEST_CASE("a raw mask with two labels gives one grid per label, each with its ow
     CHECK(rep["grids"][0]["mask"]["foreground_voxels"] == 4 * 7 * 7);
     CHECK(rep["grids"][1]["mask"]["foreground_voxels"] == 4 * 7 * 7);
     CHECK(rep["mask"]["dims"][0] == 16);
+    CHECK(rep["mask"]["method"] == "cesn"); // the default
+
+    // --method overrides a scene's mask sources, as it sets a mask file's.
+    writeText(t / "m.nhdr", "NRRD0004\ntype: uint8\ndimension: 3\nsizes: 16 16 16\nspacings: 1 1 1\nencoding: raw\ndata file: m.raw\n");
+    writeText(t / "m.json", R"({"objects": [{"name": "m", "source": {"mask": {"path": "m.nhdr", "label": 1, "method": "naive"}}}]})");
+    for (const char* method : {"", "edt", "gaussian"}) {
+        CAPTURE(method);
+        const auto s = runDmap("convert " + (t / "m.json") + " -o " + (t / "s.vdb") + (*method ? std::string(" --method ") + method : "") +
+                               " --quiet --report " + (t / "s.json"));
+        REQUIRE_MESSAGE(s.status == 0, s.output);
+        CHECK(readJson(t / "s.json")["mask"]["method"] == (*method ? method : "naive"));
+    }
+    writeText(t / "ball.json", R"({"objects": [{"source": {"sphere": {"radius": 1}}}]})");
+    const auto none = runDmap("convert " + (t / "ball.json") + " -o " + (t / "b.vdb") + " --method edt");
+    CHECK(none.status == 1);
+    CHECK(none.output.find("--method applies to mask sources") != std::string::npos);
 }
