@@ -6,6 +6,7 @@
 #include "core/levelset/nano.h"
 #include "cli/build.h"
 #include "cli/build_progress.h"
+#include "vdbio/atomic_file.h"
 #include "vdbio/vdb_file.h"
 
 #include <tbb/global_control.h>
@@ -133,6 +134,9 @@ int runConvert(const ConvertArgs& a) {
     const Scene scene = sceneForInput(a.input, a.flags);
     if (scene.objects.empty()) throw UserError(a.input.string() + ": the scene has no objects to convert");
     checkObjectEncodings(a, scene, out.kind);
+    std::vector<OutputFile> outputs{{"-o", a.output}};
+    if (!a.report.empty()) outputs.push_back({"--report", a.report});
+    checkOutputs(outputs, inputFiles(a.input, scene));
 
     nlohmann::json report;
     report["command"] = "convert";

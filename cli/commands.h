@@ -106,6 +106,10 @@ InputKind inputKind(const std::filesystem::path& input);
 /// becomes a one-object scene named "surface".
 Scene sceneForInput(const std::filesystem::path& input, const InputFlags& flags);
 
+/// The input file and every file its scene reads (mesh, mask and vdb sources): what
+/// no output may overwrite.
+std::vector<std::filesystem::path> inputFiles(const std::filesystem::path& input, const Scene& scene);
+
 /// Writes JSON to `path` atomically ("-" writes to stdout).
 void writeJsonReport(const std::filesystem::path& path, const nlohmann::json& report);
 

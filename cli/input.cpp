@@ -140,6 +140,16 @@ void writeJsonReport(const std::filesystem::path& path, const nlohmann::json& re
     out.commit();
 }
 
+std::vector<std::filesystem::path> inputFiles(const std::filesystem::path& input, const Scene& scene) {
+    std::vector<std::filesystem::path> files{input};
+    for (const SceneObject& o : scene.objects) {
+        if (auto* m = std::get_if<MeshSource>(&o.source)) files.push_back(m->path);
+        if (auto* m = std::get_if<MaskSource>(&o.source)) files.push_back(m->path);
+        if (auto* v = std::get_if<VdbSource>(&o.source)) files.push_back(v->path);
+    }
+    return files;
+}
+
 std::vector<std::string> splitOn(const std::string& s, char sep) {
     std::vector<std::string> out;
     std::stringstream ss(s);

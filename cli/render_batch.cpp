@@ -104,6 +104,16 @@ Plan makePlan(const RenderArgs& a) {
     p.shard = a.shard.empty() ? Shard{} : parseShard(a.shard);
     p.allJobs = all.size();
     p.jobs = shardJobs(all, p.shard);
+    // Every output of this shard's jobs and the report, checked before any work.
+    std::vector<std::filesystem::path> inputs;
+    for (const InputPlan& in : p.inputs)
+        for (const auto& f : inputFiles(in.path, in.scene)) inputs.push_back(f);
+    for (const Job& j : p.jobs) {
+        std::vector<OutputFile> o{{"-o", j.output}};
+        if (!j.png.empty()) o.push_back({"--png", j.png});
+        if (!a.report.empty()) o.push_back({"--report", a.report});
+        checkOutputs(o, inputs);
+    }
     p.batch |= all.size() > 1 || frames || !a.shard.empty();
     return p;
 }

@@ -4,6 +4,7 @@
 
 #include <atomic>
 #include <csignal>
+#include <cerrno>
 #include <cstring>
 #include <system_error>
 #include <unistd.h>
@@ -78,6 +79,45 @@ AtomicFile::~AtomicFile() {
         std::filesystem::remove(mTemp, ec);
     }
     releaseSlot(mSlot);
+}
+
+namespace {
+
+/// Whether two paths name one file: the same inode if both exist, else the same
+/// normalised absolute path (symbolic links in the folders resolved).
+bool sameFile(const std::filesystem::path& a, const std::filesystem::path& b) {
+    std::error_code ec;
+    if (std::filesystem::exists(a, ec) && std::filesystem::exists(b, ec)) return std::filesystem::equivalent(a, b, ec);
+    const auto ca = std::filesystem::weakly_canonical(a, ec), cb = std::filesystem::weakly_canonical(b, ec);
+    return ca == cb;
+}
+
+} // namespace
+
+void checkOutputs(const std::vector<OutputFile>& outputs, const std::vector<std::filesystem::path>& inputs) {
+    namespace fs = std::filesystem;
+    for (size_t i = 0; i < outputs.size(); ++i) {
+        const OutputFile& o = outputs[i];
+        if (o.path == "-" && o.flag == "--report") continue;
+        const std::string what = o.flag + " " + o.path.string();
+        if (o.path.empty()) throw UserError(o.flag + ": the output path is empty");
+        fs::path dir = o.path.parent_path();
+        if (dir.empty()) dir = ".";
+        std::error_code ec;
+        if (!fs::is_directory(dir, ec)) throw UserError(what + ": the folder " + dir.string() + " does not exist");
+        if (::access(dir.c_str(), W_OK | X_OK) != 0)
+            throw UserError(what + ": the folder " + dir.string() + " is not writable (" + std::strerror(errno) + ")");
+        const fs::file_status st = fs::status(o.path, ec);
+        if (fs::exists(st) && !fs::is_regular_file(st))
+            throw UserError(what + ": exists and is " +
+                            (fs::is_directory(st) ? "a folder" : fs::is_fifo(st) ? "a FIFO" : fs::is_socket(st) ? "a socket" : "a device") +
+                            "; outputs are regular files (an existing one is replaced whole)");
+        for (const auto& in : inputs)
+            if (sameFile(o.path, in)) throw UserError(what + ": is the input " + in.string() + "; it would be overwritten");
+        for (size_t j = 0; j < i; ++j)
+            if (outputs[j].path != "-" && sameFile(o.path, outputs[j].path))
+                throw UserError(what + ": is also " + outputs[j].flag + "'s output; give each output its own file");
+    }
 }
 
 void AtomicFile::commit() {

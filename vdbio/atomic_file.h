@@ -4,6 +4,7 @@
 
 #include <filesystem>
 #include <string>
+#include <vector>
 
 namespace dmap {
 
@@ -26,6 +27,19 @@ private:
     bool mDone = false;
     int mSlot = -1; ///< this temporary's entry in the table the signal handler removes
 };
+
+/// An output a command will write, named by the flag that gave it.
+struct OutputFile {
+    std::string flag; ///< e.g. "-o", "--report"
+    std::filesystem::path path;
+};
+
+/// Checks every output before any work, so no run fails after writing part of its
+/// outputs: its folder exists and is writable, it is a regular file or nothing (not
+/// a folder, device, FIFO or socket), it is none of the inputs, and no two outputs
+/// name the same file. UserError naming the flag, the path and the problem. The
+/// report path "-" (standard output) is skipped.
+void checkOutputs(const std::vector<OutputFile>& outputs, const std::vector<std::filesystem::path>& inputs);
 
 /// SIGINT, SIGTERM and SIGHUP remove every temporary still open (files being
 /// written) and end the process with status 128 + the signal's number (130, 143,
