@@ -160,6 +160,9 @@ const std::vector<std::pair<std::string, std::string>> kConvertColumns = {
     {"memory_bytes", "/grids/0/memory_bytes"},
     {"error_max_voxels", "/grids/0/error/max_abs_voxels"},
     {"error_mean_voxels", "/grids/0/error/mean_abs_voxels"},
+    {"net_error_mean_voxels", "/mask/net_error/mean_abs_voxels"},
+    {"crossing_error_mean_voxels", "/mask/crossing_error/mean_abs_voxels"},
+    {"sign_agreement_boundary", "/mask/sign_agreement_boundary"},
 };
 const std::vector<std::pair<std::string, std::string>> kRenderColumns = {
     {"render_seconds", "/render_seconds"},

@@ -16,6 +16,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 ERRORS = [("error_mean_voxels", "mean |distance error| (voxels)"),
+          ("crossing_error_mean_voxels", "mean |exact distance| at the zero crossings (voxels)"),
           ("normal_error_mean_deg", "mean normal error (degrees)")]
 COSTS = [("convert_seconds", "convert seconds"), ("render_seconds", "render seconds"),
          ("file_bytes", "file bytes")]
