@@ -126,8 +126,10 @@ int main(int argc, char** argv) {
         std::cerr << "dmap: error: " << e.what() << "\n";
         return 1;
     } catch (const std::bad_alloc&) {
-        std::cerr << "dmap: error: out of memory\n";
-        return 2;
+        // A request the estimates did not foresee: a resource error, not a defect.
+        std::cerr << "dmap: error: ran out of memory (an allocation failed under this machine's or the process's "
+                     "limit, ulimit -v); free memory, raise the limit or ask for a smaller grid\n";
+        return 1;
     } catch (const std::exception& e) {
         std::cerr << "dmap: internal error: " << e.what() << "\n";
         return 2;
