@@ -21,9 +21,14 @@ void writeNvdb(const std::filesystem::path& path, const std::vector<NanoHandle>&
     {
         std::ofstream os(out.tempPath(), std::ios::binary);
         if (!os) throw UserError(path.string() + ": cannot write to the folder");
-        nanovdb::io::writeGrids<nanovdb::HostBuffer, std::vector>(os, handles, nanovdb::io::Codec::NONE);
+        try {
+            nanovdb::io::writeGrids<nanovdb::HostBuffer, std::vector>(os, handles, nanovdb::io::Codec::NONE);
+        } catch (const std::exception& e) { // NanoVDB throws on a failed stream write
+            throw UserError(path.string() + ": the write was cut short (disk full or a file-size limit?): " + e.what() +
+                            "; nothing was written");
+        }
         os.flush();
-        if (!os) throw UserError(path.string() + ": write failed (disk full?)");
+        if (!os) throw UserError(path.string() + ": the write was cut short (disk full or a file-size limit?); nothing was written");
     }
     out.commit();
 }

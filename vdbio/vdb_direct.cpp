@@ -68,7 +68,9 @@ struct Unsupported {};
 /// Read-only mapping of a whole file.
 class MappedFile {
 public:
-    explicit MappedFile(const std::filesystem::path& p) {
+    /// populate: map every page at once (the readers decode all of them); false for
+    /// a look at a few descriptors.
+    explicit MappedFile(const std::filesystem::path& p, bool populate = true) {
         std::error_code ec;
         if (!std::filesystem::is_regular_file(p, ec)) throw UserError(p.string() + ": no such file");
         fd_ = ::open(p.c_str(), O_RDONLY | O_CLOEXEC);
@@ -77,7 +79,7 @@ public:
         if (::fstat(fd_, &st) != 0) { ::close(fd_); throw UserError(p.string() + ": cannot read the file size"); }
         size_ = size_t(st.st_size);
         if (size_ > 0) {
-            void* m = ::mmap(nullptr, size_, PROT_READ, MAP_PRIVATE | MAP_POPULATE, fd_, 0);
+            void* m = ::mmap(nullptr, size_, PROT_READ, MAP_PRIVATE | (populate ? MAP_POPULATE : 0), fd_, 0);
             if (m == MAP_FAILED) { ::close(fd_); throw UserError(p.string() + ": cannot map the file"); }
             data_ = static_cast<const uint8_t*>(m);
         }
@@ -980,6 +982,33 @@ float halfToFloat(uint16_t h) {
 }
 
 } // namespace vdbformat
+
+bool vdbFileComplete(const std::filesystem::path& path) {
+    const MappedFile file(path, false);
+    Cursor c(file, path);
+    try {
+        if (c.get<int64_t>() != kVdbMagic) return false;
+        c.take(3 * sizeof(uint32_t)); // file and library versions
+        if (c.get<uint8_t>() == 0) return true; // no grid offsets (not io::File's): nothing to check against
+        c.take(kUuidChars);
+        readMeta(c, nullptr, nullptr);
+        const int32_t count = c.get<int32_t>();
+        if (count < 0) return false;
+        int64_t end = int64_t(c.pos());
+        for (int32_t g = 0; g < count; ++g) {
+            c.str(); // unique name
+            c.str(); // type
+            c.str(); // parent
+            c.take(2 * sizeof(int64_t)); // grid and block positions
+            end = c.get<int64_t>();
+            if (end < int64_t(c.pos()) || uint64_t(end) > c.size()) return false;
+            c.seek(size_t(end));
+        }
+        return uint64_t(end) == c.size();
+    } catch (const UserError&) { // a read past the end: cut short
+        return false;
+    }
+}
 
 std::optional<std::vector<DirectGrid>> readVdbDirect(const std::filesystem::path& path, bool threaded, bool lazyLeaves) {
     const auto file = std::make_shared<const MappedFile>(path);

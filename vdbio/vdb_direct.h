@@ -91,4 +91,9 @@ std::string gridClassName(const std::string& stored);
 float halfToFloat(uint16_t bits);
 } // namespace vdbformat
 
+/// Whether a .vdb file written by OpenVDB's io::File is whole: every grid's end
+/// offset inside the file and the last one at its end. A write cut short by a full
+/// disk or a file-size limit fails this (io::File does not check its stream).
+bool vdbFileComplete(const std::filesystem::path& path);
+
 } // namespace dmap

@@ -1,6 +1,7 @@
 #include "vdbio/vdb_file.h"
 
 #include "vdbio/atomic_file.h"
+#include "vdbio/vdb_direct.h"
 #include "core/base/errors.h"
 
 #include <openvdb/io/File.h>
@@ -44,6 +45,8 @@ void writeVdb(const std::filesystem::path& path, const openvdb::GridPtrVec& grid
     } catch (const openvdb::Exception& e) {
         throw UserError(path.string() + ": cannot write: " + e.what());
     }
+    if (!vdbFileComplete(out.tempPath()))
+        throw UserError(path.string() + ": the write was cut short (disk full or a file-size limit?); nothing was written");
     out.commit();
 }
 
