@@ -125,11 +125,32 @@ double resolveVoxelSize(const SceneObject& o, const BuildOptions& opt, const BBo
     return o.voxelSize;
 }
 
+namespace {
+
+/// The input a builder's message should name: the source's file, or the object.
+std::string sourceName(const SceneObject& o) {
+    if (auto* m = std::get_if<MeshSource>(&o.source)) return m->path.string();
+    if (auto* m = std::get_if<MaskSource>(&o.source)) return m->path.string();
+    if (auto* v = std::get_if<VdbSource>(&o.source)) return v->path.string();
+    return "object \"" + o.name + "\"";
+}
+
+} // namespace
+
 std::vector<BuiltObject> buildObject(const SceneObject& o, const BuildOptions& opt) {
-    if (auto shape = analyticShape(o.source)) return {buildAnalytic(o, *shape, opt)};
-    if (auto* m = std::get_if<MeshSource>(&o.source)) return buildMeshObject(o, *m, opt);
-    if (auto* m = std::get_if<MaskSource>(&o.source)) return buildMaskObject(o, *m, opt);
-    return {buildFromVdb(o, std::get<VdbSource>(o.source), opt)};
+    try {
+        if (auto shape = analyticShape(o.source)) return {buildAnalytic(o, *shape, opt)};
+        if (auto* m = std::get_if<MeshSource>(&o.source)) return buildMeshObject(o, *m, opt);
+        if (auto* m = std::get_if<MaskSource>(&o.source)) return buildMaskObject(o, *m, opt);
+        return {buildFromVdb(o, std::get<VdbSource>(o.source), opt)};
+    } catch (const UserError& e) {
+        // Messages from the libraries that do not name the input get it in front.
+        const std::string name = sourceName(o), what = e.what();
+        if (what.find(name) != std::string::npos) throw;
+        const std::string text = name + ": " + what;
+        if (dynamic_cast<const ResourceError*>(&e)) throw ResourceError(text);
+        throw UserError(text);
+    }
 }
 
 } // namespace dmap

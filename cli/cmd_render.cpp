@@ -205,7 +205,12 @@ Camera frameCamera(const RenderArgs& a, const Scene& scene, const RenderRequest&
     if (a.orthoWidth) cam.width = *a.orthoWidth;
     int width = scene.image.width, height = scene.image.height;
     if (q.res) std::tie(width, height) = *q.res;
-    return makeCamera(cam, width, height, sceneBounds(objects));
+    try {
+        return makeCamera(cam, width, height, sceneBounds(objects));
+    } catch (const UserError& e) { // the camera comes from the input and the flags: name both
+        throw UserError(a.input.string() + (scene.frames ? " frame " + std::to_string(frame) : std::string()) +
+                        ": the camera (the scene's and the command line's flags): " + e.what());
+    }
 }
 
 RenderSettings renderSettings(const RenderArgs& a, const Scene& scene, const RenderRequest& q) {
