@@ -22,6 +22,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cctype>
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
@@ -56,10 +57,14 @@ Vec3d parseVec(const std::string& s, const std::string& flag) {
 }
 
 std::pair<int, int> parseRes(const std::string& s) {
-    const auto p = split(s, 'x');
-    if (p.size() == 2) {
-        const double w = number(p[0], "--res"), h = number(p[1], "--res");
-        if (w >= 1 && h >= 1 && w <= 65536 && h <= 65536 && w == std::floor(w) && h == std::floor(h)) return {int(w), int(h)};
+    // Exactly digits, one 'x', digits: "320x240x", "1e3x2" and " 64x64" are refused.
+    const size_t x = s.find('x');
+    auto digits = [](const std::string& t) {
+        return !t.empty() && t.size() <= 5 && std::all_of(t.begin(), t.end(), [](unsigned char c) { return std::isdigit(c); });
+    };
+    if (x != std::string::npos && digits(s.substr(0, x)) && digits(s.substr(x + 1))) {
+        const int w = std::stoi(s.substr(0, x)), h = std::stoi(s.substr(x + 1));
+        if (w >= 1 && h >= 1 && w <= 65536 && h <= 65536) return {w, h};
     }
     throw UserError("--res \"" + s + "\" must be WxH with integers 1..65536, e.g. 1920x1080");
 }

@@ -171,6 +171,11 @@ TEST_CASE("command-line overrides and re-encoding an existing grid") {
     REQUIRE(runDmap("convert " + (t / "plain.vdb") + " -o " + (t / "p.nvdb") + " --encoding fp8 --report " + (t / "p.json")).status == 0);
     CHECK(readJson(t / "p.json")["grids"][0]["error"].is_null());
     CHECK(runDmap("convert " + (t / "r.vdb") + " -o " + (t / "r.vdb")).status == 1); // would overwrite its input
+    // Extensions in any case: .VDB and .NVDB are .vdb and .nvdb, as .EXR is .exr.
+    REQUIRE(runDmap("convert " + (t / "s.json") + " -o " + (t / "UP.VDB") + " --quiet").status == 0);
+    REQUIRE(runDmap("convert " + (t / "UP.VDB") + " -o " + (t / "UP.NVDB") + " --quiet").status == 0);
+    CHECK(readJson(t / "r.json")["grids"][0]["active_voxels"].get<long long>() > 0);
+    REQUIRE(runDmap("render " + (t / "UP.NVDB") + " -o " + (t / "UP.EXR") + " --res 8x8 --quiet").status == 0);
 }
 
 TEST_CASE("a raw mask with two labels gives one grid per label, each with its own mask block") {

@@ -98,6 +98,9 @@ TEST_CASE("dmap render refuses bad input and leaves nothing behind") {
     struct Case { std::string args, needle; };
     const std::vector<Case> cases = {
         {tmp / "s.json" + " -o " + tmp / "old.exr --res 0x10", "--res"},
+        {tmp / "s.json" + " -o " + tmp / "old.exr --res 320x240x", "--res"},
+        {tmp / "s.json" + " -o " + tmp / "old.exr --res 1e2x64", "--res"},
+        {tmp / "s.json" + " -o " + tmp / "old.exr --res 64x-64", "--res"},
         {tmp / "s.json" + " -o " + tmp / "old.exr --aov colour", "--aov"},
         {tmp / "s.json" + " -o " + tmp / "old.exr --fov 200", "fov"},
         {tmp / "s.json" + " -o " + tmp / "old.exr --eye 0,0,0 --look-at 0,0,0", "same point"},

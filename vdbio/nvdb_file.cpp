@@ -5,12 +5,14 @@
 
 #include <nanovdb/util/IO.h>
 
+#include <cctype>
 #include <fstream>
 
 namespace dmap {
 
 GridFileKind gridFileKind(const std::filesystem::path& p) {
-    const std::string ext = p.extension().string();
+    std::string ext = p.extension().string();
+    for (char& c : ext) c = char(std::tolower(static_cast<unsigned char>(c))); // x.VDB is a .vdb
     if (ext == ".vdb") return GridFileKind::Vdb;
     if (ext == ".nvdb") return GridFileKind::Nvdb;
     throw UserError(p.string() + ": unknown grid file extension \"" + ext + "\"; valid: .vdb, .nvdb");
