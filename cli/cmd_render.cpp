@@ -191,6 +191,7 @@ RenderRequest parseRequest(const RenderArgs& a) {
     if (!a.res.empty()) q.res = parseRes(a.res);
     if (!a.projection.empty() && a.projection != "perspective" && a.projection != "orthographic")
         throw UserError("--projection \"" + a.projection + "\" is unknown; valid: perspective, orthographic");
+    if (a.depth != "ray" && a.depth != "planar") throw UserError("--depth \"" + a.depth + "\" is unknown; valid: ray, planar");
     if (!a.debugPixel.empty()) {
         const auto p = split(a.debugPixel, ',');
         if (p.size() != 2) throw UserError("--debug-pixel \"" + a.debugPixel + "\" needs X,Y (pixel column and row)");
@@ -263,6 +264,43 @@ std::string cameraText(const Camera& camera) {
     return t.str();
 }
 
+/// The Z channel's value where no surface was hit: far, finite (compositors and
+/// Blender treat 1e10 as the background depth), never 0 (which reads as "at the eye").
+constexpr float kDepthMiss = 1e10f;
+
+/// The standard worldToCamera (camera space: x right, y up, z the viewing direction,
+/// origin at the eye) and worldToNDC (the image plane, (0, 0) the top-left and (1, 1)
+/// the bottom-right corner of the image) attributes, Imath's row-vector layout.
+void cameraMatrices(const Camera& c, ExrImage& ex) {
+    std::array<float, 16> w2c{};
+    for (int i = 0; i < 3; ++i) {
+        w2c[4 * i + 0] = float(c.right[i]);
+        w2c[4 * i + 1] = float(c.up[i]);
+        w2c[4 * i + 2] = float(c.forward[i]);
+    }
+    w2c[12] = float(-c.eye.dot(c.right));
+    w2c[13] = float(-c.eye.dot(c.up));
+    w2c[14] = float(-c.eye.dot(c.forward));
+    w2c[15] = 1.0f;
+    ex.matrices["worldToCamera"] = w2c;
+    // Camera to NDC: perspective x_ndc = 0.5 + 0.5 x / (z tan(fov/2)), y_ndc = 0.5 -
+    // 0.5 y / (z tan(fov/2) h / w), w = z; orthographic the same with z = 1 and the
+    // half-width in place of z tan(fov/2).
+    const double aspect = double(c.height) / double(c.width);
+    const double halfW = c.orthographic ? 0.5 * c.orthoWidth : c.tanHalfFov(), halfH = halfW * aspect;
+    double p[16] = {0.5 / halfW, 0, 0, 0, 0, -0.5 / halfH, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};
+    if (c.orthographic) p[12] = 0.5, p[13] = 0.5;
+    else p[8] = 0.5, p[9] = 0.5, p[11] = 1, p[15] = 0;
+    std::array<float, 16> w2n{};
+    for (int i = 0; i < 4; ++i)
+        for (int j = 0; j < 4; ++j) {
+            double v = 0;
+            for (int k = 0; k < 4; ++k) v += double(w2c[4 * i + k]) * p[4 * k + j];
+            w2n[4 * i + j] = float(v);
+        }
+    ex.matrices["worldToNDC"] = w2n;
+}
+
 /// The EXR (RGBA, AOVs, attributes) and the PNG preview.
 void writeImages(const RenderArgs& a, const RenderResult& rr, const RenderSettings& rs, const Camera& camera,
                  const ExrZipChunks* chunks, int threads) {
@@ -276,14 +314,28 @@ void writeImages(const RenderArgs& a, const RenderResult& rr, const RenderSettin
         if (rs.halfRgba) ex.channels.push_back({kRgbaNames[c], nullptr, 4, true, chunks ? nullptr : img.rgbaHalf.data() + c});
         else ex.channels.push_back({kRgbaNames[c], img.rgba.data() + c, 4, half});
     }
-    if (aov.depth) ex.channels.push_back({"Z", img.depth.data(), 1, false});
+    ImageBuffer z;
+    if (aov.depth) { // misses far, not at 0; planar: along the view axis (the centre ray of each pixel)
+        z.resize(img.depth.size());
+        const double tanHalf = camera.tanHalfFov();
+        for (int y = 0; y < img.height; ++y)
+            for (int x = 0; x < img.width; ++x) {
+                const size_t p = size_t(y) * img.width + x;
+                const float t = img.depth[p];
+                z[p] = t == 0.0f ? kDepthMiss
+                       : a.depth == "planar" ? float(t * camera.ray(x + 0.5, y + 0.5, tanHalf).dir.dot(camera.forward))
+                                             : t;
+            }
+        ex.channels.push_back({"Z", z.data(), 1, false});
+    }
     if (aov.normal) {
         ex.channels.push_back({"N.X", img.normal.data() + 0, 3, false});
         ex.channels.push_back({"N.Y", img.normal.data() + 1, 3, false});
         ex.channels.push_back({"N.Z", img.normal.data() + 2, 3, false});
     }
-    if (aov.error) ex.channels.push_back({"error", img.error.data(), 1, false});
-    if (aov.irregular) ex.channels.push_back({"irregular", img.irregular.data(), 1, true});
+    // layer.channel names: compositors (Blender, Nuke, OpenImageIO) read them as layers.
+    if (aov.error) ex.channels.push_back({"dmap.error", img.error.data(), 1, false});
+    if (aov.irregular) ex.channels.push_back({"dmap.irregular", img.irregular.data(), 1, true});
     ex.strings["software"] = std::string("dmap ") + DMAP_VERSION;
     ex.strings["dmapVersion"] = DMAP_VERSION;
     ex.strings["dmapInput"] = a.input.filename().string();
@@ -291,6 +343,8 @@ void writeImages(const RenderArgs& a, const RenderResult& rr, const RenderSettin
     ex.floats["renderTime"] = float(rr.stats.seconds);
     ex.floats["dmapFovDeg"] = float(camera.fovDeg);
     ex.ints["samples"] = rs.samples;
+    ex.strings["dmapDepth"] = aov.depth ? a.depth + " distance, world units; misses 1e10" : "none";
+    cameraMatrices(camera, ex);
     writeExr(a.output, ex, threads, chunks);
     if (!a.png.empty()) {
         const auto px = toSrgb8(img.rgba.data(), img.width, img.height);

@@ -59,6 +59,7 @@ struct RenderArgs {
     std::string frames, shard;     ///< --frames A-B[:S], --shard I/N | slurm
     bool skipExisting = false;
     std::string res, eye, lookAt, up, aov, grid, projection, debugPixel;
+    std::string depth = "ray"; ///< the Z channel: "ray" (distance along the ray) or "planar" (along the view axis)
     std::optional<double> fov, orthoWidth;
     std::optional<int> samples;
     bool floatOut = false;

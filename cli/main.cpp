@@ -72,7 +72,9 @@ int main(int argc, char** argv) {
     r->add_option("--projection", rend.projection, "perspective|orthographic");
     r->add_option("--ortho-width", rend.orthoWidth, "orthographic horizontal extent, world units");
     r->add_option("--grid", rend.grid, "render only this grid of a .vdb/.nvdb");
-    r->add_option("--aov", rend.aov, "extra EXR channels: depth,normal,error,irregular");
+    r->add_option("--aov", rend.aov, "extra EXR channels: depth (Z), normal (N.X/N.Y/N.Z), error (dmap.error), irregular (dmap.irregular)");
+    r->add_option("--depth", rend.depth, "Z channel: ray (distance along the ray) or planar (along the view axis); misses 1e10")
+        ->capture_default_str();
     r->add_flag("--float", rend.floatOut, "32-bit float RGBA instead of half");
     r->add_option("--report", rend.report, "write a JSON report (\"-\" for stdout)");
     r->add_option("--debug-pixel", rend.debugPixel, "trace one pixel X,Y serially and print its steps");

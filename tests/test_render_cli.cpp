@@ -33,7 +33,7 @@ TEST_CASE("dmap render writes EXR with AOVs and attributes, a PNG and a report")
     const auto ex = dmap::readExr(tmp / "s.exr");
     CHECK(ex.width == 48);
     CHECK(ex.height == 32);
-    for (const char* c : {"R", "G", "B", "A", "Z", "N.X", "N.Y", "N.Z", "error", "irregular"})
+    for (const char* c : {"R", "G", "B", "A", "Z", "N.X", "N.Y", "N.Z", "dmap.error", "dmap.irregular"})
         CHECK_MESSAGE(ex.channels.count(c) == 1, c);
     CHECK(ex.channelIsHalf.at("R"));
     CHECK_FALSE(ex.channelIsHalf.at("Z"));
@@ -63,6 +63,66 @@ TEST_CASE("dmap render writes EXR with AOVs and attributes, a PNG and a report")
     CHECK(o["normal_error_deg"]["mean"].get<double>() < 0.5);
     CHECK(o["hit_error_voxels"]["max"].get<double>() < 0.05);
     CHECK(o["irregular_fraction"].get<double>() == 0.0);
+    CHECK(ex.channels.at("Z")[0] == 1e10f); // a corner misses: the documented far value, not 0
+}
+
+TEST_CASE("EXR camera attributes map world points to their pixels; planar and ray depth") {
+    TempDir tmp;
+    writeText(tmp / "s.json", kSphereScene);
+    for (const char* projection : {"perspective", "orthographic"}) {
+        CAPTURE(projection);
+        for (const char* depth : {"ray", "planar"}) {
+            CAPTURE(depth);
+            const auto r = runDmap("render " + tmp / "s.json" + " -o " + tmp / "m.exr --res 64x40 --eye 3,2,30 --look-at 0.5,0,0 --up 0,1,0 "
+                                   "--fov 30 --ortho-width 20 --aov depth --quiet --projection " + projection + " --depth " + depth);
+            REQUIRE_MESSAGE(r.status == 0, r.output);
+            const auto ex = dmap::readExr(tmp / "m.exr");
+            REQUIRE(ex.matrices.count("worldToCamera") == 1);
+            REQUIRE(ex.matrices.count("worldToNDC") == 1);
+            const auto& c = ex.matrices.at("worldToCamera");
+            const auto& n = ex.matrices.at("worldToNDC");
+            auto apply = [](const std::array<float, 16>& m, const double p[3], double out[4]) { // row vector times M
+                for (int j = 0; j < 4; ++j) out[j] = p[0] * m[j] + p[1] * m[4 + j] + p[2] * m[8 + j] + m[12 + j];
+            };
+            // The eye is the camera-space origin; look-at lies on +z at the eye distance.
+            const double eye[3] = {3, 2, 30}, at[3] = {0.5, 0, 0};
+            double q[4];
+            apply(c, eye, q);
+            CHECK(std::abs(q[0]) + std::abs(q[1]) + std::abs(q[2]) < 1e-4);
+            apply(c, at, q);
+            CHECK(q[2] == doctest::Approx(std::sqrt(2.5 * 2.5 + 4 + 900)).epsilon(1e-5));
+            // Every pixel whose centre hits: its depth puts a world point on the sphere
+            // (radius 6) that worldToNDC maps back to the pixel centre.
+            int checked = 0;
+            const auto& z = ex.channels.at("Z");
+            for (int y = 0; y < 40; y += 3)
+                for (int x = 0; x < 64; x += 3) {
+                    const float d = z[size_t(y) * 64 + x];
+                    if (d == 1e10f) continue;
+                    // The pixel centre's point at depth d, in camera space (fov 30 across the width).
+                    const double ndcX = (x + 0.5) / 64.0, ndcY = (y + 0.5) / 40.0;
+                    double cx, cy, cz;
+                    if (std::string(projection) == "perspective") {
+                        const double th = std::tan(15.0 * M_PI / 180.0), thY = th * 40.0 / 64.0;
+                        const double dx = (2 * ndcX - 1) * th, dy = (1 - 2 * ndcY) * thY; // camera-space direction (dx, dy, 1)
+                        const double len = std::sqrt(dx * dx + dy * dy + 1);
+                        const double t = std::string(depth) == "planar" ? d : d / len; // along z
+                        cx = dx * t, cy = dy * t, cz = t;
+                    } else {
+                        cx = (ndcX - 0.5) * 20.0, cy = (0.5 - ndcY) * 20.0 * 40.0 / 64.0, cz = d;
+                    }
+                    // Camera space to world: the rows of worldToCamera's rotation are the axes.
+                    double w[3];
+                    for (int i = 0; i < 3; ++i) w[i] = eye[i] + cx * c[4 * i + 0] + cy * c[4 * i + 1] + cz * c[4 * i + 2];
+                    CHECK(std::sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]) == doctest::Approx(6.0).epsilon(0.01));
+                    apply(n, w, q);
+                    CHECK(q[0] / q[3] == doctest::Approx(ndcX).epsilon(1e-4));
+                    CHECK(q[1] / q[3] == doctest::Approx(ndcY).epsilon(1e-4));
+                    ++checked;
+                }
+            CHECK(checked > 20);
+        }
+    }
 }
 
 TEST_CASE("dmap render --float, --samples, orthographic flags and a .vdb input") {

@@ -12,6 +12,7 @@
 #include <ImfHeader.h>
 #include <ImfInputFile.h>
 #include <ImfIntAttribute.h>
+#include <ImfMatrixAttribute.h>
 #include <ImfOutputFile.h>
 #include <ImfStringAttribute.h>
 #include <ImfThreading.h>
@@ -167,6 +168,11 @@ void writeZipCore(const std::string& file, const ExrImage& im, const std::vector
     for (const auto& [k, v] : im.strings) check(exr_attr_set_string(ctx, part, k.c_str(), v.c_str()), k.c_str());
     for (const auto& [k, v] : im.floats) check(exr_attr_set_float(ctx, part, k.c_str(), v), k.c_str());
     for (const auto& [k, v] : im.ints) check(exr_attr_set_int(ctx, part, k.c_str(), v), k.c_str());
+    for (const auto& [k, v] : im.matrices) {
+        exr_attr_m44f_t m;
+        std::copy(v.begin(), v.end(), m.m);
+        check(exr_attr_set_m44f(ctx, part, k.c_str(), &m), k.c_str());
+    }
     check(exr_write_header(ctx), "write header");
     for (size_t i = 0; i < packed.size(); ++i)
         check(exr_write_scanline_chunk(ctx, part, int(i) * kZipLines, packed[i].data(), packed[i].size()), "write chunk");
@@ -253,6 +259,11 @@ void writeExr(const std::filesystem::path& path, const ExrImage& im, int threads
         for (const auto& [k, v] : im.strings) header.insert(k, Imf::StringAttribute(v));
         for (const auto& [k, v] : im.floats) header.insert(k, Imf::FloatAttribute(v));
         for (const auto& [k, v] : im.ints) header.insert(k, Imf::IntAttribute(v));
+        for (const auto& [k, v] : im.matrices) {
+            Imath::M44f m;
+            std::copy(v.begin(), v.end(), &m[0][0]);
+            header.insert(k, Imf::M44fAttribute(m));
+        }
         for (const auto& c : im.channels) header.channels().insert(c.name, Imf::Channel(c.half ? Imf::HALF : Imf::FLOAT));
         // Float channels are written in place through their stride. Half channels are
         // converted kExrChunkLines lines at a time into one small buffer per channel
@@ -329,6 +340,8 @@ ExrContents readExr(const std::filesystem::path& path) {
             if (auto* s = dynamic_cast<const Imf::StringAttribute*>(&it.attribute())) r.strings[it.name()] = s->value();
             else if (auto* f = dynamic_cast<const Imf::FloatAttribute*>(&it.attribute())) r.floats[it.name()] = f->value();
             else if (auto* i = dynamic_cast<const Imf::IntAttribute*>(&it.attribute())) r.ints[it.name()] = i->value();
+            else if (auto* m = dynamic_cast<const Imf::M44fAttribute*>(&it.attribute()))
+                std::copy(&m->value()[0][0], &m->value()[0][0] + 16, r.matrices[it.name()].begin());
         }
     } catch (const std::exception& e) {
         throw UserError(path.string() + ": cannot read EXR: " + e.what());

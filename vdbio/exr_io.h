@@ -13,6 +13,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <array>
 #include <filesystem>
 #include <map>
 #include <memory>
@@ -39,6 +40,9 @@ struct ExrImage {
     std::map<std::string, std::string> strings;
     std::map<std::string, float> floats;
     std::map<std::string, int> ints;
+    /// 4x4 float matrices (Imath's M44f layout: row-major, row vectors), e.g. the
+    /// standard worldToCamera and worldToNDC attributes.
+    std::map<std::string, std::array<float, 16>> matrices;
     ExrCompression compression = ExrCompression::Zip;
 };
 
@@ -82,9 +86,10 @@ struct ExrContents {
     std::map<std::string, std::string> strings;
     std::map<std::string, float> floats;
     std::map<std::string, int> ints;
+    std::map<std::string, std::array<float, 16>> matrices;
 };
 
-/// Reads every channel and the string/float/int attributes (UserError on failure).
+/// Reads every channel and the string/float/int/M44f attributes (UserError on failure).
 ExrContents readExr(const std::filesystem::path& path);
 
 } // namespace dmap
