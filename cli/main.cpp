@@ -15,29 +15,29 @@
 namespace {
 
 void addInputFlags(CLI::App* c, dmap::cli::InputFlags& f) {
-    c->add_option("--sign", f.sign, "mesh inputs: auto|flood|winding|unsigned");
-    c->add_option("--mesh-engine", f.meshEngine, "mesh inputs: dmap (exact, default)|openvdb (meshToVolume)");
-    c->add_option("--label", f.label, "mask inputs: one label value");
-    c->add_option("--labels", f.labels, "mask inputs: A,B,... or all (one grid per label)");
-    c->add_option("--threshold", f.threshold, "mask inputs: inside where value >= T");
+    c->add_option("--sign", f.sign, "mesh inputs: auto|flood|winding|unsigned (default auto: flood for closed meshes, winding for open ones)");
+    c->add_option("--mesh-engine", f.meshEngine, "mesh inputs: dmap (exact BVH distances; the default)|openvdb (meshToVolume)");
+    c->add_option("--label", f.label, "mask inputs: one label value (default: every voxel > 0 is inside)");
+    c->add_option("--labels", f.labels, "mask inputs: A,B,... or all (one grid per label; default: one grid of every voxel > 0)");
+    c->add_option("--threshold", f.threshold, "mask inputs: inside where value >= T (grey data; default: value > 0)");
     c->add_option("--method", f.method, "masks (files and a scene's mask sources): cesn (default)|cesn-paper|naive|gaussian|edt");
-    c->add_option("--iterations", f.iterations, "mask inputs: relaxation iteration budget");
-    c->add_option("--dims", f.dims, "raw masks: X,Y,Z");
-    c->add_option("--spacing", f.spacing, "raw masks: SX,SY,SZ (world units)");
-    c->add_option("--type", f.type, "raw masks: u8|u16|f32");
+    c->add_option("--iterations", f.iterations, "mask inputs: relaxation iteration budget (default 500)");
+    c->add_option("--dims", f.dims, "raw masks: X,Y,Z voxel counts (required for .raw)");
+    c->add_option("--spacing", f.spacing, "raw masks: SX,SY,SZ voxel spacing, world units (default 1,1,1)");
+    c->add_option("--type", f.type, "raw masks: u8|u16|f32 (default u8)");
 }
 
 void addBuildFlags(CLI::App* c, dmap::BuildOptions& b, std::string& encoding) {
-    c->add_option("--voxel-size", b.voxelSize, "voxel size in world units (overrides the scene)");
-    c->add_option("--resolution", b.resolution, "voxels along the longest bounding-box side")->check(CLI::Range(1, 1 << 20));
-    c->add_option("--half-width", b.halfWidth, "narrow-band half-width in voxels (default 3)");
-    c->add_option("--encoding", encoding, "float|half (.vdb) or float|fp16|fp8 (.nvdb)");
+    c->add_option("--voxel-size", b.voxelSize, "voxel size in world units (default: the scene's, else 1; masks: their smallest spacing; meshes: 256 voxels across)");
+    c->add_option("--resolution", b.resolution, "voxels along the longest bounding-box side (instead of --voxel-size)")->check(CLI::Range(1, 1 << 20));
+    c->add_option("--half-width", b.halfWidth, "narrow-band half-width in voxels, 0.5-256 (default: the scene's, else 3)");
+    c->add_option("--encoding", encoding, "float|half (.vdb) or float|fp16|fp8 (.nvdb) (default: the scene's, else float)");
 }
 
 } // namespace
 
 int main(int argc, char** argv) {
-    CLI::App app{"dmap: sparse narrow-band distance maps (OpenVDB level sets) and their renderer"};
+    CLI::App app{"dmap: sparse narrow-band distance maps (OpenVDB level sets) and their renderer", "dmap"};
     app.set_version_flag("--version", std::string("dmap ") + DMAP_VERSION);
     app.require_subcommand(1);
     int threads = 0;
@@ -47,10 +47,10 @@ int main(int argc, char** argv) {
     std::string convEncoding;
     auto* c = app.add_subcommand("convert", "scene, mesh, mask or grid -> .vdb / .nvdb");
     c->add_option("input", conv.input, "scene .json, mesh, mask or grid file")->required();
-    c->add_option("-o,--output", conv.output, "output .vdb or .nvdb")->required();
-    c->add_option("--report", conv.report, "write a JSON report (\"-\" for stdout)");
+    c->add_option("-o,--output", conv.output, "output .vdb or .nvdb (written whole or not at all)")->required();
+    c->add_option("--report", conv.report, "write a JSON report (\"-\" for stdout; default: none)");
     c->add_flag("--quiet", conv.quiet, "no summary on stderr");
-    c->add_option("--threads", threads, "worker threads")->check(CLI::Range(1, 4096));
+    c->add_option("--threads", threads, "worker threads (default: all cores)")->check(CLI::Range(1, 4096));
     addBuildFlags(c, conv.build, convEncoding);
     addInputFlags(c, conv.flags);
 
@@ -59,28 +59,28 @@ int main(int argc, char** argv) {
     auto* r = app.add_subcommand("render", "scene or grid file -> EXR image");
     r->add_option("inputs", rend.inputs, "scene .json, grid, mesh or mask files")->required();
     r->add_option("-o,--output", rend.output, "output .exr, or a pattern: {name}, {frame}, {frame:04d}")->required();
-    r->add_option("--png", rend.png, "also write an sRGB PNG preview (a pattern like -o)");
-    r->add_option("--frames", rend.frames, "frames A-B[:STEP] (overrides the scene's \"frames\")");
-    r->add_option("--shard", rend.shard, "render shard I/N of the jobs (0 <= I < N), or slurm (job array)");
+    r->add_option("--png", rend.png, "also write an sRGB PNG preview (a pattern like -o; default: none)");
+    r->add_option("--frames", rend.frames, "frames A-B[:STEP] (default: the scene's \"frames\", else one still)");
+    r->add_option("--shard", rend.shard, "render shard I/N of the jobs (0 <= I < N), or slurm (the job array's task; default: every job)");
     r->add_flag("--skip-existing", rend.skipExisting, "leave frames whose outputs are complete and valid");
-    r->add_option("--res", rend.res, "image size WxH");
-    r->add_option("--samples", rend.samples, "samples per pixel (stratified)")->check(CLI::Range(1, 4096));
-    r->add_option("--eye", rend.eye, "camera position X,Y,Z");
-    r->add_option("--look-at", rend.lookAt, "camera target X,Y,Z");
-    r->add_option("--up", rend.up, "camera up X,Y,Z");
-    r->add_option("--fov", rend.fov, "horizontal field of view, degrees");
-    r->add_option("--projection", rend.projection, "perspective|orthographic");
-    r->add_option("--ortho-width", rend.orthoWidth, "orthographic horizontal extent, world units");
-    r->add_option("--grid", rend.grid, "render only this grid of a .vdb/.nvdb");
-    r->add_option("--aov", rend.aov, "extra EXR channels: depth (Z), normal (N.X/N.Y/N.Z), error (dmap.error), irregular (dmap.irregular)");
+    r->add_option("--res", rend.res, "image size WxH (default: the scene's image, else 512x512)");
+    r->add_option("--samples", rend.samples, "samples per pixel, stratified (default: the scene's, else 1)")->check(CLI::Range(1, 4096));
+    r->add_option("--eye", rend.eye, "camera position X,Y,Z (default: the scene's, else framing every object)");
+    r->add_option("--look-at", rend.lookAt, "camera target X,Y,Z (default: the scene's, else the objects' centre)");
+    r->add_option("--up", rend.up, "camera up X,Y,Z (default: the scene's, else 0,1,0)");
+    r->add_option("--fov", rend.fov, "horizontal field of view in degrees, (0, 179] (default: the scene's, else 30)");
+    r->add_option("--projection", rend.projection, "perspective|orthographic (default: the scene's, else perspective)");
+    r->add_option("--ortho-width", rend.orthoWidth, "orthographic horizontal extent, world units (default: the objects' extent)");
+    r->add_option("--grid", rend.grid, "render only this grid of a .vdb/.nvdb (default: every level-set grid)");
+    r->add_option("--aov", rend.aov, "extra EXR channels, comma-separated: depth (Z), normal (N.X/N.Y/N.Z), error (dmap.error), irregular (dmap.irregular) (default: none)");
     r->add_option("--depth", rend.depth, "Z channel: ray (distance along the ray) or planar (along the view axis); misses 1e10")
         ->capture_default_str();
     r->add_flag("--float", rend.floatOut, "32-bit float RGBA instead of half");
-    r->add_option("--report", rend.report, "write a JSON report (\"-\" for stdout)");
+    r->add_option("--report", rend.report, "write a JSON report (\"-\" for stdout; default: none)");
     r->add_option("--debug-pixel", rend.debugPixel, "trace one pixel X,Y serially and print its steps");
     r->add_flag("--quiet", rend.quiet, "no progress or summary on stderr");
     r->add_flag("--no-irregular-fallback", rend.noIrregularFallback, "keep central-difference normals at irregular hits");
-    r->add_option("--threads", threads, "worker threads")->check(CLI::Range(1, 4096));
+    r->add_option("--threads", threads, "worker threads (default: all cores)")->check(CLI::Range(1, 4096));
     addBuildFlags(r, rend.build, rendEncoding);
     addInputFlags(r, rend.flags);
 
@@ -91,16 +91,35 @@ int main(int argc, char** argv) {
     sw->add_option("-o,--output", sweep.output, "output folder (sweep.csv, plots, the runs' files)")->required();
     sw->add_option("--vary", sweep.vary, "KNOB=V1,V2,...: voxel-size, resolution, encoding, half-width, method, normals, samples, threads")
         ->required();
-    sw->add_option("--repeat", sweep.repeat, "runs per setting; the median is kept (default 1)");
+    sw->add_option("--repeat", sweep.repeat, "runs per setting, 1-100; the median is kept (default 1)");
     sw->add_flag("--render", sweep.render, "also render each setting (implied by normals and samples)");
     sw->add_flag("--no-plots", noPlots, "write sweep.csv only");
     sw->add_flag("--quiet", sweep.quiet, "no progress on stderr");
-    r->add_option("--normals", rend.normals, "every object's normals: distance|binary|gaussian7|gaussian13|gaussian19");
+    r->add_option("--normals", rend.normals, "every object's normals: distance|binary|gaussian7|gaussian13|gaussian19 (default: each object's, else distance)");
+
+    app.footer("Examples:\n"
+               "  dmap convert scenes/fig3_torus.json -o torus.vdb --report torus.json\n"
+               "  dmap render torus.vdb -o torus.exr --res 1920x1080 --aov depth,normal\n"
+               "  dmap sweep scenes/fig1b_sphere_r3.json -o study --vary voxel-size=1,0.5 --vary encoding=float,fp8 --render\n"
+               "Exit status: 0 done, 1 bad input or a refused request (nothing written), 2 an internal error.\n"
+               "Documentation: docs/guide.md; the scene format: docs/scene-format.md.");
+    c->footer("Examples:\n"
+              "  dmap convert scenes/fig3_sphere.json -o sphere.vdb\n"
+              "  dmap convert bunny.ply -o bunny.nvdb --resolution 256 --encoding fp8 --report bunny.json\n"
+              "  dmap convert aal.nii.gz -o brain.vdb --labels all --method cesn");
+    r->footer("Examples:\n"
+              "  dmap render scenes/fig4_cube.json -o cube.exr --png cube.png\n"
+              "  dmap render sphere.vdb -o sphere.exr --eye 0,0,120 --look-at 0,0,0 --fov 35 --aov depth --depth planar\n"
+              "  dmap render scenes/animations/brain_orbit.json -o 'frames/{name}_{frame:04d}.exr' --shard slurm --skip-existing");
+    sw->footer("Examples:\n"
+               "  dmap sweep scenes/fig1b_sphere_r3.json -o sweep --vary voxel-size=1,0.5,0.25 --vary encoding=float,fp16,fp8 --render --repeat 3\n"
+               "  dmap sweep scenes/fig10_brain.json -o brain --vary method=cesn,edt,gaussian --render");
 
     dmap::cli::InfoArgs info;
     auto* i = app.add_subcommand("info", "describe the grids in a .vdb or .nvdb file");
     i->add_option("file", info.file, ".vdb or .nvdb file")->required();
-    i->add_flag("--json", info.json, "print JSON");
+    i->add_flag("--json", info.json, "print JSON (default: text)");
+    i->footer("Examples:\n  dmap info torus.vdb\n  dmap info bunny.nvdb --json");
 
     // A signal mid-write removes the file in flight; finished outputs stay.
     dmap::removeTemporariesOnSignals();
