@@ -52,7 +52,7 @@ pkg_check_modules(BLOSC REQUIRED IMPORTED_TARGET blosc)
 
 # Warnings and sanitizer flags live on an INTERFACE target every dmap target links.
 add_library(dmap_options INTERFACE)
-target_compile_options(dmap_options INTERFACE -Wall -Wextra -Wno-deprecated-declarations)
+target_compile_options(dmap_options INTERFACE $<BUILD_INTERFACE:-Wall -Wextra -Wno-deprecated-declarations>)
 target_compile_definitions(dmap_options INTERFACE DMAP_VERSION="${PROJECT_VERSION}")
 if(DMAP_SANITIZE)
   target_compile_options(dmap_options INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer
@@ -78,14 +78,38 @@ function(dmap_component name folder)
   get_filename_component(parent ${view}/${folder} DIRECTORY)
   file(MAKE_DIRECTORY ${parent})
   file(CREATE_LINK ${PROJECT_SOURCE_DIR}/${folder} ${view}/${folder} SYMBOLIC)
-  target_include_directories(${name} PUBLIC $<BUILD_INTERFACE:${view}>)
+  target_include_directories(${name} PUBLIC $<BUILD_INTERFACE:${view}> $<INSTALL_INTERFACE:include/dmap>)
   target_link_libraries(${name} PUBLIC dmap_options ${C_DEPENDS} ${C_LINKS} PRIVATE ${C_PRIVATE_LINKS})
+  set_property(GLOBAL APPEND PROPERTY DMAP_COMPONENTS ${name})
+  if(NOT name STREQUAL "dmap_cli") # the program's own code is not part of the library
+    install(DIRECTORY ${PROJECT_SOURCE_DIR}/${folder}/ DESTINATION include/dmap/${folder} FILES_MATCHING PATTERN "*.h")
+  endif()
 endfunction()
 
 add_subdirectory(core)
 add_subdirectory(render)
 add_subdirectory(vdbio)
 add_subdirectory(cli)
+
+# The installed library (docs/library.md): the static libraries and their headers
+# under include/dmap, dmap::core, dmap::vdbio and dmap::render for
+# find_package(dmap), and a pkg-config file.
+add_library(dmap_core_all INTERFACE)
+target_link_libraries(dmap_core_all INTERFACE dmap_base dmap_grid dmap_analytic dmap_scene dmap_levelset dmap_mesh dmap_mask)
+set_target_properties(dmap_core_all PROPERTIES EXPORT_NAME core)
+set_target_properties(dmap_vdbio PROPERTIES EXPORT_NAME vdbio)
+set_target_properties(dmap_render PROPERTIES EXPORT_NAME render)
+get_property(DMAP_INSTALLED GLOBAL PROPERTY DMAP_COMPONENTS)
+list(REMOVE_ITEM DMAP_INSTALLED dmap_cli)
+install(TARGETS ${DMAP_INSTALLED} dmap_core_all dmap_options EXPORT dmapTargets
+  ARCHIVE DESTINATION lib INCLUDES DESTINATION include/dmap)
+install(EXPORT dmapTargets NAMESPACE dmap:: DESTINATION lib/cmake/dmap)
+include(CMakePackageConfigHelpers)
+write_basic_package_version_file(${PROJECT_BINARY_DIR}/dmapConfigVersion.cmake COMPATIBILITY SameMinorVersion)
+install(FILES cmake/dmapConfig.cmake cmake/FindNIFTI.cmake ${PROJECT_BINARY_DIR}/dmapConfigVersion.cmake
+  DESTINATION lib/cmake/dmap)
+configure_file(cmake/dmap.pc.in ${PROJECT_BINARY_DIR}/dmap.pc @ONLY)
+install(FILES ${PROJECT_BINARY_DIR}/dmap.pc DESTINATION lib/pkgconfig)
 
 if(DMAP_BUILD_TESTS)
   enable_testing()

@@ -12,7 +12,7 @@ target_compile_definitions(dmap_tests PRIVATE
   DMAP_SCENES_DIR="${PROJECT_SOURCE_DIR}/scenes")
 add_dependencies(dmap_tests dmap)
 
-set(DMAP_CLI_TEST_FILES test_batch_cli test_cli_convert test_faults_cli test_mesh_cli test_program test_outputs_cli test_render_cli test_stability_cli test_sweep_cli)
+set(DMAP_CLI_TEST_FILES test_bad_inputs_cli test_batch_cli test_cli_convert test_faults_cli test_mesh_cli test_program test_outputs_cli test_render_cli test_stability_cli test_sweep_cli)
 foreach(src ${DMAP_TEST_SOURCES})
   get_filename_component(name ${src} NAME_WE)
   if(name STREQUAL "test_main")
@@ -40,3 +40,9 @@ endforeach()
 # without Slurm's packages or root).
 add_test(NAME cli.slurm_array COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/slurm_array_test.sh $<TARGET_FILE:dmap>)
 set_tests_properties(cli.slurm_array PROPERTIES LABELS cli SKIP_RETURN_CODE 77 TIMEOUT 300)
+
+# The installed library: a find_package(dmap) project converts and renders a sphere.
+if(NOT DMAP_SANITIZE)
+  add_test(NAME cli.consumer COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/consumer_test.sh ${PROJECT_BINARY_DIR})
+  set_tests_properties(cli.consumer PROPERTIES LABELS cli TIMEOUT 600)
+endif()
