@@ -1,11 +1,16 @@
 #include "cli/build.h"
 
+#include "vdbio/nvdb_file.h"
 #include "vdbio/vdb_file.h"
 
 #include "core/base/errors.h"
 #include "core/levelset/error_metrics.h"
 #include "core/levelset/nano.h"
 #include "core/levelset/narrowband.h"
+#include "core/mesh/mesh_sdf.h"
+
+#include <openvdb/tools/ChangeBackground.h>
+#include <openvdb/tools/Prune.h>
 
 #include <chrono>
 #include <sstream>
@@ -53,49 +58,170 @@ BuiltObject buildAnalytic(const SceneObject& o, const ShapeParams& shape, const 
     return b;
 }
 
-BuiltObject buildFromVdb(const SceneObject& o, const VdbSource& src, const BuildOptions& opt) {
-    const auto t0 = std::chrono::steady_clock::now();
-    BuiltObject b = baseObject(o, opt);
-    openvdb::FloatGrid::Ptr found;
-    for (const auto& g : readVdb(src.path)) {
+/// Every grid of a .vdb or .nvdb file (an .nvdb's float grids decoded to OpenVDB;
+/// its others as empty stand-ins that carry name, type and class).
+openvdb::GridPtrVec readGridFile(const std::filesystem::path& path) {
+    if (gridFileKind(path) == GridFileKind::Vdb) return readVdb(path);
+    openvdb::GridPtrVec out;
+    for (const auto& h : readNvdb(path)) {
+        const auto* m = h.gridMetaData();
+        openvdb::GridBase::Ptr g = fromNano(h);
+        if (!g) g = openvdb::Int32Grid::create(); // not a float grid: listed, never converted
+        if (const std::string bad = g->valueType() == "float" ? describeNonFinite(h) : std::string(); !bad.empty())
+            throw UserError(nonFiniteMessage(path.string(), m->shortGridName(), bad));
+        g->setName(m->shortGridName());
+        g->setGridClass(m->gridClass() == nanovdb::GridClass::LevelSet ? openvdb::GRID_LEVEL_SET
+                        : m->gridClass() == nanovdb::GridClass::FogVolume ? openvdb::GRID_FOG_VOLUME : openvdb::GRID_UNKNOWN);
+        if (!fromNano(h)) g->insertMeta("dmap:nanovdb_type", openvdb::StringMetadata(nanovdb::toStr(m->gridType())));
+        out.push_back(g);
+    }
+    return out;
+}
+
+std::string describeGrid(const openvdb::GridBase& g) {
+    const auto t = g.getMetadata<openvdb::StringMetadata>("dmap:nanovdb_type");
+    return "\"" + g.getName() + "\" (" + (t ? t->value() : g.valueType()) + ", " +
+           openvdb::GridBase::gridClassToString(g.getGridClass()) + ")";
+}
+
+/// The grids of a file to convert: a scene's vdb source takes one (its "grid", else
+/// the first float level set); a grid file given as the input takes every float level
+/// set, or the --grid names, and with --iso fog volumes too. Anything not taken is a
+/// warning; a named grid that cannot be taken is an error naming its class.
+std::vector<openvdb::FloatGrid::Ptr> selectGrids(const VdbSource& src, const openvdb::GridPtrVec& all, std::vector<std::string>& notes) {
+    std::string names;
+    for (const auto& g : all) names += (names.empty() ? "" : ", ") + describeGrid(*g);
+    auto usable = [&](const openvdb::GridBase::Ptr& g, bool named) -> openvdb::FloatGrid::Ptr {
         auto fg = openvdb::gridPtrCast<openvdb::FloatGrid>(g);
-        if (!fg) continue;
-        if (src.grid.empty() ? fg->getGridClass() == openvdb::GRID_LEVEL_SET : fg->getName() == src.grid) {
-            found = fg;
-            break;
+        const bool levelSet = fg && fg->getGridClass() == openvdb::GRID_LEVEL_SET;
+        if (levelSet || (fg && src.iso)) return fg;
+        if (named)
+            throw UserError(src.path.string() + ": grid " + describeGrid(*g) + " is not a float level set; " +
+                            (fg ? "give --iso VALUE to convert the surface where its values cross VALUE"
+                                : "dmap converts float grids (level sets, or fog volumes with --iso)"));
+        return nullptr;
+    };
+    std::vector<openvdb::FloatGrid::Ptr> out;
+    if (!src.everyGrid) {
+        for (const auto& g : all)
+            if (src.grid.empty() ? bool(usable(g, false)) : g->getName() == src.grid) {
+                out.push_back(usable(g, true));
+                return out;
+            }
+    } else if (!src.grids.empty()) {
+        for (const auto& name : src.grids) {
+            auto it = std::find_if(all.begin(), all.end(), [&](const auto& g) { return g->getName() == name; });
+            if (it == all.end()) throw UserError(src.path.string() + ": no grid named \"" + name + "\"; grids in the file: " + names);
+            out.push_back(usable(*it, true));
         }
+    } else {
+        for (const auto& g : all)
+            if (auto fg = usable(g, false)) out.push_back(fg);
     }
-    if (!found) {
-        std::string names;
-        for (const auto& g : readVdb(src.path)) names += (names.empty() ? "" : ", ") + g->getName() + " (" + g->valueType() + ")";
+    if (out.empty())
         throw UserError(src.path.string() + ": no " +
-                        (src.grid.empty() ? std::string("float level-set grid") : "float grid named \"" + src.grid + "\"") +
-                        "; grids in the file: " + (names.empty() ? "none" : names));
-    }
-    if (const std::string bad = describeNonFinite(*found); !bad.empty())
-        throw UserError(nonFiniteMessage(src.path.string(), found->getName(), bad));
-    if (!found->hasUniformVoxels())
-        throw UserError(src.path.string() + ": grid \"" + found->getName() + "\" has non-uniform voxels; dmap needs uniform voxels");
-    b.grid = found;
-    b.grid->setName(b.name);
-    b.voxelSize = found->voxelSize()[0];
-    b.halfWidth = found->background() / b.voxelSize;
-    b.sourceDescription = "vdb " + src.path.filename().string();
+                        (src.grid.empty() ? std::string("float level-set grid") : "grid named \"" + src.grid + "\"") +
+                        "; grids in the file: " + (names.empty() ? "none" : names) +
+                        (src.iso ? "" : " (fog volumes convert with --iso VALUE)"));
+    if (src.everyGrid)
+        for (const auto& g : all)
+            if (std::find(out.begin(), out.end(), g) == out.end())
+                notes.push_back(src.path.string() + ": grid " + describeGrid(*g) + " is not converted (" +
+                                (src.grids.empty() ? "not a float level set; select grids with --grid, fog volumes with --iso)"
+                                                   : "not selected by --grid)"));
+    return out;
+}
+
+/// The stored values against a reference shape's exact distance, if the source or
+/// the grid's dmap:reference metadata names one.
+void referenceError(const VdbSource& src, const openvdb::FloatGrid& grid, BuiltObject& b) {
     if (src.reference) b.reference.emplace(*src.reference);
-    else if (const std::string ref = referenceMetadata(*found); !ref.empty())
-        b.reference.emplace(parseShapeJson(ref, src.path.string() + ": grid \"" + found->getName() + "\" metadata " + kReferenceMeta));
-    if (b.reference) { // the stored values against the shape's exact distance
-        const AnalyticSdf sdf = *b.reference;
-        b.measureStored = [sdf](const openvdb::FloatGrid& g) {
-            const ErrorStats e = measureGridError(g, Encoding::Float, [&sdf](const Vec3d& p) { return sdf.distance(p); });
-            return nlohmann::json{{"max_abs_voxels", e.maxAbsVoxels}, {"mean_abs_voxels", e.meanAbsVoxels}, {"samples", e.samples},
-                                  {"reference", "the exact distance of " + sdf.describe()}};
-        };
-        b.extra["error"] = b.measureStored(*b.grid);
+    else if (const std::string ref = referenceMetadata(grid); !ref.empty())
+        b.reference.emplace(parseShapeJson(ref, src.path.string() + ": grid \"" + grid.getName() + "\" metadata " + kReferenceMeta));
+    if (!b.reference) return;
+    const AnalyticSdf sdf = *b.reference;
+    b.measureStored = [sdf](const openvdb::FloatGrid& g) {
+        const ErrorStats e = measureGridError(g, Encoding::Float, [&sdf](const Vec3d& p) { return sdf.distance(p); });
+        return nlohmann::json{{"max_abs_voxels", e.maxAbsVoxels}, {"mean_abs_voxels", e.meanAbsVoxels}, {"samples", e.samples},
+                              {"reference", "the exact distance of " + sdf.describe()}};
+    };
+    b.extra["error"] = b.measureStored(*b.grid);
+}
+
+/// --voxel-size / --resolution / --half-width (or --iso) on a grid file: the grid
+/// rebuilt at the asked voxel size and width with OpenVDB's levelSetRebuild, the
+/// change reported with its error against the input grid.
+void resample(const VdbSource& src, const openvdb::FloatGrid::Ptr& in, const BuildOptions& opt, BuiltObject& b) {
+    const double vs0 = in->voxelSize()[0], hw0 = in->getGridClass() == openvdb::GRID_LEVEL_SET ? in->background() / vs0 : 0.0;
+    double vs = vs0;
+    if (opt.voxelSize) vs = *opt.voxelSize;
+    else if (opt.resolution) {
+        const auto box = in->evalActiveVoxelBoundingBox();
+        const openvdb::Vec3d ext = in->indexToWorld(box.max()) - in->indexToWorld(box.min());
+        vs = std::max(ext[0], std::max(ext[1], ext[2])) / double(*opt.resolution);
     }
-    addStage(b, "load", secondsSince(t0));
-    b.seconds = secondsSince(t0);
-    return b;
+    const double hw = opt.halfWidth ? *opt.halfWidth : (hw0 > 0 ? hw0 : 3.0);
+    const bool fog = in->getGridClass() != openvdb::GRID_LEVEL_SET;
+    if (!fog && std::abs(vs - vs0) <= 1e-9 * vs0 && std::abs(hw - hw0) <= 1e-9 * hw0) {
+        b.grid = in;
+        return;
+    }
+    if (!(vs > 0) || !std::isfinite(vs)) throw UserError(src.path.string() + ": the voxel size must be > 0");
+    double maxErr = -1, meanErr = -1;
+    if (!fog && std::abs(vs - vs0) <= 1e-9 * vs0 && hw < hw0) {
+        // Narrower at the same voxels: exact, the values beyond the new width leave the band.
+        b.grid = in->deepCopy();
+        const float bg = float(hw * vs);
+        for (auto it = b.grid->tree().beginValueOn(); it; ++it)
+            if (!(std::abs(*it) < bg)) {
+                it.setValue(*it < 0 ? -bg : bg);
+                it.setValueOff();
+            }
+        openvdb::tools::changeLevelSetBackground(b.grid->tree(), bg);
+        openvdb::tools::pruneLevelSet(b.grid->tree());
+        maxErr = meanErr = 0.0;
+    } else {
+        b.grid = rebuildLevelSet(*in, fog ? *src.iso : 0.0, vs, hw, &maxErr, &meanErr);
+    }
+    for (auto it = in->beginMeta(); it != in->endMeta(); ++it) // the input's metadata goes along
+        if (!(*b.grid)[it->first]) b.grid->insertMeta(it->first, *it->second);
+    b.grid->setGridClass(openvdb::GRID_LEVEL_SET);
+    nlohmann::json r{{"from_voxel_size", vs0}, {"to_voxel_size", vs}, {"from_half_width", hw0}, {"to_half_width", hw}};
+    if (fog) r["iso"] = *src.iso;
+    if (maxErr >= 0) r["error_against_input"] = {{"max_abs_voxels", maxErr}, {"mean_abs_voxels", meanErr}};
+    b.extra["resample"] = r;
+    std::ostringstream w;
+    w << src.path.string() << ": grid \"" << in->getName() << "\" "
+      << (fog ? "rebuilt as the level set of its " + std::to_string(*src.iso) + " iso surface" : std::string("rebuilt"))
+      << " at voxel size " << vs << " and half-width " << hw << " (was " << vs0 << (fog ? ", a fog volume)" : ", " + std::to_string(hw0) + ")");
+    if (maxErr >= 0) w << "; against the input: max " << maxErr << ", mean " << meanErr << " voxels";
+    b.warnings.push_back(w.str());
+}
+
+std::vector<BuiltObject> buildFromVdb(const SceneObject& o, const VdbSource& src, const BuildOptions& opt) {
+    const auto t0 = std::chrono::steady_clock::now();
+    std::vector<std::string> notes;
+    const auto grids = selectGrids(src, readGridFile(src.path), notes);
+    std::vector<BuiltObject> out;
+    for (const auto& found : grids) {
+        if (const std::string bad = describeNonFinite(*found); !bad.empty())
+            throw UserError(nonFiniteMessage(src.path.string(), found->getName(), bad));
+        if (!found->hasUniformVoxels())
+            throw UserError(src.path.string() + ": grid \"" + found->getName() + "\" has non-uniform voxels; dmap needs uniform voxels");
+        BuiltObject b = baseObject(o, opt);
+        if (src.everyGrid) b.name = found->getName().empty() ? o.name : found->getName();
+        resample(src, found, opt, b);
+        b.grid->setName(b.name);
+        b.voxelSize = b.grid->voxelSize()[0];
+        b.halfWidth = b.grid->background() / b.voxelSize;
+        b.sourceDescription = "vdb " + src.path.filename().string() + " grid " + found->getName();
+        referenceError(src, *b.grid, b);
+        addStage(b, "load", secondsSince(t0));
+        b.seconds = secondsSince(t0);
+        out.push_back(std::move(b));
+    }
+    for (auto& n : notes) out.front().warnings.push_back(n);
+    return out;
 }
 
 } // namespace
@@ -142,7 +268,7 @@ std::vector<BuiltObject> buildObject(const SceneObject& o, const BuildOptions& o
         if (auto shape = analyticShape(o.source)) return {buildAnalytic(o, *shape, opt)};
         if (auto* m = std::get_if<MeshSource>(&o.source)) return buildMeshObject(o, *m, opt);
         if (auto* m = std::get_if<MaskSource>(&o.source)) return buildMaskObject(o, *m, opt);
-        return {buildFromVdb(o, std::get<VdbSource>(o.source), opt)};
+        return buildFromVdb(o, std::get<VdbSource>(o.source), opt);
     } catch (const UserError& e) {
         // Messages from the libraries that do not name the input get it in front.
         const std::string name = sourceName(o), what = e.what();

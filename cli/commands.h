@@ -27,6 +27,8 @@ struct InputFlags {
     std::string method; ///< empty: the mask source's own (cesn for mask files)
     int iterations = -1;
     std::string dims, spacing, type = "u8"; ///< raw only
+    std::vector<std::string> grids;  ///< grid inputs: the grids to convert (default: every level set)
+    std::optional<double> iso;       ///< grid inputs: convert fog volumes' iso surfaces too
 };
 
 struct ConvertArgs {

@@ -76,6 +76,9 @@ Scene sceneForInput(const std::filesystem::path& input, const InputFlags& f) {
     if (kind == InputKind::Grid) {
         VdbSource v;
         v.path = input;
+        v.everyGrid = true;
+        v.grids = f.grids;
+        v.iso = f.iso;
         o.source = v;
     } else if (kind == InputKind::Mesh) {
         const std::vector<std::string> valid{"auto", "flood", "winding", "unsigned"};

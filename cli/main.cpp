@@ -53,6 +53,8 @@ int main(int argc, char** argv) {
     c->add_option("--threads", threads, "worker threads (default: all cores)")->check(CLI::Range(1, 4096));
     addBuildFlags(c, conv.build, convEncoding);
     addInputFlags(c, conv.flags);
+    c->add_option("--grid", conv.flags.grids, "grid inputs: convert this grid (repeatable; default: every float level set)");
+    c->add_option("--iso", conv.flags.iso, "grid inputs: fog volumes become the level set of this iso value (default: fog refused)");
 
     dmap::cli::RenderArgs rend;
     std::string rendEncoding;

@@ -6,6 +6,10 @@
 #include "vdbio/vdb_file.h"
 
 #include <doctest/doctest.h>
+#include <openvdb/openvdb.h>
+
+#include <algorithm>
+#include <cmath>
 
 using namespace dmap::test;
 
@@ -216,4 +220,85 @@ TEST_CASE("a raw mask with two labels gives one grid per label, each with its ow
     const auto none = runDmap("convert " + (t / "ball.json") + " -o " + (t / "b.vdb") + " --method edt");
     CHECK(none.status == 1);
     CHECK(none.output.find("--method applies to mask sources") != std::string::npos);
+}
+
+TEST_CASE("a grid file converts every level set with its name and metadata; --grid, --iso, resampling") {
+    TempDir t;
+    writeText(t / "s.json", kSphere);
+    REQUIRE(runDmap("convert " + (t / "s.json") + " -o " + (t / "a.vdb") + " --voxel-size 0.5 --quiet").status == 0);
+    dmap::initVdb();
+    auto ls = openvdb::gridPtrCast<openvdb::FloatGrid>(dmap::readVdb(t / "a.vdb")[0]);
+    ls->setName("ball");
+    ls->insertMeta("author", openvdb::StringMetadata("someone"));
+    auto second = ls->deepCopy();
+    second->setName("second");
+    auto vel = openvdb::Vec3SGrid::create();
+    vel->setName("vel");
+    vel->tree().setValueOn(openvdb::Coord(0), openvdb::Vec3s(1, 0, 0));
+    auto fog = openvdb::FloatGrid::create(0.0f);
+    fog->setName("density");
+    fog->setGridClass(openvdb::GRID_FOG_VOLUME);
+    for (int i = -12; i <= 12; ++i)
+        for (int j = -12; j <= 12; ++j)
+            for (int k = -12; k <= 12; ++k)
+                fog->tree().setValueOn(openvdb::Coord(i, j, k), std::clamp(float(8.0 - std::sqrt(double(i * i + j * j + k * k))), 0.0f, 1.0f));
+    dmap::writeVdb(t / "multi.vdb", {ls, second, vel, fog});
+
+    // Every float level set, named as in the input, its metadata kept; the rest warned about.
+    auto r = runDmap("convert " + (t / "multi.vdb") + " -o " + (t / "out.vdb") + " --report " + (t / "r.json"));
+    REQUIRE_MESSAGE(r.status == 0, r.output);
+    auto rep = readJson(t / "r.json");
+    REQUIRE(rep["grids"].size() == 2);
+    CHECK(rep["grids"][0]["name"] == "ball");
+    CHECK(rep["grids"][1]["name"] == "second");
+    CHECK(rep["warnings"].size() == 2);
+    CHECK(rep["warnings"].dump().find("\\\"vel\\\" (vec3s") != std::string::npos);
+    CHECK(rep["warnings"].dump().find("fog volume") != std::string::npos);
+    const auto out = dmap::readVdb(t / "out.vdb");
+    REQUIRE(out.size() == 2);
+    CHECK(out[0]->metaValue<std::string>("author") == "someone");
+    CHECK(out[0]->activeVoxelCount() == ls->activeVoxelCount());
+
+    // A fog volume named alone is refused with its class, unless --iso says where its surface is.
+    r = runDmap("convert " + (t / "multi.vdb") + " -o " + (t / "f.vdb") + " --grid density");
+    CHECK(r.status == 1);
+    CHECK(r.output.find("fog volume") != std::string::npos);
+    CHECK(r.output.find("--iso") != std::string::npos);
+    CHECK(!std::filesystem::exists(t / "f.vdb"));
+    r = runDmap("convert " + (t / "multi.vdb") + " -o " + (t / "f.vdb") + " --grid density --iso 0.5 --quiet --report " + (t / "f.json"));
+    REQUIRE_MESSAGE(r.status == 0, r.output);
+    const auto f = openvdb::gridPtrCast<openvdb::FloatGrid>(dmap::readVdb(t / "f.vdb")[0]);
+    CHECK(f->getGridClass() == openvdb::GRID_LEVEL_SET);
+    CHECK(f->getName() == "density");
+    // The 0.5 crossing of the fog lies 7.5 voxels from the centre: the level set's zero there.
+    CHECK(std::abs(f->tree().getValue(openvdb::Coord(7, 0, 0)) + 0.5f) < 0.2f);
+    CHECK(std::abs(f->tree().getValue(openvdb::Coord(8, 0, 0)) - 0.5f) < 0.2f);
+    CHECK(runDmap("convert " + (t / "multi.vdb") + " -o " + (t / "g.vdb") + " --grid nothere").output.find("no grid named") != std::string::npos);
+
+    // Narrower at the same voxels: exact; another voxel size: rebuilt, its error reported.
+    r = runDmap("convert " + (t / "multi.vdb") + " -o " + (t / "n.vdb") + " --grid ball --half-width 2 --quiet --report " + (t / "n.json"));
+    REQUIRE_MESSAGE(r.status == 0, r.output);
+    rep = readJson(t / "n.json");
+    CHECK(rep["grids"][0]["resample"]["error_against_input"]["max_abs_voxels"] == 0.0);
+    CHECK(rep["grids"][0]["half_width"] == 2.0);
+    const auto n = openvdb::gridPtrCast<openvdb::FloatGrid>(dmap::readVdb(t / "n.vdb")[0]);
+    for (auto it = n->cbeginValueOn(); it; ++it) {
+        REQUIRE(std::abs(*it) < 1.0f); // 2 voxels of 0.5
+        REQUIRE(*it == ls->tree().getValue(it.getCoord()));
+    }
+    r = runDmap("convert " + (t / "multi.vdb") + " -o " + (t / "v.vdb") + " --grid ball --voxel-size 0.25 --quiet --report " + (t / "v.json"));
+    REQUIRE_MESSAGE(r.status == 0, r.output);
+    rep = readJson(t / "v.json");
+    CHECK(rep["grids"][0]["voxel_size"] == 0.25);
+    CHECK(rep["grids"][0]["resample"]["error_against_input"]["mean_abs_voxels"].get<double>() < 0.1);
+    CHECK(rep["grids"][0]["error"]["mean_abs_voxels"].get<double>() < 0.1); // against the sphere its metadata names
+
+    // .nvdb in, .vdb out.
+    REQUIRE(runDmap("convert " + (t / "out.vdb") + " -o " + (t / "out.nvdb") + " --quiet").status == 0);
+    r = runDmap("convert " + (t / "out.nvdb") + " -o " + (t / "back.vdb") + " --quiet");
+    REQUIRE_MESSAGE(r.status == 0, r.output);
+    const auto back = dmap::readVdb(t / "back.vdb");
+    REQUIRE(back.size() == 2);
+    CHECK(back[1]->getName() == "second");
+    CHECK(back[0]->activeVoxelCount() == ls->activeVoxelCount());
 }

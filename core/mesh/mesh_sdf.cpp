@@ -23,6 +23,8 @@
 #include "core/levelset/narrowband.h"
 
 #include <openvdb/math/Proximity.h>
+#include <openvdb/tools/Interpolation.h>
+#include <openvdb/tools/LevelSetRebuild.h>
 #include <openvdb/tools/MeshToVolume.h>
 #include <openvdb/tools/Morphology.h>
 #include <openvdb/tools/SignedFloodFill.h>
@@ -682,6 +684,36 @@ MeshBandResult meshToNarrowBand(const TriangleMesh& mesh, const MeshBandOptions&
         res.stages.emplace_back("sign", since(t0));
     });
     return res;
+}
+
+openvdb::FloatGrid::Ptr rebuildLevelSet(const openvdb::FloatGrid& grid, double iso, double voxelSize, double halfWidth,
+                                        double* maxErr, double* meanErr) {
+    const auto xform = openvdb::math::Transform::createLinearTransform(voxelSize);
+    const float band = float(halfWidth);
+    openvdb::FloatGrid::Ptr out = openvdb::tools::levelSetRebuild(grid, float(iso), band, band, xform.get());
+    out->setTransform(xform);
+    out->setGridClass(openvdb::GRID_LEVEL_SET);
+    out->setName(grid.getName());
+    if (grid.getGridClass() != openvdb::GRID_LEVEL_SET) { // a fog volume: no distance to compare with
+        if (maxErr) *maxErr = -1.0;
+        if (meanErr) *meanErr = -1.0;
+        return out;
+    }
+    const double inBand = double(grid.background());
+    double sum = 0, mx = 0;
+    uint64_t n = 0;
+    openvdb::tools::GridSampler<openvdb::FloatGrid::ConstAccessor, openvdb::tools::BoxSampler> in(grid.getConstAccessor(), grid.transform());
+    for (auto it = out->cbeginValueOn(); it; ++it) {
+        const double ref = in.wsSample(out->indexToWorld(it.getCoord())) - iso;
+        if (!(std::abs(ref) < inBand)) continue;
+        const double e = std::abs(double(*it) - ref) / voxelSize;
+        sum += e;
+        mx = std::max(mx, e);
+        ++n;
+    }
+    if (maxErr) *maxErr = mx;
+    if (meanErr) *meanErr = n ? sum / double(n) : 0.0;
+    return out;
 }
 
 } // namespace dmap

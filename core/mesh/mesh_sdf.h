@@ -63,4 +63,12 @@ const char* toString(MeshEngine e);
 /// World-space bounding box of the vertices that triangles use.
 openvdb::math::BBox<openvdb::Vec3d> meshBounds(const TriangleMesh& mesh);
 
+/// A grid's `iso` level set rebuilt as a narrow band of halfWidth voxels at a new
+/// uniform voxel size (OpenVDB's levelSetRebuild: the iso surface meshed, then its
+/// distance field), for resampling a level set or turning a fog volume into one.
+/// `error` gets |rebuilt - input| (in the new voxels) at the rebuilt grid's active
+/// voxels where the input (trilinear, less iso) lies inside its own band.
+openvdb::FloatGrid::Ptr rebuildLevelSet(const openvdb::FloatGrid& grid, double iso, double voxelSize, double halfWidthVoxels,
+                                        double* maxErrorVoxels = nullptr, double* meanErrorVoxels = nullptr);
+
 } // namespace dmap

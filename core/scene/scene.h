@@ -43,6 +43,12 @@ struct VdbSource {
     /// The analytic shape the grid approximates (else the file's dmap:reference
     /// metadata, if any): render errors are measured against it.
     std::optional<ShapeParams> reference;
+    /// A grid file given as the input itself: every float level-set grid becomes an
+    /// object named as its grid (or those `grids` names); `iso` turns fog volumes'
+    /// iso surfaces into level sets too.
+    bool everyGrid = false;
+    std::vector<std::string> grids;
+    std::optional<double> iso;
 };
 
 using ObjectSource = std::variant<Sphere, Torus, Box, Tetrahedron, MeshSource, MaskSource, VdbSource>;
