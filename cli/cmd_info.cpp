@@ -7,6 +7,7 @@
 #include <nanovdb/NanoVDB.h>
 
 #include <iomanip>
+#include <algorithm>
 #include <iostream>
 
 namespace dmap::cli {
@@ -97,13 +98,21 @@ json nanoGridInfo(const NanoHandle& h) {
     j["background"] = bg;
     j["active_voxels"] = m->activeVoxelCount();
     const auto ib = m->indexBBox();
-    const auto wb = m->worldBBox();
     if (m->activeVoxelCount() == 0) {
         j["index_bbox"] = nullptr;
         j["world_bbox"] = nullptr;
     } else {
         j["index_bbox"] = {vec(ib.min()[0], ib.min()[1], ib.min()[2]), vec(ib.max()[0], ib.max()[1], ib.max()[2])};
-        j["world_bbox"] = {vec(wb.min()[0], wb.min()[1], wb.min()[2]), vec(wb.max()[0], wb.max()[1], wb.max()[2])};
+        // One rule for .vdb and .nvdb: the world box of the active voxels' centres, as
+        // OpenVDB's indexToWorld(evalActiveVoxelBoundingBox()) gives it (NanoVDB's own
+        // worldBBox reaches the far faces of the last voxels instead).
+        nanovdb::Vec3d lo(1e300), hi(-1e300);
+        for (int c = 0; c < 8; ++c) {
+            const nanovdb::Vec3d p((c & 1 ? ib.max() : ib.min())[0], (c & 2 ? ib.max() : ib.min())[1], (c & 4 ? ib.max() : ib.min())[2]);
+            const nanovdb::Vec3d w = m->map().applyMap(p);
+            for (int a = 0; a < 3; ++a) lo[a] = std::min(lo[a], w[a]), hi[a] = std::max(hi[a], w[a]);
+        }
+        j["world_bbox"] = {vec(lo[0], lo[1], lo[2]), vec(hi[0], hi[1], hi[2])};
     }
     j["memory_bytes"] = m->gridSize();
     j["metadata"] = json::object();

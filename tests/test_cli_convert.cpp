@@ -69,6 +69,11 @@ TEST_CASE("info describes our files and files written by other tools") {
     CHECK(g["metadata"].contains("dmap:max_error"));
     CHECK(g["index_bbox"][0][0].get<double>() == -12.0);
     CHECK(runDmap("info " + (t / "s.vdb")).output.find("active voxels") != std::string::npos);
+    // One bounding-box rule for both formats: the world box of the active voxels' centres.
+    REQUIRE(runDmap("convert " + (t / "s.vdb") + " -o " + (t / "s.nvdb") + " --quiet").status == 0);
+    const auto n = nlohmann::json::parse(runDmap("info " + (t / "s.nvdb") + " --json").output)["grids"][0];
+    CHECK(n["world_bbox"] == g["world_bbox"]);
+    CHECK(n["index_bbox"] == g["index_bbox"]);
 
     if (std::system(("vdb_tool -sphere dim=64 radius=1 width=3 -write " + (t / "peer.vdb") + " >/dev/null 2>&1").c_str()) == 0) {
         const auto p = runDmap("info " + (t / "peer.vdb") + " --json");
