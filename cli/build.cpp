@@ -167,6 +167,12 @@ void resample(const VdbSource& src, const openvdb::FloatGrid::Ptr& in, const Bui
         return;
     }
     if (!(vs > 0) || !std::isfinite(vs)) throw UserError(src.path.string() + ": the voxel size must be > 0");
+    // The surface's area from the input band (active voxels over its thickness), then
+    // the new band's bytes, twice for the mesh levelSetRebuild extracts on the way.
+    const double area = double(in->activeVoxelCount()) * vs0 * vs0 / std::max(1.0, fog ? 2.0 : 2.0 * hw0);
+    checkMemoryBudget(2.0 * estimateBandBytes(area, vs, hw),
+                      src.path.string() + ": grid \"" + in->getName() + "\" rebuilt at voxel size " + std::to_string(vs),
+                      "use a larger --voxel-size or a smaller --half-width");
     double maxErr = -1, meanErr = -1;
     if (!fog && std::abs(vs - vs0) <= 1e-9 * vs0 && hw < hw0) {
         // Narrower at the same voxels: exact, the values beyond the new width leave the band.

@@ -119,13 +119,30 @@ TEST_CASE("faults: SIGTERM and SIGINT during convert leave no temporary, exit 14
     }
 }
 
-TEST_CASE("faults: under ulimit -v a request too large is refused with its estimate, exit 1") {
+TEST_CASE("faults: under ulimit -v a request too large is refused with its estimate, exit 1, for every input kind") {
+#ifdef __SANITIZE_ADDRESS__
+    MESSAGE("skipped: AddressSanitizer's shadow memory does not fit under ulimit -v (the Release suite runs this)");
+    return;
+#endif
     TempDir t;
     writeText(t / "s.json", sphereScene(3000)); // ~450M voxels: far beyond 1 GB
-    const auto r = runProgram("bash -c 'ulimit -v 1000000; exec \"$0\" \"$@\"' " + std::string(DMAP_EXE),
-                              "convert " + t / "s.json" + " -o " + t / "x.vdb --quiet");
-    CHECK(r.status == 1);
-    CHECK_MESSAGE(r.output.find("would need about") != std::string::npos, r.output);
-    CHECK(r.output.find("ulimit -v") != std::string::npos);
-    CHECK(!std::filesystem::exists(t / "x.vdb"));
+    writeText(t / "small.json", sphereScene(20));
+    REQUIRE(runDmap("convert " + t / "small.json" + " -o " + t / "small.vdb --quiet").status == 0);
+    writeText(t / "tet.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 2 3 4\nf 1 4 3\n");
+    std::string mask(32 * 32 * 32, '\0');
+    for (size_t i = 0; i < mask.size(); ++i) mask[i] = char((i % 32 > 8 && i % 32 < 24) && (i / 32 % 32 > 8 && i / 32 % 32 < 24) && i / 1024 > 8 && i / 1024 < 24);
+    writeText(t / "m.raw", mask);
+    for (const std::string& cmd : {"convert " + t / "s.json" + " -o " + t / "x.vdb",                               // analytic
+                                   "convert " + t / "tet.obj" + " -o " + t / "x.vdb --voxel-size 0.0001",         // mesh
+                                   "convert " + t / "m.raw" + " -o " + t / "x.vdb --dims 32,32,32 --voxel-size 0.001", // mask
+                                   "convert " + t / "small.vdb" + " -o " + t / "x.vdb --voxel-size 0.001",        // grid resampled
+                                   "render " + t / "small.vdb" + " -o " + t / "x.exr --res 60000x60000"}) {         // render
+        CAPTURE(cmd);
+        const auto r = runProgram("bash -c 'ulimit -v 1000000; exec \"$0\" \"$@\"' " + std::string(DMAP_EXE), cmd + " --quiet");
+        CHECK(r.status == 1);
+        CHECK_MESSAGE(r.output.find("would need about") != std::string::npos, r.output);
+        CHECK(r.output.find("ulimit -v") != std::string::npos);
+        CHECK(!std::filesystem::exists(t / "x.vdb"));
+        CHECK(!std::filesystem::exists(t / "x.exr"));
+    }
 }
