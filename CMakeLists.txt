@@ -20,6 +20,7 @@ endif()
 option(DMAP_BUILD_TESTS "Build the doctest suites" ON)
 option(DMAP_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(DMAP_USE_CCACHE "Use ccache when it is installed" ON)
+option(DMAP_FUZZ "Build the readers' libFuzzer targets in fuzz/ (clang++ only; .ci/fuzz)" OFF)
 
 if(DMAP_USE_CCACHE)
   find_program(DMAP_CCACHE ccache)
@@ -110,6 +111,10 @@ install(FILES cmake/dmapConfig.cmake cmake/FindNIFTI.cmake ${PROJECT_BINARY_DIR}
   DESTINATION lib/cmake/dmap)
 configure_file(cmake/dmap.pc.in ${PROJECT_BINARY_DIR}/dmap.pc @ONLY)
 install(FILES ${PROJECT_BINARY_DIR}/dmap.pc DESTINATION lib/pkgconfig)
+
+if(DMAP_FUZZ)
+  add_subdirectory(fuzz)
+endif()
 
 if(DMAP_BUILD_TESTS)
   enable_testing()

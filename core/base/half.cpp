@@ -9,7 +9,7 @@
 namespace dmap {
 namespace {
 
-#if defined(__x86_64__)
+#if defined(__x86_64__) && !defined(__clang__)
 __attribute__((target("f16c"))) void floatsToHalfF16c(const float* s, size_t stride, uint16_t* d, size_t n) {
     size_t i = 0;
     for (; i + 4 <= n; i += 4, s += 4 * stride) {
@@ -24,7 +24,7 @@ __attribute__((target("f16c"))) void floatsToHalfF16c(const float* s, size_t str
 } // namespace
 
 void floatsToHalf(const float* src, size_t stride, uint16_t* dst, size_t n) {
-#if defined(__x86_64__)
+#if defined(__x86_64__) && !defined(__clang__) // (clang 14 cannot ask for "f16c": Imath's conversion there)
     static const bool f16c = __builtin_cpu_supports("f16c");
     if (f16c) {
         floatsToHalfF16c(src, stride, dst, n);
