@@ -8,6 +8,7 @@
 #include "core/base/errors.h"
 #include "core/base/huge_pages.h"
 #include "core/grid/lazy_leaves.h"
+#include "core/grid/nano_validate.h"
 #include "core/grid/nanovdb_layout.h"
 
 #include <blosc.h>
@@ -31,6 +32,7 @@
 #include <cctype>
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <sstream>
 
 namespace dmap {
@@ -292,6 +294,16 @@ void readMeta(Cursor& c, std::string* name, std::string* cls, std::string* refer
         const std::string key = c.str();
         const std::string type = c.str();
         const uint32_t bytes = c.get<uint32_t>();
+        // OpenVDB reads a typed value by its type's size whatever the prefix says,
+        // and the rest of the file out of step.
+        static const std::pair<const char*, uint32_t> kSized[] = {
+            {"bool", 1},   {"int32", 4},  {"int64", 8},  {"float", 4},  {"double", 8}, {"vec2i", 8},
+            {"vec2s", 8},  {"vec2d", 16}, {"vec3i", 12}, {"vec3s", 12}, {"vec3d", 24}, {"vec4i", 16},
+            {"vec4s", 16}, {"vec4d", 32}, {"mat4s", 64}, {"mat4d", 128}};
+        for (const auto& [t, size] : kSized)
+            if (type == t && bytes != size)
+                c.damaged("metadata \"" + key + "\" of type " + type + " holds " + std::to_string(bytes) + " bytes, not " +
+                          std::to_string(size));
         const auto* p = c.take(bytes);
         if (type == "string") {
             if (name && key == "name") *name = std::string(reinterpret_cast<const char*>(p), bytes);
@@ -605,6 +617,19 @@ struct TreeRefs {
     throw UserError(nonFiniteMessage(c.path().string(), "", s.str()));
 }
 
+/// A root table entry's origin: a multiple of 4096 whose node lies inside the
+/// index range (so no node bound or statistic overflows int32).
+void checkRootKey(const Cursor& c, const int32_t v[3], const char* what) {
+    for (int a = 0; a < 3; ++a) {
+        if (v[a] % 4096 != 0)
+            c.damaged(std::string("root ") + what + " origin (" + std::to_string(v[0]) + ", " + std::to_string(v[1]) + ", " +
+                      std::to_string(v[2]) + ") is not a multiple of 4096");
+        if (v[a] < -kIndexLimit || v[a] > kIndexLimit - 4096)
+            c.damaged(std::string("root ") + what + " origin (" + std::to_string(v[0]) + ", " + std::to_string(v[1]) + ", " +
+                      std::to_string(v[2]) + ") lies outside the index range [-2^30, 2^30)");
+    }
+}
+
 /// The topology section (RootNode/InternalNode::readTopology): root tiles, then each
 /// child with its internal nodes and the origins of its leaves.
 void readTopology(Cursor& c, uint32_t compression, bool half, TreeRefs& t) {
@@ -614,6 +639,7 @@ void readTopology(Cursor& c, uint32_t compression, bool half, TreeRefs& t) {
         RootEntry e;
         int32_t v[3];
         std::memcpy(v, c.take(12), 12);
+        checkRootKey(c, v, "tile");
         e.key = Coord(v[0], v[1], v[2]);
         e.value = c.get<float>();
         if (!std::isfinite(e.value)) nonFinite(c, e.value, e.key);
@@ -631,6 +657,7 @@ void readTopology(Cursor& c, uint32_t compression, bool half, TreeRefs& t) {
         RootEntry e;
         int32_t v[3];
         std::memcpy(v, c.take(12), 12);
+        checkRootKey(c, v, "child");
         e.key = Coord(v[0], v[1], v[2]);
         // Unaligned child keys or children out of order would make OpenVDB's
         // map order differ from the file order: not handled here.
@@ -930,7 +957,189 @@ std::vector<DirectGrid> parse(const std::shared_ptr<const MappedFile>& file, con
     return out;
 }
 
+// ---------------------------------------------------------------- checkVdbStructure
+
+/// How a tree type's values lie in the file: full size (root tiles, background,
+/// inactive values), stored size (values; half storage), and the leaf buffer.
+struct ValueFormat {
+    enum Leaf { Values, Bool, Mask };
+    uint32_t full = 0, stored = 0;
+    Leaf leaf = Values;
+};
+
+/// The registered tree types with fixed-size values (openvdb.h's GridTypes, less
+/// the point grids); std::nullopt for the others.
+std::optional<ValueFormat> valueFormat(const std::string& tree, bool half) {
+    static const struct { const char* tree; uint32_t full, half; ValueFormat::Leaf leaf; } kTypes[] = {
+        {"Tree_float_5_4_3", 4, 2, ValueFormat::Values}, {"Tree_double_5_4_3", 8, 2, ValueFormat::Values},
+        {"Tree_int32_5_4_3", 4, 4, ValueFormat::Values}, {"Tree_int64_5_4_3", 8, 8, ValueFormat::Values},
+        {"Tree_vec3i_5_4_3", 12, 12, ValueFormat::Values}, {"Tree_vec3s_5_4_3", 12, 6, ValueFormat::Values},
+        {"Tree_vec3d_5_4_3", 24, 6, ValueFormat::Values}, {"Tree_bool_5_4_3", 1, 1, ValueFormat::Bool},
+        {"Tree_mask_5_4_3", 1, 1, ValueFormat::Mask}};
+    for (const auto& t : kTypes)
+        if (tree == t.tree) return ValueFormat{t.full, half ? t.half : t.full, t.leaf};
+    return std::nullopt;
+}
+
+/// io::readCompressedValues' layout for `count` values, every size checked
+/// against the file and against what the value mask implies.
+void skipValues(Cursor& c, uint32_t count, const uint8_t* valueMask, uint32_t compression, const ValueFormat& f) {
+    const int8_t meta = c.get<int8_t>();
+    if (meta < NO_MASK_OR_INACTIVE_VALS || meta > NO_MASK_AND_ALL_VALS) c.damaged("unknown node metadata " + std::to_string(meta));
+    if (meta == NO_MASK_AND_ONE_INACTIVE_VAL || meta == MASK_AND_ONE_INACTIVE_VAL || meta == MASK_AND_TWO_INACTIVE_VALS) {
+        c.take(f.full);
+        if (meta == MASK_AND_TWO_INACTIVE_VALS) c.take(f.full);
+    }
+    if (meta == MASK_AND_NO_INACTIVE_VALS || meta == MASK_AND_ONE_INACTIVE_VAL || meta == MASK_AND_TWO_INACTIVE_VALS) c.take(count / 8);
+    uint32_t stored = count;
+    if ((compression & kActiveMask) && meta != NO_MASK_AND_ALL_VALS) stored = popcount(valueMask, count / 64);
+    const uint64_t rawBytes = uint64_t(stored) * f.stored;
+    if (f.stored != f.full && stored == 0) return; // HalfReader: nothing at all
+    if (!(compression & (kZip | kBlosc))) {
+        c.take(rawBytes);
+        return;
+    }
+    const int64_t n = c.get<int64_t>();
+    if (n <= 0) {
+        // (OpenVDB reads -n raw bytes into the values before it compares the sizes)
+        if (n == std::numeric_limits<int64_t>::min() || uint64_t(-n) != rawBytes)
+            c.damaged("uncompressed chunk of " + std::to_string(n == std::numeric_limits<int64_t>::min() ? n : -n) + " bytes, " +
+                      std::to_string(rawBytes) + " expected");
+        c.take(rawBytes);
+        return;
+    }
+    const uint8_t* chunk = c.take(size_t(n));
+    if (compression & kBlosc) {
+        size_t nbytes = 0, cbytes = 0, blocksize = 0;
+        if (size_t(n) < BLOSC_MIN_HEADER_LENGTH) c.damaged("blosc chunk too short");
+        blosc_cbuffer_sizes(chunk, &nbytes, &cbytes, &blocksize);
+        if (nbytes != rawBytes || cbytes > size_t(n)) c.damaged("blosc chunk sizes do not match");
+    }
+}
+
+/// One tree of a registered fixed-size type (TreeBase/RootNode/InternalNode/LeafNode
+/// readTopology and readBuffers), checked without building it.
+void checkTree(Cursor& c, uint32_t compression, const ValueFormat& f) {
+    if (c.get<int32_t>() != 1) c.damaged("tree buffer count is not 1");
+    c.take(f.full); // background
+    const uint32_t numTiles = c.get<uint32_t>(), numChildren = c.get<uint32_t>();
+    // Each tile takes 13 bytes and more, each child two 4 KiB masks: counts the file cannot hold stop here.
+    const uint64_t left = c.size() - c.pos();
+    if (uint64_t(numTiles) * (13 + f.full) > left || uint64_t(numChildren) * 8205 > left)
+        c.damaged("root table of " + std::to_string(numTiles) + " tiles and " + std::to_string(numChildren) +
+                  " children, more than the file's remaining " + std::to_string(left) + " bytes hold");
+    std::vector<std::array<int32_t, 3>> keys;
+    for (uint32_t i = 0; i < numTiles; ++i) {
+        int32_t v[3];
+        std::memcpy(v, c.take(12), 12);
+        checkRootKey(c, v, "tile");
+        keys.push_back({v[0], v[1], v[2]});
+        c.take(f.full + 1);
+    }
+    std::vector<Coord> leafOrigins;
+    for (uint32_t i = 0; i < numChildren; ++i) {
+        int32_t v[3];
+        std::memcpy(v, c.take(12), 12);
+        checkRootKey(c, v, "child");
+        keys.push_back({v[0], v[1], v[2]});
+        const Coord upper(v[0], v[1], v[2]);
+        const uint8_t* uChild = c.take(kUpperDim3 / 8);
+        const uint8_t* uValue = c.take(kUpperDim3 / 8);
+        skipValues(c, kUpperDim3, uValue, compression, f);
+        for (uint32_t j = 0; j < kUpperDim3; ++j) {
+            if (!bitOn(uChild, j)) continue;
+            const Coord lower = childOrigin(upper, j, 5, 7);
+            const uint8_t* lChild = c.take(kLowerDim3 / 8);
+            const uint8_t* lValue = c.take(kLowerDim3 / 8);
+            skipValues(c, kLowerDim3, lValue, compression, f);
+            for (uint32_t k = 0; k < kLowerDim3; ++k) {
+                if (!bitOn(lChild, k)) continue;
+                c.take(64);
+                leafOrigins.push_back(childOrigin(lower, k, 4, 3));
+            }
+        }
+    }
+    std::sort(keys.begin(), keys.end());
+    if (std::adjacent_find(keys.begin(), keys.end()) != keys.end()) c.damaged("two root table entries have the same origin");
+    for (const Coord& o : leafOrigins) {
+        const uint8_t* mask = c.take(64);
+        if (f.leaf == ValueFormat::Values) {
+            skipValues(c, 512, mask, compression, f);
+            continue;
+        }
+        int32_t v[3];
+        std::memcpy(v, c.take(12), 12);
+        if (Coord(v[0], v[1], v[2]) != o)
+            c.damaged("leaf origin (" + std::to_string(v[0]) + ", " + std::to_string(v[1]) + ", " + std::to_string(v[2]) +
+                      ") in the slot of (" + std::to_string(o[0]) + ", " + std::to_string(o[1]) + ", " + std::to_string(o[2]) + ")");
+        if (f.leaf == ValueFormat::Bool) c.take(64);
+    }
+}
+
+/// Every part of the file OpenVDB's io::Stream reads, as it reads it.
+void checkStructure(const MappedFile& file, const std::filesystem::path& path) {
+    Cursor c(file, path);
+    if (file.size() < 8 || c.get<int64_t>() != kVdbMagic)
+        throw UserError(path.string() + ": not an OpenVDB file (no \"VDB \" magic number)");
+    const uint32_t version = c.get<uint32_t>();
+    if (version != kFileVersion)
+        throw UserError(path.string() + ": OpenVDB file format version " + std::to_string(version) +
+                        "; dmap reads version 224 (OpenVDB 6 to 10): rewrite it with vdb_tool or dmap convert");
+    c.take(8); // library version
+    const bool hasOffsets = c.get<uint8_t>() != 0;
+    c.take(kUuidChars);
+    readMeta(c, nullptr, nullptr);
+    const int32_t count = c.get<int32_t>();
+    if (count < 0) c.damaged("negative grid count");
+    std::vector<std::string> names;
+    for (int32_t g = 0; g < count; ++g) {
+        const std::string unique = c.str();
+        std::string type = c.str();
+        const std::string parent = c.str();
+        bool half = false;
+        if (type.size() > kHalfSuffix.size() && type.compare(type.size() - kHalfSuffix.size(), kHalfSuffix.size(), kHalfSuffix) == 0) {
+            half = true;
+            type.resize(type.size() - kHalfSuffix.size());
+        }
+        c.take(16); // grid and block positions
+        const int64_t endPos = c.get<int64_t>();
+        if (hasOffsets && endPos < int64_t(c.pos())) c.damaged("grid descriptor ends at byte " + std::to_string(endPos));
+        if (hasOffsets && uint64_t(endPos) > c.size()) c.truncated(size_t(endPos) - c.pos());
+        if (!vdbformat::registeredValueType(type))
+            throw UserError(path.string() + ": grid \"" + unique + "\" has the unknown type \"" + type +
+                            "\"; OpenVDB 10 reads float, double, int32, int64, vec3i/s/d, bool, mask and point grids");
+        const auto f = valueFormat(type, half);
+        if (!f)
+            throw UserError(path.string() + ": grid \"" + unique + "\" is a point grid (" + type +
+                            "), which dmap does not read; dmap reads grids of values (level sets, fog volumes)");
+        const uint32_t compression = c.get<uint32_t>();
+        if (compression & ~(kZip | kActiveMask | kBlosc)) c.damaged("unknown compression bits " + std::to_string(compression));
+        readMeta(c, nullptr, nullptr);
+        const std::string map = c.str();
+        try {
+            readMap(c, map);
+        } catch (const Unsupported&) {
+            throw UserError(path.string() + ": grid \"" + unique + "\" has the transform \"" + map +
+                            "\" (or a singular one); dmap reads linear transforms (affine, scale, translation)");
+        }
+        if (!parent.empty()) {
+            if (std::find(names.begin(), names.end(), parent) == names.end())
+                c.damaged("grid \"" + unique + "\" is an instance of \"" + parent + "\", which comes before it in no descriptor");
+        } else {
+            checkTree(c, compression, *f);
+        }
+        if (hasOffsets && c.pos() != size_t(endPos))
+            c.damaged("grid ends at byte " + std::to_string(c.pos()) + ", its descriptor says " + std::to_string(endPos));
+        names.push_back(unique);
+    }
+}
+
 } // namespace
+
+void checkVdbStructure(const std::filesystem::path& path) {
+    const MappedFile file(path);
+    checkStructure(file, path);
+}
 
 namespace vdbformat {
 

@@ -79,6 +79,15 @@ struct DirectGrid {
 std::optional<std::vector<DirectGrid>> readVdbDirect(const std::filesystem::path& path, bool threaded = true,
                                                      bool lazyLeaves = false);
 
+/// Walks every part of a .vdb file that OpenVDB's io::Stream reads (header,
+/// descriptors, metadata, transforms, root tables, node masks, every value
+/// array's metadata, sizes and chunks, leaf origins), as it would read them,
+/// without building a tree: OpenVDB trusts the file's counts and chunk sizes
+/// (a negative Blosc chunk size overflows its buffer, a count of 2^32 loops that
+/// often). Throws UserError naming the path, the problem and the byte for a file
+/// OpenVDB must not be given; version 224 files of registered value grids pass.
+void checkVdbStructure(const std::filesystem::path& path);
+
 /// What OpenVDB's library would compute while reading, done without it.
 namespace vdbformat {
 /// GridBase::createGrid(treeType)->valueType() for the grid types OpenVDB 10

@@ -55,6 +55,7 @@ openvdb::GridPtrVec readVdb(const std::filesystem::path& path) {
     std::error_code ec;
     if (!std::filesystem::is_regular_file(path, ec))
         throw UserError(path.string() + ": no such file");
+    checkVdbStructure(path); // before OpenVDB, which follows the file's counts and sizes as they are
     std::ifstream in(path, std::ios::binary);
     if (!in) throw UserError(path.string() + ": cannot open the file");
     openvdb::GridPtrVecPtr grids;
