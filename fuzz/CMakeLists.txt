@@ -11,7 +11,7 @@ set(DMAP_FUZZ_FLAGS -fsanitize=address,undefined -fno-sanitize-recover=undefined
 file(GLOB DMAP_FUZZ_CORE CONFIGURE_DEPENDS
   ${PROJECT_SOURCE_DIR}/core/base/*.cpp ${PROJECT_SOURCE_DIR}/core/grid/*.cpp
   ${PROJECT_SOURCE_DIR}/core/analytic/*.cpp ${PROJECT_SOURCE_DIR}/core/scene/*.cpp)
-set(DMAP_FUZZ_READERS atomic_file exr_io mask_io mesh_io nvdb_file scene_file vdb_direct vdb_file)
+set(DMAP_FUZZ_READERS atomic_file exr_io mask_io mesh_check mesh_io nvdb_file scene_file vdb_direct vdb_file)
 list(TRANSFORM DMAP_FUZZ_READERS PREPEND ${PROJECT_SOURCE_DIR}/vdbio/)
 list(TRANSFORM DMAP_FUZZ_READERS APPEND .cpp)
 add_library(dmap_fuzz_readers STATIC EXCLUDE_FROM_ALL ${DMAP_FUZZ_CORE} ${DMAP_FUZZ_READERS})

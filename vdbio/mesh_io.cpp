@@ -1,5 +1,6 @@
 #include "vdbio/mesh_io.h"
 
+#include "vdbio/mesh_check.h"
 #include "core/base/errors.h"
 
 #include <OpenMesh/Core/IO/MeshIO.hh>
@@ -109,112 +110,6 @@ void checkStl(const std::filesystem::path& name, const std::string& head, uint64
 
 std::atomic<unsigned> gTempCounter{0};
 
-/// What a text-format file (or a PLY header) declares, found by a light scan that
-/// only checks what OpenMesh's readers skip silently: non-finite coordinates
-/// (they fail to parse and the vertex is dropped, shifting every later index) and
-/// faces the reader drops (an index out of range).
-struct Declared {
-    int64_t faces = -1; ///< -1: unknown
-};
-
-[[noreturn]] void nonFinite(const std::filesystem::path& name, size_t line, const std::string& text) {
-    throw UserError(name.string() + ": line " + std::to_string(line) + ": vertex \"" + text +
-                    "\" has a non-finite coordinate; every coordinate must be a finite number");
-}
-
-bool allFinite(const std::string& line, size_t from, int count) {
-    const char* p = line.c_str() + from;
-    for (int i = 0; i < count; ++i) {
-        char* end = nullptr;
-        const double v = std::strtod(p, &end);
-        if (end == p) return true; // not a number at all: leave it to the reader
-        if (!std::isfinite(v)) return false;
-        p = end;
-    }
-    return true;
-}
-
-Declared scanFile(const std::filesystem::path& name, const std::filesystem::path& file, const std::string& format) {
-    Declared d;
-    std::ifstream is(file, std::ios::binary);
-    std::string line;
-    size_t lineNo = 0;
-    if (format == "obj") {
-        d.faces = 0;
-        while (std::getline(is, line)) {
-            ++lineNo;
-            if (line.size() > 2 && line[0] == 'v' && (line[1] == ' ' || line[1] == '\t')) {
-                if (!allFinite(line, 2, 3)) nonFinite(name, lineNo, line);
-            } else if (line.size() > 2 && line[0] == 'f' && (line[1] == ' ' || line[1] == '\t')) {
-                ++d.faces;
-            }
-        }
-    } else if (format == "off") {
-        // [C][N][4]OFF header, then "nv nf ne", then nv vertex lines (ASCII only).
-        std::vector<std::string> lines;
-        bool header = false;
-        int64_t nv = -1;
-        while (std::getline(is, line)) {
-            ++lineNo;
-            const size_t h = line.find('#');
-            std::string t = h == std::string::npos ? line : line.substr(0, h);
-            if (t.find_first_not_of(" \t\r") == std::string::npos) continue;
-            if (!header) {
-                header = true;
-                if (t.find("OFF") == std::string::npos) break;
-                if (t.find("BINARY") != std::string::npos) break;
-                const size_t at = t.find("OFF") + 3;
-                std::istringstream rest(t.substr(at));
-                int64_t a = -1, b = -1;
-                if (rest >> a >> b) {
-                    nv = a;
-                    d.faces = b;
-                }
-                continue;
-            }
-            if (nv < 0) {
-                std::istringstream cs(t);
-                int64_t a = -1, b = -1;
-                if (!(cs >> a >> b)) break;
-                nv = a;
-                d.faces = b;
-                continue;
-            }
-            if (nv-- > 0) {
-                if (!allFinite(t, 0, 3)) nonFinite(name, lineNo, line);
-                if (nv == 0) break;
-            }
-        }
-    } else if (format == "ply") {
-        bool ascii = false;
-        int64_t nv = 0;
-        while (std::getline(is, line)) {
-            ++lineNo;
-            if (!line.empty() && line.back() == '\r') line.pop_back();
-            std::istringstream ls(line);
-            std::string w, what;
-            ls >> w;
-            if (w == "format") {
-                ls >> what;
-                ascii = what == "ascii";
-            } else if (w == "element") {
-                int64_t n = 0;
-                ls >> what >> n;
-                if (what == "vertex") nv = n;
-                if (what == "face") d.faces = n;
-            } else if (w == "end_header") {
-                break;
-            }
-        }
-        if (ascii)
-            for (int64_t i = 0; i < nv && std::getline(is, line); ++i) {
-                ++lineNo;
-                if (!allFinite(line, 0, 3)) nonFinite(name, lineNo, line);
-            }
-    }
-    return d;
-}
-
 } // namespace
 
 void writeMeshFile(const std::filesystem::path& path, const TriangleMesh& mesh, bool binary) {
@@ -262,7 +157,7 @@ TriangleMesh readMeshFile(const std::filesystem::path& path, MeshFileInfo* info)
         checkStl(path, head, fileSize);
     }
 
-    const Declared declared = scanFile(path, readPath, format);
+    const MeshDeclared declared = checkMeshFile(path, readPath, format);
     PolyMesh pm;
     std::ostringstream messages;
     OpenMesh::IO::Options ropt; // default: read geometry only
@@ -305,10 +200,24 @@ TriangleMesh readMeshFile(const std::filesystem::path& path, MeshFileInfo* info)
     }
     uint64_t polygons = 0;
     std::vector<uint32_t> fv;
+    // OM files store connectivity as it is: each face's loop is walked with every
+    // handle checked before it is followed (the other readers build it themselves).
+    const int nh = int(pm.n_halfedges()), nvert = int(pm.n_vertices());
     for (const auto fh : pm.faces()) {
         ++polygons;
         fv.clear();
-        for (const auto vh : pm.fv_range(fh)) fv.push_back(uint32_t(vh.idx()));
+        const auto h0 = pm.halfedge_handle(fh);
+        auto h = h0;
+        do {
+            if (h.idx() < 0 || h.idx() >= nh || fv.size() > size_t(nh))
+                throw UserError(path.string() + ": face " + std::to_string(fh.idx()) + " has a broken half-edge loop; the file is damaged");
+            const int v = pm.to_vertex_handle(h).idx();
+            if (v < 0 || v >= nvert)
+                throw UserError(path.string() + ": face " + std::to_string(fh.idx()) + " refers to vertex index " + std::to_string(v) +
+                                ", out of range (the file has " + std::to_string(nvert) + " vertices)");
+            fv.push_back(uint32_t(v));
+            h = pm.next_halfedge_handle(h);
+        } while (h != h0);
         for (size_t k = 1; k + 1 < fv.size(); ++k) mesh.triangles.emplace_back(fv[0], fv[k], fv[k + 1]);
     }
     if (mesh.triangles.empty())
@@ -316,10 +225,12 @@ TriangleMesh readMeshFile(const std::filesystem::path& path, MeshFileInfo* info)
                         " vertices, 0 polygons); a surface needs at least one triangle");
     for (size_t i = 0; i < mesh.points.size(); ++i) {
         const auto& p = mesh.points[i];
-        if (!(std::isfinite(p[0]) && std::isfinite(p[1]) && std::isfinite(p[2]))) {
+        if (!(std::abs(p[0]) <= kMaxMeshCoordinate && std::abs(p[1]) <= kMaxMeshCoordinate &&
+              std::abs(p[2]) <= kMaxMeshCoordinate)) {
             std::ostringstream s;
-            s << path.string() << ": vertex " << i << " has a non-finite coordinate (" << p[0] << ", " << p[1]
-              << ", " << p[2] << "); every coordinate must be a finite number";
+            s << path.string() << ": vertex " << i << " has a non-finite or huge coordinate (" << p[0] << ", " << p[1]
+              << ", " << p[2] << "); every coordinate must be a finite number of at most " << kMaxMeshCoordinate
+              << " in magnitude";
             throw UserError(s.str());
         }
     }
