@@ -23,6 +23,8 @@ std::string lower(std::string s) {
 /// Largest voxel count per axis we accept from a header (beyond it the header is corrupt
 /// or the request absurd; 2^20 also keeps every index product within 64 bits).
 constexpr double kMaxAxisVoxels = 1 << 20;
+/// Voxel spacings accepted (world units), and the largest ratio between two axes'.
+constexpr double kMinSpacing = 1e-6, kMaxSpacing = 1e6, kMaxAnisotropy = 100;
 
 enum class Scalar { U8, I8, U16, I16, U32, I32, F32, F64, I64, U64 };
 size_t scalarBytes(Scalar t) {
@@ -111,12 +113,30 @@ bool hostIsLittleEndian() {
     return c == 1;
 }
 
-std::string readFile(const std::filesystem::path& p) {
+/// A regular file's size; devices and pipes (/dev/zero, a FIFO) are refused
+/// before they are opened: they have no end, or block.
+uint64_t regularFileSize(const std::filesystem::path& p, const std::string& role) {
+    std::error_code ec;
+    const auto st = std::filesystem::status(p, ec);
+    if (ec || !std::filesystem::exists(st)) throw UserError(p.string() + ": no such file" + role);
+    if (!std::filesystem::is_regular_file(st))
+        throw UserError(p.string() + ": not a regular file (a device, pipe or folder)" + role +
+                        "; mask data must be a regular file");
+    const auto size = std::filesystem::file_size(p, ec);
+    if (ec) throw UserError(p.string() + ": cannot read the file size");
+    return size;
+}
+
+/// The whole of a regular file (role: what it is for, for messages).
+std::string readFile(const std::filesystem::path& p, const std::string& role = "") {
+    const uint64_t size = regularFileSize(p, role);
+    checkMemoryBudget(double(size), p.string() + ": a file of " + formatBytes(double(size)), "crop the volume");
     std::ifstream in(p, std::ios::binary);
-    if (!in) throw UserError(p.string() + ": cannot open the file");
-    std::ostringstream s;
-    s << in.rdbuf();
-    return s.str();
+    if (!in) throw UserError(p.string() + ": cannot open the file" + role);
+    std::string s(size, '\0');
+    in.read(s.data(), std::streamsize(size));
+    if (size_t(in.gcount()) != size) throw UserError(p.string() + ": cannot read the file" + role);
+    return s;
 }
 
 /// Inflates gzip/zlib data into exactly `expected` bytes (fewer: truncated).
@@ -190,18 +210,48 @@ MaskVolume readNifti(const std::filesystem::path& p) {
     if (nim->nx < 1 || (nim->dim[0] >= 2 && nim->ny < 1) || (nim->dim[0] >= 3 && nim->nz < 1))
         throw UserError(p.string() + ": the NIfTI header has a dimension below 1");
     checkDims(p, d, scalarBytes(t));
-    if (nifti_image_load(nim.get()) != 0 || !nim->data)
-        throw UserError(p.string() + ": the NIfTI data could not be read (truncated or corrupt file)");
+    // The data read here, not by nifti_image_load: libnifti zero-fills what a short
+    // file lacks (also a truncated .nii.gz) and reports success.
+    const size_t n = size_t(d[0]) * size_t(d[1]) * size_t(d[2]);
+    const size_t bytes = n * scalarBytes(t);
+    if (nim->iname_offset < 0 || size_t(nim->nbyper) != scalarBytes(t))
+        throw UserError(p.string() + ": the NIfTI header's data offset or value size is invalid");
+    const std::filesystem::path img = nim->iname ? std::filesystem::path(nim->iname) : p;
+    const size_t offset = size_t(nim->iname_offset);
+    std::string raw;
+    std::vector<unsigned char> inflated;
+    const unsigned char* data = nullptr;
+    if (nifti_is_gzfile(img.c_str())) {
+        raw = readFile(img);
+        inflated = inflateExactly(p, reinterpret_cast<const unsigned char*>(raw.data()), raw.size(), offset + bytes);
+        data = inflated.data() + offset;
+    } else {
+        const uint64_t size = regularFileSize(img, "");
+        if (size < offset + bytes) {
+            std::ostringstream s;
+            s << p.string() << ": the data is truncated: the file has " << size << " bytes, the header needs " << offset + bytes
+              << " (" << bytes << " bytes of voxels from byte " << offset << ")";
+            throw UserError(s.str());
+        }
+        raw = readFile(img);
+        data = reinterpret_cast<const unsigned char*>(raw.data()) + offset;
+    }
     MaskVolume v;
     v.dims = {int(d[0]), int(d[1]), int(d[2])};
-    const size_t n = size_t(d[0]) * size_t(d[1]) * size_t(d[2]);
     const bool scaled = nim->scl_slope != 0.0f && std::isfinite(nim->scl_slope) && std::isfinite(nim->scl_inter) &&
                         !(nim->scl_slope == 1.0f && nim->scl_inter == 0.0f);
-    convert(static_cast<const unsigned char*>(nim->data), n, t, false, scaled ? nim->scl_slope : 1.0,
+    convert(data, n, t, scalarBytes(t) > 1 && nim->byteorder != nifti_short_order(), scaled ? nim->scl_slope : 1.0,
             scaled ? nim->scl_inter : 0.0, v);
     const mat44* m = nullptr;
     if (nim->sform_code > 0) m = &nim->sto_xyz;
     else if (nim->qform_code > 0) m = &nim->qto_xyz;
+    if (m)
+        for (int r = 0; r < 3; ++r)
+            for (int c = 0; c < 4; ++c)
+                if (!std::isfinite(m->m[r][c]))
+                    throw UserError(p.string() + ": the NIfTI " + (nim->sform_code > 0 ? "sform" : "qform") +
+                                    " matrix has a non-finite entry (row " + std::to_string(r) + ", column " +
+                                    std::to_string(c) + "); every entry must be a finite number");
     if (m) {
         for (int r = 0; r < 3; ++r) {
             for (int c = 0; c < 3; ++c) v.axes(r, c) = m->m[r][c];
@@ -315,7 +365,7 @@ MaskVolume readNrrd(const std::filesystem::path& p) {
             throw UserError(p.string() + ": NRRD multi-file data (\"data file: LIST\" or a pattern) is not supported");
         std::filesystem::path df = dataFile;
         if (df.is_relative()) df = p.parent_path() / df;
-        detached = readFile(df);
+        detached = readFile(df, " (the data file of " + p.string() + ")");
         data = reinterpret_cast<const unsigned char*>(detached.data());
         avail = detached.size();
     } else {
@@ -407,7 +457,7 @@ MaskVolume readRaw(const std::filesystem::path& p, const MaskSource& src) {
 MaskVolume readMaskVolume(const MaskSource& src) {
     const std::filesystem::path& p = src.path;
     std::error_code ec;
-    if (!std::filesystem::is_regular_file(p, ec)) throw UserError(p.string() + ": no such file");
+    regularFileSize(p, ""); // (a FIFO or device is refused before it is opened)
     std::string ext = lower(p.extension().string());
     if (ext == ".gz") ext = lower(p.stem().extension().string()) + ext;
     MaskVolume v;
@@ -421,6 +471,37 @@ MaskVolume readMaskVolume(const MaskSource& src) {
             throw UserError(p.string() + ": the voxel spacing along axis " + std::to_string(a) + " is zero or not finite");
     }
     if (!(std::abs(v.axes.det()) > 0)) throw UserError(p.string() + ": the voxel axes are degenerate (zero volume)");
+    // Spacings: each in a sane range, and alike enough that the grid (voxels of the
+    // smallest spacing) is not many times longer than the volume along an axis.
+    double lo = 0, hi = 0;
+    for (int a = 0; a < 3; ++a) {
+        const double sp = Vec3d(v.axes(0, a), v.axes(1, a), v.axes(2, a)).length();
+        if (sp < kMinSpacing || sp > kMaxSpacing) {
+            std::ostringstream s;
+            s << p.string() << ": the voxel spacing along axis " << a << " is " << sp << "; valid: " << kMinSpacing << " to "
+              << kMaxSpacing << " world units";
+            throw UserError(s.str());
+        }
+        lo = a == 0 ? sp : std::min(lo, sp);
+        hi = std::max(hi, sp);
+    }
+    if (hi > kMaxAnisotropy * lo) {
+        std::ostringstream s;
+        s << p.string() << ": the voxel spacings differ by a factor of " << hi / lo << " (from " << lo << " to " << hi
+          << "); valid: at most " << kMaxAnisotropy << " (the grid's voxels take the smallest spacing)";
+        throw UserError(s.str());
+    }
+    for (int a = 0; a < 3; ++a) {
+        const double sp = Vec3d(v.axes(0, a), v.axes(1, a), v.axes(2, a)).length();
+        if (double(v.dims[size_t(a)]) * sp / lo > kMaxAxisVoxels) {
+            std::ostringstream s;
+            s << p.string() << ": resampled to its smallest spacing " << lo << ", the volume spans "
+              << double(v.dims[size_t(a)]) * sp / lo << " voxels along axis " << a << "; valid: at most " << kMaxAxisVoxels;
+            throw UserError(s.str());
+        }
+    }
+    if (!(std::isfinite(v.origin[0]) && std::isfinite(v.origin[1]) && std::isfinite(v.origin[2])))
+        throw UserError(p.string() + ": the volume's origin is not finite");
     return v;
 }
 
