@@ -12,7 +12,7 @@ target_compile_definitions(dmap_tests PRIVATE
   DMAP_SCENES_DIR="${PROJECT_SOURCE_DIR}/scenes")
 add_dependencies(dmap_tests dmap)
 
-set(DMAP_CLI_TEST_FILES test_bad_inputs_cli test_batch_cli test_cli_convert test_faults_cli test_mesh_cli test_nvdb_damage test_outputs_cli test_program test_render_cli test_stability_cli test_sweep_cli)
+set(DMAP_CLI_TEST_FILES test_bad_inputs_cli test_batch_cli test_cli_convert test_faults_cli test_mesh_cli test_nvdb_damage test_outputs_cli test_program test_reader_damage test_render_cli test_stability_cli test_sweep_cli)
 foreach(src ${DMAP_TEST_SOURCES})
   get_filename_component(name ${src} NAME_WE)
   if(name STREQUAL "test_main")
