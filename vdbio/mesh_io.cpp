@@ -7,7 +7,11 @@
 #include <OpenMesh/Core/Mesh/PolyMesh_ArrayKernelT.hh>
 #include <zlib.h>
 
+#include <sys/wait.h>
 #include <unistd.h>
+
+#include <cerrno>
+#include <cstdio>
 
 #include <algorithm>
 #include <atomic>
@@ -110,6 +114,40 @@ void checkStl(const std::filesystem::path& name, const std::string& head, uint64
 
 std::atomic<unsigned> gTempCounter{0};
 
+/// OpenMesh's OM reader follows its own chunk format (mesh_check.cpp checks only
+/// the header) and stops on a malformed chunk with an assertion, which aborts.
+/// So an .om file is read once in a child process first: a child that dies (a
+/// signal, a sanitizer's status, or no answer within a minute) means a damaged
+/// file, reported as such; one that reads it means the read here is safe too.
+void readOmInChild(const std::filesystem::path& name, const std::filesystem::path& file) {
+    std::cout.flush();
+    std::cerr.flush();
+    std::fflush(nullptr);
+    const pid_t pid = ::fork();
+    if (pid < 0) throw UserError(name.string() + ": cannot start the process that reads the .om file");
+    if (pid == 0) {
+        ::alarm(60);
+        std::ostringstream sink;
+        omerr().disconnect(std::cerr);
+        omlog().disconnect(std::cerr);
+        omerr().connect(sink);
+        omlog().connect(sink);
+        PolyMesh pm;
+        OpenMesh::IO::Options o;
+        const bool ok = OpenMesh::IO::read_mesh(pm, file.string(), o);
+        ::_exit(ok ? 0 : 1);
+    }
+    int st = 0;
+    while (::waitpid(pid, &st, 0) < 0)
+        if (errno != EINTR) throw UserError(name.string() + ": lost the process that reads the .om file");
+    if (WIFSIGNALED(st))
+        throw UserError(name.string() + ": cannot be read as om: OpenMesh's reader stopped on it (signal " +
+                        std::to_string(WTERMSIG(st)) + "); the file is damaged");
+    if (WIFEXITED(st) && WEXITSTATUS(st) > 1)
+        throw UserError(name.string() + ": cannot be read as om: OpenMesh's reader failed on it (status " +
+                        std::to_string(WEXITSTATUS(st)) + "); the file is damaged");
+}
+
 } // namespace
 
 void writeMeshFile(const std::filesystem::path& path, const TriangleMesh& mesh, bool binary) {
@@ -158,6 +196,7 @@ TriangleMesh readMeshFile(const std::filesystem::path& path, MeshFileInfo* info)
     }
 
     const MeshDeclared declared = checkMeshFile(path, readPath, format);
+    if (format == "om") readOmInChild(path, readPath);
     PolyMesh pm;
     std::ostringstream messages;
     OpenMesh::IO::Options ropt; // default: read geometry only
