@@ -222,8 +222,12 @@ TEST_CASE("every field of a damaged .nvdb is refused with the file, the problem 
              } else {
                  f.put<float>(f.leaf + 84, INFINITY); // LeafFnBase::mQuantum: after origin, box, flags, mask, minimum
              }
-         }, "finite"},
-        {"background", [](NvdbBytes& f) { f.put<float>(f.root + 28, INFINITY); }, "background value is not finite"},
+         }, "non-finite"},
+        {"background (no checksum)", [](NvdbBytes& f) {
+             f.put<uint64_t>(offsetof(GD, mChecksum), ~uint64_t(0));
+             f.put<float>(f.root + 28, INFINITY);
+         }, "stores the non-finite"},
+        {"background (checksum)", [](NvdbBytes& f) { f.put<float>(f.root + 28, INFINITY); }, "checksum does not match"},
         {"checksum", [](NvdbBytes& f) { f.bytes[f.grid + offsetof(GD, mGridName) + 1] ^= 1; }, "checksum does not match"},
         {"checksum of the root", [](NvdbBytes& f) { f.put<float>(f.root + 32, f.get<float>(f.root + 32) + 1.0f); },
          "checksum does not match"},
@@ -238,7 +242,7 @@ TEST_CASE("every field of a damaged .nvdb is refused with the file, the problem 
             const std::string m = readError(f.bytes);
             CHECK_MESSAGE(!m.empty(), "accepted");
             CHECK_MESSAGE(m.find(d.expected) != std::string::npos, m);
-            if (m.find("damaged") != std::string::npos) CHECK_MESSAGE(m.find("at byte ") != std::string::npos, m);
+            if (m.find("damaged NanoVDB file") != std::string::npos) CHECK_MESSAGE(m.find("at byte ") != std::string::npos, m);
         }
     }
 }

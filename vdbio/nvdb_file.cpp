@@ -115,7 +115,10 @@ std::vector<NanoHandle> readNvdb(const std::filesystem::path& path) {
             auto buffer = nanovdb::HostBuffer::create(m.gridSize);
             r.read(buffer.data(), m.gridSize, "a grid");
             validateNanoGrid(buffer.data(), m.gridSize, NanoSource{path.string(), out.size(), at});
-            out.emplace_back(std::move(buffer));
+            NanoHandle h(std::move(buffer));
+            if (const std::string bad = describeNonFinite(h); !bad.empty())
+                throw UserError(nonFiniteMessage(path.string(), h.gridMetaData()->shortGridName(), bad));
+            out.push_back(std::move(h));
         }
     }
     return out;

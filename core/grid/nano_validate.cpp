@@ -109,10 +109,6 @@ void walkInternal(const Walk& w, Level& self, Level& child, uint64_t i) {
                                                                  ijk[1] << NodeT::ChildNodeType::TOTAL,
                                                                  ijk[2] << NodeT::ChildNodeType::TOTAL);
             child.childIndex(w, off, d->mTable[n].child, expected, slotOff);
-        } else if (!finite(d->mTable[n].value)) {
-            w.fail(std::string(self.name) + " node " + std::to_string(i) + " slot " + std::to_string(n) +
-                       " holds a non-finite tile value",
-                   slotOff);
         }
     }
 }
@@ -130,14 +126,12 @@ void walkLeaf(const Walk& w, const Level& leaves, uint64_t i) {
         if ((d->mBBoxMin[a] & int32_t(LeafT::MASK)) + int32_t(d->mBBoxDif[a]) >= int32_t(LeafT::DIM))
             w.fail("leaf " + std::to_string(i) + " has a bounding box past its extent", off);
     using BuildT = typename LeafT::BuildType;
-    if constexpr (std::is_same_v<BuildT, float>) {
-        for (uint32_t n = 0; n < LeafT::SIZE; ++n)
-            if (!finite(d->mValues[n]))
-                w.fail("leaf " + std::to_string(i) + " value " + std::to_string(n) + " is not finite", off + w.offsetOf(&d->mValues[n]) - w.offsetOf(d));
-    } else {
+    // (NaN and infinite values are named by describeNonFinite, core/grid/nano_handle.h,
+    // once the structure is known to be sound.)
+    if constexpr (!std::is_same_v<BuildT, float>) {
         // Quantised: value = code * quantum + minimum, for codes up to 2^bits - 1.
         const float top = float((1u << d->bitWidth()) - 1u);
-        if (!finite(d->mMinimum) || !finite(d->mQuantum) || !finite(d->mMinimum + top * d->mQuantum))
+        if (finite(d->mMinimum) && finite(d->mQuantum) && !finite(d->mMinimum + top * d->mQuantum))
             w.fail("leaf " + std::to_string(i) + " has a non-finite quantisation (minimum " + std::to_string(d->mMinimum) +
                        ", quantum " + std::to_string(d->mQuantum) + ")",
                    off);
@@ -169,7 +163,6 @@ void walkTree(Walk& w, uint64_t size) {
     const uint64_t tableBytes = uint64_t(rd->mTableSize) * sizeof(TileT);
     w.inside(rootOff + sizeof(RootDataT), tableBytes, "the root's table of " + std::to_string(rd->mTableSize) + " tiles");
     const uint64_t rootEnd = rootOff + sizeof(RootDataT) + tableBytes;
-    if (!finite(rd->mBackground)) w.fail("the background value is not finite", rootOff);
 
     // The node arrays: upper, lower, leaf, in this order after the root.
     Level up, lo, lf;
@@ -221,8 +214,6 @@ void walkTree(Walk& w, uint64_t size) {
         keys.push_back(tile.key);
         if (tile.child != 0) {
             up.childIndex(w, rootOff, tile.child, org, tileOff);
-        } else if (!finite(tile.value)) {
-            w.fail("root tile " + std::to_string(t) + " holds a non-finite value", tileOff);
         }
     }
     std::sort(keys.begin(), keys.end());

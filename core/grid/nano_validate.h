@@ -6,8 +6,9 @@
 // follows nothing it has not checked first: every offset is bounded by the
 // buffer, 32-byte aligned and lands on a node of the expected level, each node is
 // reached exactly once, every node's origin is the one its parent's slot implies,
-// and the values the renderer reads are finite. Then NanoVDB's checksum is
-// compared where the grid carries one. NanoVDB only, no libopenvdb.
+// and the map is finite and invertible. Then NanoVDB's checksum is compared where
+// the grid carries one. NaN and infinite values are describeNonFinite's
+// (nano_handle.h), which needs a sound tree. NanoVDB only, no libopenvdb.
 #pragma once
 
 #include <cstddef>

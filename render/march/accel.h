@@ -13,6 +13,7 @@
 
 #include "render/march/basics.h"
 
+#include "core/base/errors.h"
 #include "core/base/huge_pages.h"
 
 #include "core/grid/lazy_leaves.h"
@@ -25,6 +26,7 @@
 
 #include <cstdint>
 #include <stdexcept>
+#include <string>
 #include <type_traits>
 #include <vector>
 
@@ -320,7 +322,9 @@ struct MarchAccel {
                         const LeafT* leaf = data->getChild(n);
                         const size_t li = size_t(leaf - firstLeaf);
                         if (leaf < firstLeaf || li >= leafCount || firstLeaf + li != leaf)
-                            throw std::logic_error("NanoVDB leaves are not stored contiguously");
+                            throw UserError("grid \"" + std::string(grid.shortGridName()) +
+                                            "\": its NanoVDB leaves are not stored contiguously (a damaged grid; "
+                                            "grid files are checked when read, vdbio/nvdb_file.h)");
                         for (int w = 0; w < 8; ++w) {
                             clearPos &= leafCells[li * 16 + w] == 0;
                             clearNeg &= leafCells[li * 16 + 8 + w] == 0;
