@@ -286,9 +286,44 @@ void decodeValues(const ValueRecord& r, float* dst, uint32_t count, const uint8_
     }
 }
 
+/// io::DelayedLoadMetadata's value (io::File's per-leaf masks and chunk sizes),
+/// which OpenVDB parses by its own counts and Blosc headers, not by the size
+/// prefix: it must fill exactly its `bytes`, each Blosc chunk holding what the
+/// count says.
+void checkDelayedLoad(const Cursor& c, const uint8_t* p, uint32_t bytes) {
+    uint32_t at = 0;
+    auto u32 = [&] {
+        if (bytes - at < 4) c.damaged("delayed-load metadata shorter than its counts");
+        uint32_t v;
+        std::memcpy(&v, p + at, 4);
+        at += 4;
+        return v;
+    };
+    auto array = [&](uint32_t stored, uint64_t raw) {
+        if (stored == 0) {
+            if (raw > bytes - at) c.damaged("delayed-load metadata shorter than its arrays");
+            at += uint32_t(raw);
+            return;
+        }
+        size_t nbytes = 0, cbytes = 0, blocksize = 0;
+        if (stored < BLOSC_MIN_HEADER_LENGTH || stored > bytes - at) c.damaged("delayed-load metadata chunk out of bounds");
+        blosc_cbuffer_sizes(p + at, &nbytes, &cbytes, &blocksize);
+        // (OpenVDB reserves what the header says, plus padding, then decompresses `raw` bytes)
+        if (nbytes < raw || nbytes > raw + 65536 || cbytes > stored) c.damaged("delayed-load metadata chunk sizes do not match");
+        at += stored;
+    };
+    const uint32_t count = u32();
+    array(u32(), count);                      // masks, one byte each
+    const uint32_t sizes = u32();
+    if (sizes != 0xFFFFFFFFu) array(sizes, uint64_t(count) * 8); // chunk sizes, int64 each
+    if (at != bytes) c.damaged("delayed-load metadata of " + std::to_string(bytes) + " bytes holds " + std::to_string(at));
+}
+
 /// Skips a MetaMap (count, then name, type name, size-prefixed value), keeping
 /// the "name", "class" and "dmap:reference" strings.
-void readMeta(Cursor& c, std::string* name, std::string* cls, std::string* reference = nullptr) {
+/// halfFloat (if given): the "is_saved_as_half_float" bool (-1 if absent), which is
+/// what OpenVDB's Grid::readTopology/readBuffers decode by (not the type's suffix).
+void readMeta(Cursor& c, std::string* name, std::string* cls, std::string* reference = nullptr, int* halfFloat = nullptr) {
     const uint32_t n = c.get<uint32_t>();
     for (uint32_t i = 0; i < n; ++i) {
         const std::string key = c.str();
@@ -305,6 +340,11 @@ void readMeta(Cursor& c, std::string* name, std::string* cls, std::string* refer
                 c.damaged("metadata \"" + key + "\" of type " + type + " holds " + std::to_string(bytes) + " bytes, not " +
                           std::to_string(size));
         const auto* p = c.take(bytes);
+        if (type == "__delayedload" && bytes > 0) checkDelayedLoad(c, p, bytes);
+        if (halfFloat && key == "is_saved_as_half_float") {
+            if (type != "bool") c.damaged("metadata \"is_saved_as_half_float\" of type " + type + ", not bool");
+            *halfFloat = p[0] != 0;
+        }
         if (type == "string") {
             if (name && key == "name") *name = std::string(reinterpret_cast<const char*>(p), bytes);
             if (cls && key == "class") *cls = std::string(reinterpret_cast<const char*>(p), bytes);
@@ -939,7 +979,9 @@ std::vector<DirectGrid> parse(const std::shared_ptr<const MappedFile>& file, con
         const uint32_t compression = c.get<uint32_t>();
         if (compression & ~(kZip | kActiveMask | kBlosc)) throw Unsupported{};
         std::string cls;
-        readMeta(c, &dg.name, &cls, &dg.reference);
+        int halfMeta = -1;
+        readMeta(c, &dg.name, &cls, &dg.reference, &halfMeta);
+        if ((halfMeta == 1) != half) c.damaged("the grid type's half-float suffix and its is_saved_as_half_float metadata disagree");
         if (dg.name.size() >= size_t(nanovdb::GridData::MaxNameSize)) throw Unsupported{}; // long names: blind data
         dg.gridClass = vdbformat::gridClassName(cls);
         if (type != kFloatTree) {
@@ -1114,7 +1156,9 @@ void checkStructure(const MappedFile& file, const std::filesystem::path& path) {
                             "), which dmap does not read; dmap reads grids of values (level sets, fog volumes)");
         const uint32_t compression = c.get<uint32_t>();
         if (compression & ~(kZip | kActiveMask | kBlosc)) c.damaged("unknown compression bits " + std::to_string(compression));
-        readMeta(c, nullptr, nullptr);
+        int halfMeta = -1;
+        readMeta(c, nullptr, nullptr, nullptr, &halfMeta);
+        if ((halfMeta == 1) != half) c.damaged("the grid type's half-float suffix and its is_saved_as_half_float metadata disagree");
         const std::string map = c.str();
         try {
             readMap(c, map);
