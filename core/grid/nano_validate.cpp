@@ -178,7 +178,13 @@ void walkTree(Walk& w, uint64_t size) {
         Level& L = *levels[k];
         const int level = 2 - k;
         L.count = td->mNodeCount[level];
-        if (L.count == 0) continue;
+        if (L.count == 0) { // (NanoVDB still forms the first node's address: it must lie in the grid)
+            if (td->mNodeOffset[level] > size - treeOff)
+                w.fail(std::string("the ") + L.name + " node offset " + std::to_string(td->mNodeOffset[level]) +
+                           " (of no nodes) lies outside the grid",
+                       treeOff + 8 * uint64_t(level));
+            continue;
+        }
         L.offset = treeOff + td->mNodeOffset[level];
         if (td->mNodeOffset[level] > size || L.offset % kAlign)
             w.fail(std::string("the ") + L.name + " node offset " + std::to_string(td->mNodeOffset[level]) +
