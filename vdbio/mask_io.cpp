@@ -259,7 +259,15 @@ MaskVolume readNifti(const std::filesystem::path& p) {
         }
     } else {
         v.axes = Mat3d::identity();
-        for (int a = 0; a < 3; ++a) v.axes(a, a) = nim->pixdim[a + 1] > 0 ? nim->pixdim[a + 1] : 1.0;
+        for (int a = 0; a < 3; ++a) {
+            // 0 is what writers leave when the spacing is unknown: read as 1. A
+            // negative or non-finite spacing is damage.
+            const double d = nim->pixdim[a + 1];
+            if (!std::isfinite(d) || d < 0)
+                throw UserError(p.string() + ": pixdim[" + std::to_string(a + 1) + "] is " + std::to_string(d) +
+                                "; valid: a finite voxel spacing > 0 (0 reads as 1)");
+            v.axes(a, a) = d > 0 ? d : 1.0;
+        }
     }
     v.format = std::string("NIfTI-1 ") + nifti_datatype_string(nim->datatype) +
                (nim->sform_code > 0 ? " (sform)" : nim->qform_code > 0 ? " (qform)" : " (pixdim)");
@@ -404,7 +412,13 @@ MaskVolume readNrrd(const std::filesystem::path& p) {
         if (origin.size() == 3)
             for (int a = 0; a < 3; ++a) v.origin[a] = std::isfinite(origin[size_t(a)]) ? origin[size_t(a)] : 0.0;
     } else if (spacings.size() == 3) {
-        for (int a = 0; a < 3; ++a) v.axes(a, a) = std::isfinite(spacings[size_t(a)]) && spacings[size_t(a)] > 0 ? spacings[size_t(a)] : 1.0;
+        for (int a = 0; a < 3; ++a) { // NRRD writes "nan" for an unknown spacing: read as 1
+            const double d = spacings[size_t(a)];
+            if (std::isfinite(d) && d <= 0)
+                throw UserError(p.string() + ": spacings[" + std::to_string(a) + "] is " + std::to_string(d) +
+                                "; valid: a voxel spacing > 0 (or nan: unknown, read as 1)");
+            v.axes(a, a) = std::isfinite(d) ? d : 1.0;
+        }
     }
     v.format = "NRRD " + type + " (" + encoding + ")";
     return v;
