@@ -702,7 +702,8 @@ openvdb::FloatGrid::Ptr rebuildLevelSet(const openvdb::FloatGrid& grid, double i
     const double inBand = double(grid.background());
     double sum = 0, mx = 0;
     uint64_t n = 0;
-    openvdb::tools::GridSampler<openvdb::FloatGrid::ConstAccessor, openvdb::tools::BoxSampler> in(grid.getConstAccessor(), grid.transform());
+    const openvdb::FloatGrid::ConstAccessor acc = grid.getConstAccessor(); // the sampler keeps a reference to it
+    openvdb::tools::GridSampler<openvdb::FloatGrid::ConstAccessor, openvdb::tools::BoxSampler> in(acc, grid.transform());
     for (auto it = out->cbeginValueOn(); it; ++it) {
         const double ref = in.wsSample(out->indexToWorld(it.getCoord())) - iso;
         if (!(std::abs(ref) < inBand)) continue;
