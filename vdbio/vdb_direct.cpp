@@ -353,6 +353,33 @@ void readMeta(Cursor& c, std::string* name, std::string* cls, std::string* refer
     }
 }
 
+/// A grid descriptor's head (GridDescriptor::read up to its end offset): names, the
+/// type with its half-float suffix split off, and the end offset, which must lie
+/// inside the file when the file has offsets.
+struct DescriptorHead {
+    std::string unique, type, parent;
+    bool half = false;
+    int64_t endPos = 0;
+};
+
+DescriptorHead readDescriptorHead(Cursor& c, bool hasOffsets) {
+    DescriptorHead d;
+    d.unique = c.str();
+    d.type = c.str();
+    d.parent = c.str();
+    const std::string& t = d.type;
+    if (t.size() > kHalfSuffix.size() && t.compare(t.size() - kHalfSuffix.size(), kHalfSuffix.size(), kHalfSuffix) == 0) {
+        d.half = true;
+        d.type.resize(t.size() - kHalfSuffix.size());
+    }
+    c.take(2 * sizeof(int64_t)); // grid and block positions
+    d.endPos = c.get<int64_t>();
+    // Every grid must end inside the file before anything of it is decoded.
+    if (hasOffsets && d.endPos < int64_t(c.pos())) c.damaged("grid descriptor ends at byte " + std::to_string(d.endPos));
+    if (hasOffsets && uint64_t(d.endPos) > c.size()) c.truncated(size_t(d.endPos) - c.pos());
+    return d;
+}
+
 using Coord = openvdb::math::Coord;
 using Mat4d = openvdb::math::Mat4d;
 using Vec3d = openvdb::math::Vec3d;
@@ -957,21 +984,12 @@ std::vector<DirectGrid> parse(const std::shared_ptr<const MappedFile>& file, con
     if (count < 0) c.damaged("negative grid count");
     std::vector<DirectGrid> out;
     for (int32_t g = 0; g < count; ++g) {
-        c.str(); // unique name (the grid name comes from its metadata, as io::Stream)
-        std::string type = c.str();
-        const std::string parent = c.str();
-        if (!parent.empty()) throw Unsupported{}; // instanced grid
-        bool half = false;
-        if (type.size() > kHalfSuffix.size() && type.compare(type.size() - kHalfSuffix.size(), kHalfSuffix.size(), kHalfSuffix) == 0) {
-            half = true;
-            type.resize(type.size() - kHalfSuffix.size());
-        }
-        c.get<int64_t>(); // grid position
-        c.get<int64_t>(); // block position
-        const int64_t endPos = c.get<int64_t>();
-        // Every grid must end inside the file before anything of it is decoded.
-        if (hasOffsets && endPos < int64_t(c.pos())) c.damaged("grid descriptor ends at byte " + std::to_string(endPos));
-        if (hasOffsets && uint64_t(endPos) > c.size()) c.truncated(size_t(endPos) - c.pos());
+        // (the grid name comes from its metadata, as io::Stream, not the unique name)
+        const DescriptorHead d = readDescriptorHead(c, hasOffsets);
+        if (!d.parent.empty()) throw Unsupported{}; // instanced grid
+        const std::string& type = d.type;
+        const bool half = d.half;
+        const int64_t endPos = d.endPos;
         const char* valueType = vdbformat::registeredValueType(type);
         if (!valueType) throw Unsupported{};
         DirectGrid dg;
@@ -1135,18 +1153,10 @@ void checkStructure(const MappedFile& file, const std::filesystem::path& path) {
     if (count < 0) c.damaged("negative grid count");
     std::vector<std::string> names;
     for (int32_t g = 0; g < count; ++g) {
-        const std::string unique = c.str();
-        std::string type = c.str();
-        const std::string parent = c.str();
-        bool half = false;
-        if (type.size() > kHalfSuffix.size() && type.compare(type.size() - kHalfSuffix.size(), kHalfSuffix.size(), kHalfSuffix) == 0) {
-            half = true;
-            type.resize(type.size() - kHalfSuffix.size());
-        }
-        c.take(16); // grid and block positions
-        const int64_t endPos = c.get<int64_t>();
-        if (hasOffsets && endPos < int64_t(c.pos())) c.damaged("grid descriptor ends at byte " + std::to_string(endPos));
-        if (hasOffsets && uint64_t(endPos) > c.size()) c.truncated(size_t(endPos) - c.pos());
+        const DescriptorHead d = readDescriptorHead(c, hasOffsets);
+        const std::string &unique = d.unique, &type = d.type, &parent = d.parent;
+        const bool half = d.half;
+        const int64_t endPos = d.endPos;
         if (!vdbformat::registeredValueType(type))
             throw UserError(path.string() + ": grid \"" + unique + "\" has the unknown type \"" + type +
                             "\"; OpenVDB 10 reads float, double, int32, int64, vec3i/s/d, bool, mask and point grids");
@@ -1249,16 +1259,11 @@ bool vdbFileComplete(const std::filesystem::path& path) {
         if (count < 0) return false;
         int64_t end = int64_t(c.pos());
         for (int32_t g = 0; g < count; ++g) {
-            c.str(); // unique name
-            c.str(); // type
-            c.str(); // parent
-            c.take(2 * sizeof(int64_t)); // grid and block positions
-            end = c.get<int64_t>();
-            if (end < int64_t(c.pos()) || uint64_t(end) > c.size()) return false;
+            end = readDescriptorHead(c, true).endPos; // an end outside the file throws
             c.seek(size_t(end));
         }
         return uint64_t(end) == c.size();
-    } catch (const UserError&) { // a read past the end: cut short
+    } catch (const UserError&) { // a read past the end, or an end outside: cut short
         return false;
     }
 }
