@@ -58,30 +58,24 @@ BuiltObject buildAnalytic(const SceneObject& o, const ShapeParams& shape, const 
     return b;
 }
 
-/// Every grid of a .vdb or .nvdb file (an .nvdb's float grids decoded to OpenVDB;
-/// its others as empty stand-ins that carry name, type and class).
+/// Every grid of a .vdb or .nvdb file; an .nvdb's grids (readNvdb admits only float,
+/// Fp16 and Fp8 ones, with finite values) decoded to OpenVDB float grids.
 openvdb::GridPtrVec readGridFile(const std::filesystem::path& path) {
     if (gridFileKind(path) == GridFileKind::Vdb) return readVdb(path);
     openvdb::GridPtrVec out;
     for (const auto& h : readNvdb(path)) {
         const auto* m = h.gridMetaData();
-        openvdb::GridBase::Ptr g = fromNano(h);
-        if (!g) g = openvdb::Int32Grid::create(); // not a float grid: listed, never converted
-        if (const std::string bad = g->valueType() == "float" ? describeNonFinite(h) : std::string(); !bad.empty())
-            throw UserError(nonFiniteMessage(path.string(), m->shortGridName(), bad));
+        openvdb::FloatGrid::Ptr g = fromNano(h);
         g->setName(m->shortGridName());
         g->setGridClass(m->gridClass() == nanovdb::GridClass::LevelSet ? openvdb::GRID_LEVEL_SET
                         : m->gridClass() == nanovdb::GridClass::FogVolume ? openvdb::GRID_FOG_VOLUME : openvdb::GRID_UNKNOWN);
-        if (!fromNano(h)) g->insertMeta("dmap:nanovdb_type", openvdb::StringMetadata(nanovdb::toStr(m->gridType())));
         out.push_back(g);
     }
     return out;
 }
 
 std::string describeGrid(const openvdb::GridBase& g) {
-    const auto t = g.getMetadata<openvdb::StringMetadata>("dmap:nanovdb_type");
-    return "\"" + g.getName() + "\" (" + (t ? t->value() : g.valueType()) + ", " +
-           openvdb::GridBase::gridClassToString(g.getGridClass()) + ")";
+    return "\"" + g.getName() + "\" (" + g.valueType() + ", " + openvdb::GridBase::gridClassToString(g.getGridClass()) + ")";
 }
 
 /// The grids of a file to convert: a scene's vdb source takes one (its "grid", else
@@ -210,8 +204,10 @@ std::vector<BuiltObject> buildFromVdb(const SceneObject& o, const VdbSource& src
     const auto grids = selectGrids(src, readGridFile(src.path), notes);
     std::vector<BuiltObject> out;
     for (const auto& found : grids) {
-        if (const std::string bad = describeNonFinite(*found); !bad.empty())
-            throw UserError(nonFiniteMessage(src.path.string(), found->getName(), bad));
+        // (readNvdb has refused NaN and Inf already; OpenVDB's reader does not look)
+        if (gridFileKind(src.path) == GridFileKind::Vdb)
+            if (const std::string bad = describeNonFinite(*found); !bad.empty())
+                throw UserError(nonFiniteMessage(src.path.string(), found->getName(), bad));
         if (!found->hasUniformVoxels())
             throw UserError(src.path.string() + ": grid \"" + found->getName() + "\" has non-uniform voxels; dmap needs uniform voxels");
         BuiltObject b = baseObject(o, opt);

@@ -147,9 +147,7 @@ std::vector<RenderObject> loadGridFile(const RenderArgs& a, const SceneObject& p
             note(name, nanovdb::toStr(m->gridType()), nanovdb::toStr(m->gridClass()));
             const bool floaty = m->gridType() == nanovdb::GridType::Float || m->gridType() == nanovdb::GridType::Fp16 ||
                                 m->gridType() == nanovdb::GridType::Fp8;
-            if (!floaty || !wanted(name, m->gridClass() == nanovdb::GridClass::LevelSet)) continue;
-            if (const std::string bad = describeNonFinite(h); !bad.empty())
-                throw UserError(nonFiniteMessage(a.input.string(), name, bad));
+            if (!floaty || !wanted(name, m->gridClass() == nanovdb::GridClass::LevelSet)) continue; // (readNvdb refused NaN/Inf)
             add(std::move(h), name);
         }
     }
@@ -465,8 +463,6 @@ PreparedInput prepareInput(const RenderArgs& a, Scene scene) {
             in.warnings.push_back(w.str());
             if (!a.quiet) warn(w.str());
         }
-    }
-    for (const RenderObject& o : in.objects) {
         const auto& wb = o.handle.gridMetaData()->worldBBox();
         in.restCenter.push_back(Vec3d(0.5 * (wb.min()[0] + wb.max()[0]), 0.5 * (wb.min()[1] + wb.max()[1]),
                                       0.5 * (wb.min()[2] + wb.max()[2])));
