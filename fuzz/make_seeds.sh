@@ -54,38 +54,17 @@ f 1 2 4
 f 1 4 3
 f 2/1/1 3/1/1 4/1/1
 M
-cat > "$out/off/tet.off" <<'M'
-OFF
-4 4 6
-0 0 0
+# A tetrahedron's vertices and faces, the body of the OFF and ASCII PLY seeds.
+tet_body='0 0 0
 1 0 0
 0 1 0
 0 0 1
 3 0 2 1
 3 0 1 3
 3 0 3 2
-3 1 2 3
-M
-cat > "$out/ply/tet_ascii.ply" <<'M'
-ply
-format ascii 1.0
-comment dmap seed
-element vertex 4
-property float x
-property float y
-property float z
-element face 4
-property list uchar int vertex_indices
-end_header
-0 0 0
-1 0 0
-0 1 0
-0 0 1
-3 0 2 1
-3 0 1 3
-3 0 3 2
-3 1 2 3
-M
+3 1 2 3'
+printf 'OFF\n4 4 6\n%s\n' "$tet_body" > "$out/off/tet.off"
+printf 'ply\nformat ascii 1.0\ncomment dmap seed\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\nelement face 4\nproperty list uchar int vertex_indices\nend_header\n%s\n' "$tet_body" > "$out/ply/tet_ascii.ply"
 cat > "$out/stl/tet_ascii.stl" <<'M'
 solid tet
 facet normal 0 0 -1

@@ -11,6 +11,7 @@
 #include <string>
 #include <sys/wait.h>
 #include <unistd.h>
+#include <vector>
 
 namespace dmap::test {
 
@@ -64,6 +65,28 @@ inline std::string readText(const std::string& path) {
 }
 
 inline nlohmann::json readJson(const std::string& path) { return nlohmann::json::parse(readText(path)); }
+
+/// Whether a folder holds an output's temporary (AtomicFile's ".NAME.tmp.PID.N").
+inline bool hasTemporaries(const std::filesystem::path& dir) {
+    for (const auto& e : std::filesystem::directory_iterator(dir))
+        if (e.path().filename().string().find(".tmp.") != std::string::npos) return true;
+    return false;
+}
+
+/// Starts the dmap program with `args` as a child (stdout and stderr to /dev/null);
+/// its pid, for signals and concurrent runs.
+inline pid_t spawnDmap(const std::vector<std::string>& args) {
+    const pid_t pid = ::fork();
+    if (pid == 0) {
+        std::vector<char*> argv{const_cast<char*>(DMAP_EXE)};
+        for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+        argv.push_back(nullptr);
+        if (!std::freopen("/dev/null", "w", stdout) || !std::freopen("/dev/null", "w", stderr)) ::_exit(127);
+        ::execv(DMAP_EXE, argv.data());
+        ::_exit(127);
+    }
+    return pid;
+}
 
 /// Files in a folder (to check that a failed run left nothing behind).
 inline size_t fileCount(const std::filesystem::path& dir) {

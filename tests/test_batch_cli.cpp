@@ -35,12 +35,6 @@ bool samePixels(const std::string& a, const std::string& b) {
     return x.width == y.width && x.height == y.height && x.channels == y.channels;
 }
 
-bool hasTemporaries(const std::filesystem::path& dir) {
-    for (const auto& e : std::filesystem::directory_iterator(dir))
-        if (e.path().filename().string().find(".tmp.") != std::string::npos) return true;
-    return false;
-}
-
 } // namespace
 
 TEST_CASE("an orbit renders every frame in one process, each equal to its own single render") {
@@ -138,24 +132,13 @@ TEST_CASE("--skip-existing keeps complete frames and renders missing or corrupt 
     CHECK(std::filesystem::exists(t / "k2.exr"));
 }
 
-/// Starts `dmap render SCENE -o PATTERN --quiet` as a child; its pid.
-pid_t startRender(const std::string& scene, const std::string& pattern) {
-    const pid_t pid = fork();
-    if (pid == 0) {
-        std::freopen("/dev/null", "w", stdout);
-        std::freopen("/dev/null", "w", stderr);
-        execl(DMAP_EXE, DMAP_EXE, "render", scene.c_str(), "-o", pattern.c_str(), "--quiet", (char*)nullptr);
-        _exit(127);
-    }
-    return pid;
-}
 
 TEST_CASE("SIGTERM or SIGINT mid-batch: finished frames stay, no partial file, 143 / 130; a rerun completes") {
     TempDir t;
     writeText(t / "orbit.json", orbitScene(400, 320, 240));
     for (const int sig : {SIGTERM, SIGINT}) {
         const std::string prefix = sig == SIGTERM ? "g" : "i";
-        const pid_t pid = startRender(t / "orbit.json", t / (prefix + "{frame:04d}.exr"));
+        const pid_t pid = dmap::test::spawnDmap({"render", t / "orbit.json", "-o", t / (prefix + "{frame:04d}.exr"), "--quiet"});
         REQUIRE(pid > 0);
         const auto t0 = std::chrono::steady_clock::now();
         while (!std::filesystem::exists(t / (prefix + "0003.exr")) &&
@@ -166,7 +149,7 @@ TEST_CASE("SIGTERM or SIGINT mid-batch: finished frames stay, no partial file, 1
         REQUIRE(::waitpid(pid, &status, 0) == pid);
         REQUIRE(WIFEXITED(status));
         CHECK(WEXITSTATUS(status) == 128 + sig);
-        CHECK(!hasTemporaries(t.path));
+        CHECK(!dmap::test::hasTemporaries(t.path));
     }
     size_t done = 0;
     for (const auto& e : std::filesystem::directory_iterator(t.path)) {

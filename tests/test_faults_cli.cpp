@@ -15,18 +15,14 @@
 #include <filesystem>
 #include <thread>
 
+using dmap::test::hasTemporaries;
 using dmap::test::runDmap;
 using dmap::test::runProgram;
+using dmap::test::spawnDmap;
 using dmap::test::TempDir;
 using dmap::test::writeText;
 
 namespace {
-
-bool hasTemporaries(const std::filesystem::path& dir) {
-    for (const auto& e : std::filesystem::directory_iterator(dir))
-        if (e.path().filename().string().find(".tmp.") != std::string::npos) return true;
-    return false;
-}
 
 std::string sphereScene(double radius) {
     return R"({"objects": [{"name": "ball", "source": {"sphere": {"radius": )" + std::to_string(radius) +
@@ -37,20 +33,6 @@ std::string sphereScene(double radius) {
 openvdb::Index64 activeVoxels(const std::string& path) {
     dmap::initVdb();
     return dmap::readVdb(path).at(0)->activeVoxelCount();
-}
-
-pid_t spawnDmap(const std::vector<std::string>& args) {
-    const pid_t pid = ::fork();
-    if (pid == 0) {
-        std::vector<char*> argv;
-        argv.push_back(const_cast<char*>(DMAP_EXE));
-        for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
-        argv.push_back(nullptr);
-        std::freopen("/dev/null", "w", stderr);
-        ::execv(DMAP_EXE, argv.data());
-        ::_exit(127);
-    }
-    return pid;
 }
 
 int waitStatus(pid_t pid) {
