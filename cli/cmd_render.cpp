@@ -397,6 +397,8 @@ json workJson(const FrameResult& f, const std::vector<RenderObject>& objects) {
     const RenderWork& w = f.rr.stats.work;
     if (w.compositingLoop) built["compositing_loop"] = "several objects or a transparent one";
     else skipped["compositing_loop"] = "one opaque object: its rays take the one-object path";
+    if (w.generalPixelLoop) built["general_pixel_loop"] = "AOVs, several samples, a normal field or the compositing loop";
+    else skipped["general_pixel_loop"] = "one opaque object, 1 sample, distance normals, no AOV: the plain pixel loop";
     built["start_rasters"] = w.startRasters;
     if (w.rgbaImage) built["rgba_image"] = "a whole-image RGBA buffer";
     else skipped["rgba_image"] = "half RGBA only: bands go to the EXR as they finish";

@@ -219,7 +219,9 @@ struct Stencil {
 
 /// Outward normal (index-space gradient, voxel per voxel) at a hit p, with the
 /// irregularity test and the one-sided fallback, from the stencil there.
-template <class Trace>
+/// Plain: the caller knows the object has distance normals (no normal field), so
+/// the test is compiled out of the plain pixel loop (renderTile<true>).
+template <bool Plain, class Trace>
 Vec3d estimateGradient(const Stencil& st, const RenderObject& obj, const Vec3d& p, bool fallback, bool& irregular,
                        const Trace& trace) {
     const double f0 = st.f0;
@@ -229,16 +231,16 @@ Vec3d estimateGradient(const Stencil& st, const RenderObject& obj, const Vec3d& 
     const double dev = std::abs(g.length() - 1.0);
     irregular = dev > kIrregularGradientTolerance;
     trace([&](std::ostream& os) { os << "  gradient " << g << " |g|=" << g.length() << (irregular ? " IRREGULAR" : "") << "\n"; });
-#ifndef DMAP_RENDER_PLAIN_ONLY
-    if (obj.normals.kind != NormalsSpec::Kind::Distance && obj.normalField) {
-        const Vec3d n = obj.normalField->outward(p);
-        if (n.length() > 0.0) return n;
-        return g; // the mask is flat over the stencil: keep the distance normal
+    if constexpr (!Plain) {
+        if (obj.normals.kind != NormalsSpec::Kind::Distance && obj.normalField) {
+            const Vec3d n = obj.normalField->outward(p);
+            if (n.length() > 0.0) return n;
+            return g; // the mask is flat over the stencil: keep the distance normal
+        }
+    } else {
+        (void)obj;
+        (void)p;
     }
-#else
-    (void)obj;
-    (void)p;
-#endif
     if (irregular && fallback) {
         // One-sided differences, per axis forward or backward: of the 8 choices keep
         // the one whose magnitude is closest to 1 (a true distance has |grad| = 1 on
@@ -320,13 +322,13 @@ struct ShadedHit {
 /// The normal of object k's hit (estimateGradient, from the stencil st at the hit),
 /// its statistics in acc (if not null), the first-hit record in info (AOVs), and
 /// its Phong colour.
-template <class Trace>
+template <bool Plain, class Trace>
 ShadedHit shadeHit(const Context& ctx, const Tracer& tr, size_t k, const Ray& ray, const detail::MarchHit& hit,
                    const Stencil& st, std::vector<ObjAcc>* acc, SampleInfo& info, const Trace& trace) {
     const RenderObject& obj = ctx.objects[k];
     ShadedHit h;
     bool irregular = false;
-    const Vec3d gi = estimateGradient(st, obj, hit.ijk, ctx.settings.irregularFallback, irregular, trace);
+    const Vec3d gi = estimateGradient<Plain>(st, obj, hit.ijk, ctx.settings.irregularFallback, irregular, trace);
     Vec3d nw = tr.gradientToWorld(gi);
     const double len = nw.length();
     h.normal = nw = len > 0.0 ? nw * (1.0 / len) : -ray.dir;
@@ -370,6 +372,7 @@ ShadedHit shadeHit(const Context& ctx, const Tracer& tr, size_t k, const Ray& ra
 /// one-opaque-object path changes no pixel"). The rays that need a march are
 /// packed and marched together (Tracer::marchN: their distance steps interleave).
 /// start: the object's start-depth raster or null. Results in c[i] and info[i].
+template <bool Plain>
 void traceOpaqueN(const Context& ctx, const Tracer& tr, std::vector<ObjAcc>* acc, int n, const Ray ray[],
                   SampleInfo info[], const float* start, const size_t pixel[], std::array<double, 4> c[]) {
     const auto& bg = ctx.settings.background;
@@ -393,7 +396,7 @@ void traceOpaqueN(const Context& ctx, const Tracer& tr, std::vector<ObjAcc>* acc
     for (int j = 0; j < m; ++j)
         if (got[j]) {
             const int i = idx[j];
-            const Vec3d col = shadeHit(ctx, tr, 0, ray[i], hit[j], st[j], acc, info[i], detail::NoTrace{}).colour;
+            const Vec3d col = shadeHit<Plain>(ctx, tr, 0, ray[i], hit[j], st[j], acc, info[i], detail::NoTrace{}).colour;
             c[i] = {col[0], col[1], col[2], 1.0}; // traceSample: weight 1, then + 0 * background
         }
 }
@@ -446,7 +449,7 @@ std::array<double, 4> traceSample(const Context& ctx, const Tracers& tracers,
         const RenderObject& obj = ctx.objects[best];
         Stencil sten;
         tracers[best]->stencil(s.hit.ijk, sten.f0, sten.fm, sten.fp);
-        const ShadedHit h = shadeHit(ctx, *tracers[best], size_t(best), ray, s.hit, sten, acc, info, trace);
+        const ShadedHit h = shadeHit<false>(ctx, *tracers[best], size_t(best), ray, s.hit, sten, acc, info, trace);
         const Vec3d& c = h.colour;
         const Vec3d &nw = h.normal, &xw = h.point;
         const double err = h.errorDeg;
@@ -631,10 +634,11 @@ struct Frame {
     int nx, ny;       ///< the stratified samples' grid per pixel
     double tanHalf;
     bool oneOpaque;   ///< one opaque object: traceOpaqueN
+    bool plain;       ///< and 1 sample, distance normals, no AOVs: renderTile<true>
 };
 
 /// The samples of pixel (x, y), summed into sum; the first's record in first.
-[[maybe_unused]] void samplePixel(const Frame& f, const Tracers& tracers, std::vector<ObjRay>& st, std::vector<ObjAcc>& acc, int x, int y,
+void samplePixel(const Frame& f, const Tracers& tracers, std::vector<ObjRay>& st, std::vector<ObjAcc>& acc, int x, int y,
                  double sum[4], SampleInfo& first) {
     const RenderSettings& s = f.ctx.settings;
     const Camera& camera = f.ctx.camera;
@@ -650,7 +654,7 @@ struct Frame {
         const size_t pixel = startRasterIndex(camera.width, x, y);
         std::array<double, 4> c;
         if (f.oneOpaque)
-            traceOpaqueN(f.ctx, *tracers[0], &acc, 1, &ray, &info, start0, &pixel, &c);
+            traceOpaqueN<false>(f.ctx, *tracers[0], &acc, 1, &ray, &info, start0, &pixel, &c);
         else
             c = traceSample(f.ctx, tracers, st, &acc, ray, info, detail::NoTrace{}, f.starts.get(), pixel);
         for (int i = 0; i < 4; ++i) sum[i] += c[i];
@@ -659,6 +663,7 @@ struct Frame {
 }
 
 /// Pixel (x, y)'s RGBA (to rowHalf with halfRgba, at x - x0) and AOVs.
+template <bool Plain>
 void writePixel(const Frame& f, int x, int y, int x0, const double sum[4], const SampleInfo& first, float* rowHalf) {
     const RenderSettings& s = f.ctx.settings;
     RenderImage& img = f.img;
@@ -669,26 +674,29 @@ void writePixel(const Frame& f, int x, int y, int x0, const double sum[4], const
     } else {
         for (int i = 0; i < 4; ++i) img.rgba[4 * p + i] = float(sum[i] * invSamples);
     }
-#ifndef DMAP_RENDER_PLAIN_ONLY
-    if (s.aov.depth) img.depth[p] = first.hit ? float(first.depth) : 0.0f;
-    if (s.aov.normal)
-        for (int i = 0; i < 3; ++i) img.normal[3 * p + i] = float(first.normal[i]);
-    if (s.aov.error) img.error[p] = float(first.errorDeg);
-    if (s.aov.irregular) img.irregular[p] = first.irregular ? 1.0f : 0.0f;
-#else
-    (void)first;
-#endif
+    if constexpr (!Plain) {
+        if (s.aov.depth) img.depth[p] = first.hit ? float(first.depth) : 0.0f;
+        if (s.aov.normal)
+            for (int i = 0; i < 3; ++i) img.normal[3 * p + i] = float(first.normal[i]);
+        if (s.aov.error) img.error[p] = float(first.errorDeg);
+        if (s.aov.irregular) img.irregular[p] = first.irregular ? 1.0f : 0.0f;
+    } else {
+        (void)first;
+    }
 }
 
 /// Every pixel of one tile; its statistics in acc. One opaque object with one
 /// sample: pixels in groups of kRaysInFlight, their marches interleaved.
+/// Plain (Frame::plain): that case with distance normals and no AOVs, the
+/// per-pixel AOV writes and the per-hit normal-field test compiled out.
+template <bool Plain>
 void renderTile(const Frame& f, const Tracers& tracers, std::vector<ObjRay>& st, int tile, std::vector<ObjAcc>& acc) {
     const RenderSettings& s = f.ctx.settings;
     const Camera& camera = f.ctx.camera;
     const int W = camera.width, H = camera.height;
     const int x0 = (tile % f.tilesX) * kTileSize, y0 = (tile / f.tilesX) * kTileSize;
     const int x1 = std::min(W, x0 + kTileSize), y1 = std::min(H, y0 + kTileSize);
-    const bool grouped = f.oneOpaque && s.samples == 1;
+    const bool grouped = Plain || (f.oneOpaque && s.samples == 1);
     float rowHalf[4 * kTileSize]; // halfRgba: the row's RGBA, converted at its end
     uint16_t* const bandHalf = f.bands ? f.bands->rows(tile / f.tilesX) : nullptr; // lines y0 .. y0 + 15
     for (int y = y0; y < y1; ++y) {
@@ -706,22 +714,16 @@ void renderTile(const Frame& f, const Tracers& tracers, std::vector<ObjRay>& st,
                     rays[i] = camera.ray(x + i + 0.5, y + 0.5, f.tanHalf);
                     pixels[i] = startRasterIndex(W, x + i, y);
                 }
-                traceOpaqueN(f.ctx, *tracers[0], &acc, n, rays, groupInfo, f.starts.get() ? f.starts.get()[0] : nullptr,
+                traceOpaqueN<Plain>(f.ctx, *tracers[0], &acc, n, rays, groupInfo, f.starts.get() ? f.starts.get()[0] : nullptr,
                              pixels, groupC);
             }
-#ifndef DMAP_RENDER_PLAIN_ONLY
-            if (grouped) { // the group's result for this pixel (sum = 0 + c, as samplePixel's)
+            if (Plain || grouped) { // the group's result for this pixel (sum = 0 + c, as samplePixel's)
                 for (int j = 0; j < 4; ++j) sum[j] += groupC[gi][j];
                 first = groupInfo[gi];
             } else {
                 samplePixel(f, tracers, st, acc, x, y, sum, first);
             }
-#else
-            for (int j = 0; j < 4; ++j) sum[j] += groupC[gi][j];
-            first = groupInfo[gi];
-            (void)st;
-#endif
-            writePixel(f, x, y, x0, sum, first, rowHalf);
+            writePixel<Plain>(f, x, y, x0, sum, first, rowHalf);
         }
         if (s.halfRgba)
             floatsToHalf(rowHalf, 1, f.bands ? bandHalf + 4 * (size_t(y - y0) * W + x0) : &f.img.rgbaHalf[4 * (size_t(y) * W + x0)],
@@ -867,7 +869,7 @@ RenderResult render(const std::vector<RenderObject>& objects, const Camera& came
     // distance normals, no AOVs; anything else is refused, never rendered wrong.
     const AovFlags& a = s.aov;
     if (objects.size() != 1 || objects[0].material.opacity < 1.0 || s.samples != 1 || !s.oneObjectPath || a.depth ||
-        a.normal || a.error || a.irregular || objects[0].normals.kind != NormalsSpec::Kind::Distance)
+        a.normal || a.error || a.irregular || objects[0].normals.kind != NormalsSpec::Kind::Distance) // = !plain below
         throw UserError("this dmap was built with DMAP_RENDER_PLAIN_ONLY: it renders one opaque object, 1 sample, "
                         "distance normals, no AOVs");
 #endif
@@ -887,8 +889,12 @@ RenderResult render(const std::vector<RenderObject>& objects, const Camera& came
     const Accels& accels = cachedAccels(objects, s.threaded, cache, own);
     const StartRasters starts = makeStartRasters(accels, camera, s);
     const int nx = int(std::ceil(std::sqrt(double(s.samples))));
-    const Frame frame{ctx, res.image, bands ? &*bands : nullptr, starts, tilesX, nx, (s.samples + nx - 1) / nx,
-                      camera.tanHalfFov(), s.oneObjectPath && objects.size() == 1 && objects[0].material.opacity >= 1.0};
+    const bool oneOpaque = s.oneObjectPath && objects.size() == 1 && objects[0].material.opacity >= 1.0;
+    const AovFlags& aov = s.aov;
+    const bool plain = oneOpaque && s.samples == 1 && !aov.depth && !aov.normal && !aov.error && !aov.irregular &&
+                       objects[0].normals.kind == NormalsSpec::Kind::Distance;
+    const Frame frame{ctx,       res.image, bands ? &*bands : nullptr, starts, tilesX, nx, (s.samples + nx - 1) / nx,
+                      camera.tanHalfFov(), oneOpaque, plain};
 
     std::atomic<int> done{0};
     std::mutex progressMutex;
@@ -897,7 +903,12 @@ RenderResult render(const std::vector<RenderObject>& objects, const Camera& came
         const Tracers tracers = makeTracers(objects, accels); // one accessor per object per task
         std::vector<ObjRay> st(objects.size());
         for (int tile = first; tile < last; ++tile) {
-            renderTile(frame, tracers, st, tile, tileAcc[size_t(tile)]);
+#ifdef DMAP_RENDER_PLAIN_ONLY
+            renderTile<true>(frame, tracers, st, tile, tileAcc[size_t(tile)]); // the general loop is not compiled
+#else
+            if (frame.plain) renderTile<true>(frame, tracers, st, tile, tileAcc[size_t(tile)]);
+            else renderTile<false>(frame, tracers, st, tile, tileAcc[size_t(tile)]);
+#endif
             if (bands) bands->tileDone(tile / tilesX);
             const int d = ++done;
             if (s.progress && (d % progressEvery == 0 || d == nTiles)) {
@@ -914,6 +925,7 @@ RenderResult render(const std::vector<RenderObject>& objects, const Camera& came
 
     res.stats = mergeStats(objects, tileAcc, (long long)W * H * s.samples);
     res.stats.work.compositingLoop = !frame.oneOpaque;
+    res.stats.work.generalPixelLoop = !frame.plain;
     for (const float* p : starts.ptr) res.stats.work.startRasters += p != nullptr;
     res.stats.work.rgbaImage = !bands;
     res.stats.seconds = std::chrono::duration<double>(Clock::now() - t0).count();

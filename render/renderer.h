@@ -174,6 +174,7 @@ struct ObjectStats {
 /// What one render() built and ran, for the report's built/skipped lists.
 struct RenderWork {
     bool compositingLoop = false; ///< the general front-to-back loop (else the one-opaque-object path)
+    bool generalPixelLoop = false; ///< the pixel loop with AOVs, samples, normal fields (else the plain one)
     int startRasters = 0;         ///< objects given a start-depth raster
     bool rgbaImage = false;       ///< a whole-image RGBA buffer (else bands handed over as they finish)
 };

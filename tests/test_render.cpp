@@ -429,6 +429,15 @@ TEST_CASE("the one-opaque-object path changes no pixel") {
         CHECK(a.image.normal == b.image.normal);
         CHECK(a.image.error == b.image.error);
         CHECK(a.image.irregular == b.image.irregular);
+        // No AOV: with one sample the plain pixel loop (renderTile<true>), the same RGBA and statistics.
+        RenderSettings plain = fast;
+        plain.aov = AovFlags{};
+        const auto c = render(objs, cases[v].cam, plain);
+        CHECK(c.stats.work.generalPixelLoop == (cases[v].samples > 1));
+        CHECK(a.stats.work.generalPixelLoop); // AOVs asked
+        CHECK(c.image.rgba == a.image.rgba);
+        CHECK(c.stats.objects[0].hits == a.stats.objects[0].hits);
+        CHECK(c.stats.objects[0].normalErrorDeg.mean == a.stats.objects[0].normalErrorDeg.mean);
     }
 }
 

@@ -100,7 +100,7 @@ TEST_CASE("stability: a grid file's dmap:reference gives render errors; the repo
     CHECK(a["work"]["built"]["error_reference"] == nlohmann::json::array({"ball"}));
 
     // Nothing optional asked: no AOV, no normal field, no compositing loop, no whole-image RGBA.
-    for (const char* k : {"aovs", "normal_fields", "compositing_loop", "rgba_image"}) {
+    for (const char* k : {"aovs", "normal_fields", "compositing_loop", "general_pixel_loop", "rgba_image"}) {
         CAPTURE(k);
         CHECK(b["work"]["skipped"].contains(k));
         CHECK_FALSE(b["work"]["built"].contains(k));
@@ -118,6 +118,7 @@ TEST_CASE("stability: a grid file's dmap:reference gives render errors; the repo
     CHECK(t["work"]["built"]["aovs"] == nlohmann::json::array({"depth", "error"}));
     CHECK(t["work"]["built"]["normal_fields"]["ball"]["estimator"] == "gaussian7");
     CHECK(t["work"]["built"].contains("compositing_loop"));
+    CHECK(t["work"]["built"].contains("general_pixel_loop"));
     CHECK(t["work"]["built"].contains("rgba_image"));
     CHECK(t["work"]["skipped"].empty());
 }
