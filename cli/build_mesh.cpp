@@ -57,7 +57,10 @@ std::vector<BuiltObject> buildMeshObject(const SceneObject& o, const MeshSource&
     const SignMethod sign = parseSign(src.sign, src.path);
 
     MeshFileInfo info;
-    const auto meshOwner = std::make_shared<const TriangleMesh>(readMeshFile(src.path, &info));
+    auto meshRead = std::make_shared<TriangleMesh>(readMeshFile(src.path, &info));
+    if (src.upAxis == "z") // Blender's OBJ import: +90 degrees about X, exact (a signed permutation)
+        for (openvdb::Vec3d& p : meshRead->points) p = openvdb::Vec3d(p[0], -p[2], p[1]);
+    const std::shared_ptr<const TriangleMesh> meshOwner = std::move(meshRead);
     const TriangleMesh& mesh = *meshOwner;
     addStage(b, "load", secondsSince(t0));
 
@@ -112,7 +115,8 @@ std::vector<BuiltObject> buildMeshObject(const SceneObject& o, const MeshSource&
                        {"components", t.components},
                        {"sign_requested", toString(sign)},
                        {"sign_method", toString(r.signUsed)},
-                       {"engine", toString(mo.engine)}};
+                       {"engine", toString(mo.engine)},
+                       {"up_axis", src.upAxis}};
     b.extra["error"] = meshErrorJson(err);
     // The same measurement of the values an encoding stores (.nvdb fp16 / fp8).
     const bool measureSign = r.signUsed != SignMethod::Unsigned;

@@ -21,6 +21,7 @@ namespace dmap::cli {
 struct InputFlags {
     std::string sign = "auto";
     std::string meshEngine = "dmap";
+    std::string upAxis;            ///< empty: each mesh source's own ("y" for mesh files)
     std::optional<int> label;
     std::string labels;            ///< "A,B,..." or "all"
     std::optional<double> threshold;

@@ -8,7 +8,7 @@ _dmap() {
     for ((i = 1; i < COMP_CWORD; i++)); do
         case ${COMP_WORDS[i]} in convert|render|sweep|info) cmd=${COMP_WORDS[i]}; break ;; esac
     done
-    local input="--sign --mesh-engine --label --labels --threshold --method --iterations --dims --spacing --type"
+    local input="--sign --mesh-engine --up-axis --label --labels --threshold --method --iterations --dims --spacing --type"
     local build="--voxel-size --resolution --half-width --encoding"
     local opts
     case $cmd in
@@ -24,6 +24,7 @@ _dmap() {
         --encoding) COMPREPLY=($(compgen -W "float half fp16 fp8" -- "$cur")); return ;;
         --sign) COMPREPLY=($(compgen -W "auto flood winding unsigned" -- "$cur")); return ;;
         --mesh-engine) COMPREPLY=($(compgen -W "dmap openvdb" -- "$cur")); return ;;
+        --up-axis) COMPREPLY=($(compgen -W "y z" -- "$cur")); return ;;
         --method) COMPREPLY=($(compgen -W "cesn cesn-paper naive gaussian edt" -- "$cur")); return ;;
         --type) COMPREPLY=($(compgen -W "u8 u16 f32" -- "$cur")); return ;;
         --projection) COMPREPLY=($(compgen -W "perspective orthographic" -- "$cur")); return ;;

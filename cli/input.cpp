@@ -55,8 +55,22 @@ Scene sceneForInput(const std::filesystem::path& input, const InputFlags& f) {
     const std::vector<std::string> methods{"cesn", "cesn-paper", "naive", "gaussian", "edt"};
     if (!f.method.empty() && std::find(methods.begin(), methods.end(), f.method) == methods.end())
         throw UserError("--method \"" + f.method + "\" is unknown; valid: cesn, cesn-paper, naive, gaussian, edt");
+    if (!f.upAxis.empty() && f.upAxis != "y" && f.upAxis != "z")
+        throw UserError("--up-axis \"" + f.upAxis + "\" is unknown; valid: y (the file's axes), z (Blender's Z-up)");
+    if (!f.upAxis.empty() && kind != InputKind::Scene && kind != InputKind::Mesh)
+        throw UserError("--up-axis applies to meshes; " + input.string() + " is not a mesh or a scene");
     if (kind == InputKind::Scene) {
         Scene scene = parseSceneFile(input);
+        if (!f.upAxis.empty()) {
+            // --up-axis wins over the scene's mesh sources, as --method over its masks.
+            bool any = false;
+            for (SceneObject& o : scene.objects)
+                if (auto* m = std::get_if<MeshSource>(&o.source)) {
+                    m->upAxis = f.upAxis;
+                    any = true;
+                }
+            if (!any) throw UserError("--up-axis applies to mesh sources; " + input.string() + " has none");
+        }
         if (f.method.empty()) return scene;
         // --method wins over the scene's mask sources, as the other overrides do.
         bool any = false;
@@ -86,7 +100,7 @@ Scene sceneForInput(const std::filesystem::path& input, const InputFlags& f) {
             throw UserError("--sign \"" + f.sign + "\" is unknown; valid: auto, flood, winding, unsigned");
         if (f.meshEngine != "dmap" && f.meshEngine != "openvdb")
             throw UserError("--mesh-engine \"" + f.meshEngine + "\" is unknown; valid: dmap, openvdb");
-        o.source = MeshSource{input, f.sign, f.meshEngine};
+        o.source = MeshSource{input, f.sign, f.meshEngine, f.upAxis.empty() ? "y" : f.upAxis};
     } else {
         MaskSource m;
         m.path = input;

@@ -17,6 +17,7 @@ namespace {
 void addInputFlags(CLI::App* c, dmap::cli::InputFlags& f) {
     c->add_option("--sign", f.sign, "mesh inputs: auto|flood|winding|unsigned (default auto: flood for closed meshes, winding for open ones)");
     c->add_option("--mesh-engine", f.meshEngine, "mesh inputs: dmap (exact BVH distances; the default)|openvdb (meshToVolume)");
+    c->add_option("--up-axis", f.upAxis, "meshes (files and a scene's mesh sources): y (the file's axes; default)|z (rotated (x,y,z)->(x,-z,y), as Blender imports a Y-up OBJ)");
     c->add_option("--label", f.label, "mask inputs: one label value (default: every voxel > 0 is inside)");
     c->add_option("--labels", f.labels, "mask inputs: A,B,... or all (one grid per label; default: one grid of every voxel > 0)");
     c->add_option("--threshold", f.threshold, "mask inputs: inside where value >= T (grey data; default: value > 0)");

@@ -1,6 +1,8 @@
 // dmap convert on mesh files through the real program (DMAP_EXE): reports and bad input.
 #include <doctest/doctest.h>
 #include <nlohmann/json.hpp>
+#include <openvdb/openvdb.h>
+#include <openvdb/tools/Interpolation.h>
 
 #include <sys/wait.h>
 
@@ -95,6 +97,63 @@ TEST_CASE("dmap convert MESH: report with mesh and error blocks, stages, the wri
     CHECK(bad.status == 1);
     CHECK(bad.err.find("dmap, openvdb") != std::string::npos);
     CHECK_FALSE(fs::exists(dir / "x.vdb"));
+    fs::remove_all(dir);
+}
+
+namespace {
+
+/// The distance of the first grid of a .vdb at world point p (trilinear).
+double sampleVdb(const fs::path& file, const openvdb::Vec3d& p) {
+    openvdb::initialize();
+    openvdb::io::File f(file.string());
+    f.open();
+    auto grid = openvdb::gridPtrCast<openvdb::FloatGrid>(f.readGrid(f.beginName().gridName()));
+    f.close();
+    return openvdb::tools::GridSampler<openvdb::FloatGrid, openvdb::tools::BoxSampler>(*grid).wsSample(p);
+}
+
+} // namespace
+
+TEST_CASE("dmap convert MESH --up-axis z: the mesh as Blender imports it, (x, y, z) -> (x, -z, y)") {
+    const fs::path dir = scratch("dmap_test_mesh_up_axis");
+    // A box [1,3] x [2,5] x [-4,-1] as an OBJ (outward triangles); Z-up it is [1,3] x [1,4] x [2,5].
+    writeText(dir / "box.obj", "v 1 2 -4\nv 3 2 -4\nv 3 5 -4\nv 1 5 -4\nv 1 2 -1\nv 3 2 -1\nv 3 5 -1\nv 1 5 -1\n"
+                               "f 1 4 3\nf 1 3 2\nf 5 6 7\nf 5 7 8\nf 1 2 6\nf 1 6 5\n"
+                               "f 4 8 7\nf 4 7 3\nf 1 5 8\nf 1 8 4\nf 2 3 7\nf 2 7 6\n");
+    const std::string base = (dir / "box.obj").string() + " --voxel-size 0.125 --quiet";
+    REQUIRE(runDmap(base + " -o " + (dir / "y.vdb").string(), dir).status == 0);
+    REQUIRE(runDmap(base + " --up-axis z -o " + (dir / "z.vdb").string() + " --report " + (dir / "r.json").string(), dir).status == 0);
+    using V = openvdb::Vec3d;
+    // Points 0.2 outside three faces, and the centre of a face, in the file's frame.
+    const V pts[] = {V(2, 3.5, -0.8), V(3.2, 3, -2), V(2, 1.8, -2.5), V(1, 3.5, -2.5)};
+    const double want[] = {0.2, 0.2, 0.2, 0.0};
+    for (int i = 0; i < 4; ++i) {
+        CAPTURE(i);
+        const V p = pts[i], q(p[0], -p[2], p[1]);
+        CHECK(sampleVdb(dir / "y.vdb", p) == doctest::Approx(want[i]).epsilon(1e-5));
+        CHECK(sampleVdb(dir / "z.vdb", q) == doctest::Approx(want[i]).epsilon(1e-5));
+    }
+    // The unrotated point is far from the rotated box: outside the band, at +background.
+    CHECK(sampleVdb(dir / "z.vdb", pts[0]) == doctest::Approx(3 * 0.125));
+    std::ifstream is(dir / "r.json");
+    const nlohmann::json j = nlohmann::json::parse(is);
+    CHECK(j["mesh"]["up_axis"] == "z");
+    CHECK(j["grids"][0]["error"]["max_abs_voxels"].get<double>() < 1e-3);
+
+    // Bad values and inputs it does not apply to are refused, nothing written.
+    const Run bad = runDmap(base + " --up-axis x -o " + (dir / "x.vdb").string(), dir);
+    CHECK(bad.status == 1);
+    CHECK(bad.err.find("valid: y") != std::string::npos);
+    const Run notMesh = runDmap((dir / "y.vdb").string() + " --up-axis z -o " + (dir / "x.vdb").string(), dir);
+    CHECK(notMesh.status == 1);
+    CHECK(notMesh.err.find("applies to meshes") != std::string::npos);
+    CHECK_FALSE(fs::exists(dir / "x.vdb"));
+
+    // The scene key does the same as the flag.
+    writeText(dir / "s.json", R"({"objects": [{"name": "box", "voxel_size": 0.125,
+      "source": {"mesh": {"path": "box.obj", "up_axis": "z"}}}]})");
+    REQUIRE(runDmap((dir / "s.json").string() + " -o " + (dir / "s.vdb").string() + " --quiet", dir).status == 0);
+    CHECK(sampleVdb(dir / "s.vdb", V(2, 0.8, 3.5)) == doctest::Approx(0.2).epsilon(1e-5));
     fs::remove_all(dir);
 }
 

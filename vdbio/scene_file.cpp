@@ -253,12 +253,13 @@ ObjectSource parseSource(const Node& n, const std::filesystem::path& base) {
         return t;
     }
     if (kind == "mesh") {
-        s.requireObject({"path", "sign", "engine"});
+        s.requireObject({"path", "sign", "engine", "up_axis"});
         MeshSource m;
         if (!s.has("path")) s.fail("mesh needs \"path\" (relative to the scene file)");
         m.path = path(s.child("path"));
         if (s.has("sign")) m.sign = s.child("sign").string({"auto", "flood", "winding", "unsigned"});
         if (s.has("engine")) m.engine = s.child("engine").string({"dmap", "openvdb"});
+        if (s.has("up_axis")) m.upAxis = s.child("up_axis").string({"y", "z"});
         return m;
     }
     // An analytic shape the file's surface approximates: errors are measured against it.

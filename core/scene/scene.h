@@ -19,6 +19,9 @@ struct MeshSource {
     std::filesystem::path path;
     std::string sign = "auto"; ///< auto | flood | winding | unsigned
     std::string engine = "dmap"; ///< dmap (exact band) | openvdb (meshToVolume + repair)
+    /// "y": the file's axes as they are (OBJ's Y-up). "z": rotated +90 degrees about X,
+    /// (x, y, z) -> (x, -z, y), as Blender's OBJ importer turns a Y-up file Z-up.
+    std::string upAxis = "y";
 };
 
 struct MaskSource {
