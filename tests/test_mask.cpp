@@ -159,9 +159,12 @@ TEST_CASE("mask io: NRRD attached raw, attached gzip and detached .nhdr give the
         const MaskVolume v = readMaskVolume(s);
         INFO(name);
         CHECK(v.dims == d);
-        CHECK(v.axes(0, 0) == 0.5);
+        // LPS turned RAS (NIfTI's world): x and y negated, directions and origin.
+        CHECK(v.axes(0, 0) == -0.5);
+        CHECK(v.axes(1, 1) == -0.5);
         CHECK(v.axes(2, 2) == 2.5);
-        CHECK(v.origin == Vec3d(10, 20, 30));
+        CHECK(v.origin == Vec3d(-10, -20, 30));
+        CHECK(v.format.find("LPS turned RAS") != std::string::npos);
         int threes = 0;
         for (size_t n = 0; n < v.values.size(); ++n) {
             CHECK(v.values[n] == (n % 7 == 0 ? 3.0f : 0.0f));
@@ -169,6 +172,22 @@ TEST_CASE("mask io: NRRD attached raw, attached gzip and detached .nhdr give the
         }
         CHECK(threes == 18);
     }
+    // The same voxels written in RAS land where the LPS file's do; a space dmap cannot
+    // map is refused with the valid ones.
+    writeBytes(scratch("ras.nrrd"), "NRRD0004\ntype: unsigned short\ndimension: 3\nsizes: 6 5 4\nendian: big\n"
+                                    "space: RAS\nspace directions: (-0.5,0,0) (0,-0.5,0) (0,0,2.5)\n"
+                                    "space origin: (-10,-20,30)\nencoding: raw\n\n" + raw);
+    MaskSource ras, lps;
+    ras.path = scratch("ras.nrrd");
+    lps.path = scratch("a.nrrd");
+    const MaskVolume vr = readMaskVolume(ras), vl = readMaskVolume(lps);
+    CHECK(vr.axes == vl.axes);
+    CHECK(vr.origin == vl.origin);
+    writeBytes(scratch("odd.nrrd"), "NRRD0004\ntype: unsigned short\ndimension: 3\nsizes: 6 5 4\nendian: big\n"
+                                    "space: right-anterior-superior-time\nencoding: raw\n\n" + raw);
+    MaskSource odd;
+    odd.path = scratch("odd.nrrd");
+    CHECK_THROWS_WITH_AS(readMaskVolume(odd), doctest::Contains("left-posterior-superior (LPS)"), UserError);
     // truncated data and absurd sizes are refused before allocating
     writeBytes(scratch("t.nrrd"), header + "encoding: raw\n\n" + raw.substr(0, 50));
     MaskSource t;

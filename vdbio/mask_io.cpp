@@ -309,7 +309,7 @@ MaskVolume readNrrd(const std::filesystem::path& p) {
     size_t pos = file.find('\n');
     if (pos == std::string::npos) throw UserError(p.string() + ": the NRRD header is incomplete");
     ++pos;
-    std::string type, encoding = "raw", endian = "little", dataFile;
+    std::string type, encoding = "raw", endian = "little", dataFile, space;
     int dimension = 0;
     std::vector<double> sizes, spacings, origin;
     std::vector<std::vector<double>> directions;
@@ -333,6 +333,7 @@ MaskVolume readNrrd(const std::filesystem::path& p) {
         else if (key == "encoding") encoding = lower(val);
         else if (key == "endian") endian = lower(val);
         else if (key == "space origin") origin = numbers(val);
+        else if (key == "space") space = lower(val);
         else if (key == "line skip" || key == "lineskip") lineSkip = std::atol(val.c_str());
         else if (key == "byte skip" || key == "byteskip") byteSkip = std::atol(val.c_str());
         else if (key == "data file" || key == "datafile") dataFile = val;
@@ -420,7 +421,29 @@ MaskVolume readNrrd(const std::filesystem::path& p) {
             v.axes(a, a) = std::isfinite(d) ? d : 1.0;
         }
     }
-    v.format = "NRRD " + type + " (" + encoding + ")";
+    // NIfTI's world is RAS (x to the right, y anterior, z superior): NRRD's other
+    // anatomical spaces are turned into it, so a label map lands in the same place
+    // whichever of the two formats holds it.
+    std::string frame;
+    if (!space.empty()) {
+        int flip = -1; // bit 0: negate x, bit 1: negate y
+        if (space == "right-anterior-superior" || space == "ras" || space == "scanner-xyz" || space == "3d-right-handed") flip = 0;
+        else if (space == "left-posterior-superior" || space == "lps") flip = 3;
+        else if (space == "left-anterior-superior" || space == "las") flip = 1;
+        else if (space == "3d-left-handed") flip = 0; // no anatomy to map: the coordinates as given
+        if (flip < 0)
+            throw UserError(p.string() + ": NRRD space \"" + space + "\" is not supported for a 3-D mask; valid: "
+                            "right-anterior-superior (RAS), left-posterior-superior (LPS), left-anterior-superior (LAS), "
+                            "scanner-xyz, 3D-right-handed, 3D-left-handed");
+        for (int a = 0; a < 2; ++a)
+            if (flip >> a & 1) {
+                for (int c = 0; c < 3; ++c) v.axes(a, c) = -v.axes(a, c);
+                v.origin[a] = -v.origin[a];
+            }
+        if (flip == 3) frame = ", LPS turned RAS";
+        else if (flip == 1) frame = ", LAS turned RAS";
+    }
+    v.format = "NRRD " + type + " (" + encoding + frame + ")";
     return v;
 }
 
