@@ -7,6 +7,7 @@
 #include "cli/build.h"
 #include "cli/build_progress.h"
 #include "vdbio/atomic_file.h"
+#include "vdbio/nvdb_file.h"
 #include "vdbio/vdb_file.h"
 
 #include <tbb/global_control.h>
@@ -31,6 +32,11 @@ void checkRequest(const ConvertArgs& a, GridFileKind outKind) {
     std::error_code ec;
     if (std::filesystem::exists(a.input, ec) && std::filesystem::equivalent(a.input, a.output, ec))
         throw UserError(a.output.string() + ": the output would overwrite the input");
+    if (!a.codec.empty()) {
+        parseNvdbCodec(a.codec);
+        if (outKind != GridFileKind::Nvdb)
+            throw UserError("--codec " + a.codec + " is a NanoVDB file codec; write a .nvdb file (a .vdb keeps its own compression)");
+    }
     if (!a.build.encoding) return;
     const Encoding e = *a.build.encoding;
     if (outKind == GridFileKind::Vdb && isNanoOnly(e))
@@ -162,8 +168,22 @@ int runConvert(const ConvertArgs& a) {
     const double buildSeconds = since(buildStart);
 
     const auto tWrite = Clock::now();
-    if (out.kind == GridFileKind::Vdb) writeVdb(a.output, out.vdb);
-    else writeNvdb(a.output, out.nano);
+    if (out.kind == GridFileKind::Vdb) {
+        writeVdb(a.output, out.vdb);
+        std::error_code ec;
+        report["file_bytes"] = std::filesystem::file_size(a.output, ec);
+    } else {
+        // The 8-bit and 16-bit maps are for size: compressed unless asked otherwise
+        // (Blosc: smaller and faster than zip here, docs/performance.md).
+        bool quantised = false;
+        for (const auto& h : out.nano) quantised |= nanoEncoding(h) == Encoding::Fp8 || nanoEncoding(h) == Encoding::Fp16;
+        const NvdbCodec codec = !a.codec.empty() ? parseNvdbCodec(a.codec) : quantised ? NvdbCodec::Blosc : NvdbCodec::None;
+        report["codec"] = toString(codec);
+        report["file_bytes"] = writeNvdb(a.output, out.nano, codec);
+    }
+    long long active = 0;
+    for (const auto& g : grids) active += g["active_voxels"].get<long long>();
+    report["file_bytes_per_active_voxel"] = active > 0 ? report["file_bytes"].get<double>() / double(active) : 0.0;
     report["stages"] = {{"build", buildSeconds}, {"write", since(tWrite)}};
     report["grids"] = grids;
     report["warnings"] = warnings;

@@ -34,6 +34,7 @@ struct InputFlags {
 
 struct ConvertArgs {
     std::filesystem::path input, output, report;
+    std::string codec; ///< .nvdb: none|zip|blosc; empty: blosc when a grid is fp8/fp16, else none
     BuildOptions build;
     InputFlags flags;
     bool quiet = false;

@@ -12,7 +12,7 @@ _dmap() {
     local build="--voxel-size --resolution --half-width --encoding"
     local opts
     case $cmd in
-        convert) opts="-o --output --report --quiet --threads --grid --iso $build $input --help" ;;
+        convert) opts="-o --output --report --quiet --threads --grid --iso --codec $build $input --help" ;;
         render) opts="-o --output --png --frames --shard --skip-existing --res --samples --eye --look-at --up --fov
                       --projection --ortho-width --grid --aov --depth --float --report --debug-pixel --quiet
                       --no-irregular-fallback --threads --normals $build $input --help" ;;
@@ -25,6 +25,7 @@ _dmap() {
         --sign) COMPREPLY=($(compgen -W "auto flood winding unsigned" -- "$cur")); return ;;
         --mesh-engine) COMPREPLY=($(compgen -W "dmap openvdb" -- "$cur")); return ;;
         --up-axis) COMPREPLY=($(compgen -W "y z" -- "$cur")); return ;;
+        --codec) COMPREPLY=($(compgen -W "none zip blosc" -- "$cur")); return ;;
         --method) COMPREPLY=($(compgen -W "cesn cesn-paper naive gaussian edt" -- "$cur")); return ;;
         --type) COMPREPLY=($(compgen -W "u8 u16 f32" -- "$cur")); return ;;
         --projection) COMPREPLY=($(compgen -W "perspective orthographic" -- "$cur")); return ;;

@@ -55,6 +55,7 @@ int main(int argc, char** argv) {
     addBuildFlags(c, conv.build, convEncoding);
     addInputFlags(c, conv.flags);
     c->add_option("--grid", conv.flags.grids, "grid inputs: convert this grid (repeatable; default: every float level set)");
+    c->add_option("--codec", conv.codec, ".nvdb outputs: NanoVDB's file codec none|zip|blosc (default: blosc when a grid is fp8 or fp16, else none)");
     c->add_option("--iso", conv.flags.iso, "grid inputs: fog volumes become the level set of this iso value (default: fog refused)");
 
     dmap::cli::RenderArgs rend;

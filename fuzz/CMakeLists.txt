@@ -16,6 +16,7 @@ list(TRANSFORM DMAP_FUZZ_READERS PREPEND ${PROJECT_SOURCE_DIR}/vdbio/)
 list(TRANSFORM DMAP_FUZZ_READERS APPEND .cpp)
 add_library(dmap_fuzz_readers STATIC EXCLUDE_FROM_ALL ${DMAP_FUZZ_CORE} ${DMAP_FUZZ_READERS})
 target_include_directories(dmap_fuzz_readers PUBLIC ${PROJECT_SOURCE_DIR})
+target_compile_definitions(dmap_fuzz_readers PUBLIC NANOVDB_USE_ZIP NANOVDB_USE_BLOSC) # as dmap_vdbio
 target_compile_options(dmap_fuzz_readers PUBLIC ${DMAP_FUZZ_FLAGS} PRIVATE -fsanitize=fuzzer-no-link)
 target_link_options(dmap_fuzz_readers PUBLIC -fsanitize=address,undefined)
 target_link_libraries(dmap_fuzz_readers PUBLIC dmap_options OpenVDB::openvdb TBB::tbb nlohmann_json::nlohmann_json

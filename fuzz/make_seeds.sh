@@ -29,6 +29,9 @@ cp scenes/animations/*.json "$out/scene/" 2>/dev/null || true
 printf '%s' '{"objects": [{"name": "s", "source": {"sphere": {"center": [4, 4, 4], "radius": 1.5}}, "voxel_size": 1, "half_width": 1}]}' > "$tmp/s.json"
 "$dmap" convert "$tmp/s.json" -o "$out/vdb/sphere_float.vdb" >/dev/null
 "$dmap" convert "$tmp/s.json" -o "$out/vdb/sphere_half.vdb" --encoding half >/dev/null
+# .nvdb with NanoVDB's file codecs (the uncompressed ones come from dmap_fuzz_seeds).
+"$dmap" convert "$tmp/s.json" -o "$out/nvdb/sphere_fp8_zip.nvdb" --encoding fp8 --codec zip >/dev/null
+"$dmap" convert "$tmp/s.json" -o "$out/nvdb/sphere_float_blosc.nvdb" --encoding float --codec blosc >/dev/null
 # OpenVDB's own writer (Debian's pyopenvdb): its default compression, and grids of
 # other value types beside a level set (read by OpenVDB's reader only).
 /usr/bin/python3 - "$out/vdb/sphere_float.vdb" "$out/vdb/openvdb_multi.vdb" <<'P'

@@ -71,16 +71,22 @@ for enc, tol in (("float", 2.0 ** -24 * 1.5), ("half", 2.0 ** -11 * 1.5 + 1e-7))
     check(n > 500, "sampled %d band voxels" % n)
 
 validate = shutil.which("nanovdb_validate")
+nprint = shutil.which("nanovdb_print")
 for enc in ("float", "fp16", "fp8"):
-    out = os.path.join(scratch, "ball_%s.nvdb" % enc)
-    subprocess.run([dmap, "convert", scene, "-o", out, "--encoding", enc, "--quiet"], check=True)
-    if validate:
-        r = subprocess.run([validate, "-v", out], capture_output=True, text=True)
-        # nanovdb_validate exits 0 even on garbage; its verbose verdict line is the answer.
-        check(r.returncode == 0 and 'Grid named "ball": passed' in r.stdout and "failed" not in r.stdout,
-              "nanovdb_validate %s: %s %s" % (enc, r.stdout, r.stderr))
-    else:
-        print("nanovdb_validate not installed; skipped")
+    for codec in ("none", "zip", "blosc"):
+        out = os.path.join(scratch, "ball_%s_%s.nvdb" % (enc, codec))
+        subprocess.run([dmap, "convert", scene, "-o", out, "--encoding", enc, "--codec", codec, "--quiet"], check=True)
+        if validate:
+            r = subprocess.run([validate, "-v", out], capture_output=True, text=True)
+            # nanovdb_validate exits 0 even on garbage; its verbose verdict line is the answer.
+            check(r.returncode == 0 and 'Grid named "ball": passed' in r.stdout and "failed" not in r.stdout,
+                  "nanovdb_validate %s %s: %s %s" % (enc, codec, r.stdout, r.stderr))
+        else:
+            print("nanovdb_validate not installed; skipped")
+        if nprint:
+            r = subprocess.run([nprint, out], capture_output=True, text=True)
+            # its table names the codec the file was written with
+            check(r.returncode == 0 and (" %s " % codec.upper()) in r.stdout, "nanovdb_print %s %s: %s" % (enc, codec, r.stdout))
 
 print("%d passed, %d failed" % (checks - failures, failures))
 sys.exit(1 if failures else 0)

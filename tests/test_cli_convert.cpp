@@ -10,6 +10,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <map>
 
 using namespace dmap::test;
 
@@ -51,6 +52,54 @@ TEST_CASE("convert writes a level set and a report whose error is within the enc
         CHECK(j["grids"][0]["class"] == "level set");
         CHECK(j["grids"][0]["background"].get<double>() == 3.0);
     }
+}
+
+TEST_CASE("8-bit maps are small: fp8 .nvdb compressed by default, <= 1.5 bytes per active voxel, read back") {
+    // A sphere of radius 60 voxels, half-width 3: a band as thin as the benchmark's.
+    TempDir t;
+    writeText(t / "s.json", R"({"objects": [{"name": "ball", "source": {"sphere": {"center": [0.3, 0.2, 0.1], "radius": 60}}}]})");
+    std::map<std::string, double> perVoxel;
+    std::map<std::string, int> hitsOf;
+    for (const std::string codec : {"", "none", "zip", "blosc"}) {
+        for (const std::string enc : {"float", "fp16", "fp8"}) {
+            CAPTURE(codec);
+            CAPTURE(enc);
+            const std::string out = t / (enc + codec + ".nvdb");
+            const auto r = runDmap("convert " + (t / "s.json") + " -o " + out + " --encoding " + enc +
+                                   (codec.empty() ? "" : " --codec " + codec) + " --report " + (t / "r.json"));
+            REQUIRE_MESSAGE(r.status == 0, r.output);
+            const auto rep = readJson(t / "r.json");
+            const std::string used = codec.empty() ? (enc == "float" ? "none" : "blosc") : codec;
+            CHECK(rep["codec"] == used);
+            CHECK(rep["file_bytes"].get<uint64_t>() == std::filesystem::file_size(out));
+            const double bpv = rep["file_bytes_per_active_voxel"].get<double>();
+            CHECK(bpv == doctest::Approx(double(std::filesystem::file_size(out)) / rep["grids"][0]["active_voxels"].get<double>()));
+            perVoxel[enc + "/" + used] = bpv;
+            // The error bound is the encoding's, whatever the codec (it is lossless).
+            const auto& g = rep["grids"][0];
+            CHECK(g["error"]["max_abs_voxels"].get<double>() <= g["error"]["bound_voxels"].get<double>());
+            // Read back by dmap: the same render for every codec.
+            const auto ren = runDmap("render " + out + " -o " + (t / (enc + codec + ".exr")) + " --res 48x32 --report " + (t / "rr.json"));
+            REQUIRE_MESSAGE(ren.status == 0, ren.output);
+            const int hits = readJson(t / "rr.json")["objects"][0]["hits"].get<int>();
+            CHECK(hits > 150);
+            if (!hitsOf.count(enc)) hitsOf[enc] = hits;
+            CHECK(hits == hitsOf[enc]); // the same grid whatever the codec
+        }
+    }
+    CHECK(perVoxel["fp8/blosc"] <= 1.5);
+    CHECK(perVoxel["fp8/zip"] <= 1.5);
+    CHECK(perVoxel["fp8/none"] > 3.0); // what the codec saves: leaves are 8^3, the band a third of them
+    CHECK(perVoxel["fp16/blosc"] < perVoxel["fp16/none"] / 2);
+    // A codec names a NanoVDB file codec: refused for .vdb, and unknown values refused.
+    const auto v = runDmap("convert " + (t / "s.json") + " -o " + (t / "x.vdb") + " --codec zip");
+    CHECK(v.status == 1);
+    CHECK(v.output.find("write a .nvdb file") != std::string::npos);
+    const auto u = runDmap("convert " + (t / "s.json") + " -o " + (t / "x.nvdb") + " --codec lz4");
+    CHECK(u.status == 1);
+    CHECK(u.output.find("valid: none, zip, blosc") != std::string::npos);
+    CHECK_FALSE(std::filesystem::exists(t / "x.vdb"));
+    CHECK_FALSE(std::filesystem::exists(t / "x.nvdb"));
 }
 
 TEST_CASE("info describes our files and files written by other tools") {

@@ -91,7 +91,7 @@ const std::string& original(const std::string& enc) {
     if (it != files.end()) return it->second;
     TempDir t;
     writeText(t / "s.json", kBall);
-    const auto r = runDmap("convert " + (t / "s.json") + " -o " + (t / "s.nvdb") + " --encoding " + enc);
+    const auto r = runDmap("convert " + (t / "s.json") + " -o " + (t / "s.nvdb") + " --encoding " + enc + " --codec none");
     REQUIRE_MESSAGE(r.status == 0, r.output);
     return files[enc] = readText(t / "s.nvdb");
 }
@@ -135,7 +135,7 @@ TEST_CASE("every field of a damaged .nvdb is refused with the file, the problem 
     const std::vector<Damage> damages = {
         {"file magic", [](NvdbBytes& f) { f.putFile<uint64_t>(0, 0x1234); }, "not a NanoVDB file"},
         {"file version", [](NvdbBytes& f) { f.putFile<uint32_t>(8, uint32_t(31) << 21); }, "NanoVDB file version 31.0"},
-        {"codec", [](NvdbBytes& f) { f.putFile<uint16_t>(14, 7); }, "compressed NanoVDB grids (codec 7)"},
+        {"codec", [](NvdbBytes& f) { f.putFile<uint16_t>(14, 7); }, "codec 7 (valid: 0 none, 1 zip, 2 blosc)"},
         {"grid count 0", [](NvdbBytes& f) { f.putFile<uint16_t>(12, 0); }, "a segment of no grids"},
         {"huge grid size", [](NvdbBytes& f) {
              f.putFile<uint64_t>(16, 0x700000000000000ull);
@@ -265,4 +265,52 @@ TEST_CASE("a damaged .nvdb exits 1 from info and render, never 2 or a signal") {
         CHECK(r.output.find(".nvdb") != std::string::npos);
     }
     CHECK(!std::filesystem::exists(t / "a.exr"));
+}
+
+TEST_CASE("compressed .nvdb: zip and blosc give back every byte, NanoVDB reads them, damage is refused") {
+    for (const std::string enc : {"float", "fp8"}) {
+        // The grid as dmap wrote it uncompressed: the reference bytes.
+        const NvdbBytes plain(original(enc));
+        TempDir t;
+        const auto grids = readNvdb([&] {
+            writeText(t / "plain.nvdb", plain.bytes);
+            return t / "plain.nvdb";
+        }());
+        REQUIRE(grids.size() == 1);
+        for (const NvdbCodec codec : {NvdbCodec::Zip, NvdbCodec::Blosc}) {
+            CAPTURE(enc);
+            CAPTURE(toString(codec));
+            const std::string p = t / (std::string(toString(codec)) + ".nvdb");
+            const uint64_t bytes = writeNvdb(p, grids, codec);
+            CHECK(bytes == std::filesystem::file_size(p));
+            CHECK(bytes < plain.bytes.size() / 2); // a narrow band compresses
+            const auto back = readNvdb(p);
+            REQUIRE(back.size() == 1);
+            REQUIRE(back[0].size() == grids[0].size());
+            CHECK(std::memcmp(back[0].data(), grids[0].data(), grids[0].size()) == 0);
+            // NanoVDB's own reader (built with both codecs) decompresses dmap's stream.
+            const auto theirs = nanovdb::io::readGrids(p);
+            REQUIRE(theirs.size() == 1);
+            REQUIRE(theirs[0].size() == grids[0].size());
+            CHECK(std::memcmp(theirs[0].data(), grids[0].data(), grids[0].size()) == 0);
+
+            // Damage: the payload cut short, a flipped byte inside the stream, and a
+            // stored size larger than the grid's record: refused, never a crash.
+            const std::string file = readText(p);
+            nanovdb::io::MetaData m;
+            std::memcpy(&m, file.data() + sizeof(nanovdb::io::Header), sizeof m);
+            const size_t payload = sizeof(nanovdb::io::Header) + sizeof m + m.nameSize;
+            CHECK(readError(file.substr(0, file.size() - 7)).find("damaged NanoVDB file") != std::string::npos);
+            std::string flipped = file;
+            flipped[payload + 8 + (file.size() - payload - 8) / 2] ^= 0x5a;
+            const std::string fe = readError(flipped);
+            CHECK_MESSAGE(fe.find("damaged NanoVDB file") != std::string::npos, fe);
+            std::string big = file;
+            const uint64_t huge = uint64_t(1) << 40;
+            std::memcpy(&big[payload], &huge, sizeof huge);
+            const std::string be = readError(big);
+            CHECK_MESSAGE(be.find("bytes in a grid stored in") != std::string::npos, be);
+        }
+    }
+    CHECK_THROWS_WITH_AS(parseNvdbCodec("lz4"), doctest::Contains("valid: none, zip, blosc"), UserError);
 }
