@@ -41,6 +41,12 @@ endforeach()
 add_test(NAME cli.slurm_array COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/slurm_array_test.sh $<TARGET_FILE:dmap>)
 set_tests_properties(cli.slurm_array PROPERTIES LABELS cli SKIP_RETURN_CODE 77 TIMEOUT 300)
 
+# Blender reads a .vdb (Volume, Volume to Mesh, Cycles) and an EXR (compositor); its
+# vertices and pixels are measured against dmap's (docs/blender.md). Skipped, exit 77,
+# without Debian's blender.
+add_test(NAME cli.blender COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/blender_test.sh $<TARGET_FILE:dmap>)
+set_tests_properties(cli.blender PROPERTIES LABELS cli SKIP_RETURN_CODE 77 TIMEOUT 120)
+
 # The installed library: a find_package(dmap) project converts and renders a sphere.
 if(NOT DMAP_SANITIZE)
   add_test(NAME cli.consumer COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/consumer_test.sh ${PROJECT_BINARY_DIR})
