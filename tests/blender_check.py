@@ -169,6 +169,7 @@ def do_volume(a):
     check(counts["vertices"] > 100 and counts["faces"] > 100, "Volume to Mesh made a mesh: %s" % counts)
     np.save(a.mesh_out, verts)
     info = {"blender": bpy.app.version_string, "object": vol.name,
+            "bpy_data_volumes_has_load": hasattr(bpy.data.volumes, "load"),
             "object_matrix_world": [list(r) for r in vol.matrix_world], "grids": listed,
             "modifier": {"grid_name": mod.grid_name, "threshold": mod.threshold,
                          "resolution_mode": mod.resolution_mode, "adaptivity": mod.adaptivity},

@@ -10,8 +10,9 @@ Volume to Mesh vertices, the Volume object as imported / moved by minus half a
 voxel), volume.json, vdb_tool.obj (vdb_tool -ls2mesh of ball.vdb), shot.exr and its
 Blender-readable copy shot_blender.exr, channels*.json and pixels*.npz (what the
 compositor gave for them), and for the axes cube_obj.npz (Blender's OBJ import),
-cube_y.vdb (dmap convert of the OBJ) and cube_z.vdb (Z-up: `--up-axis z`, or its
-stand-in). Prints every figure and exits 1 if any check fails.
+cube_y.vdb (dmap convert of the OBJ), cube_z.vdb (`--up-axis z`) and cube_rotated.vdb
+(the default conversion of the OBJ rotated (x, y, z) -> (x, -z, y)). Prints every
+figure and exits 1 if any check fails.
 """
 import json
 import math
@@ -114,6 +115,7 @@ check(abs(field.h - h) < 1e-12, "voxel size %g" % field.h)
 info = json.load(open(path("volume.json")))
 print("Blender %s: imported %r, grids %s, Volume to Mesh %s" % (
     info["blender"], info["object"], [(g["name"], g["data_type"]) for g in info["grids"]], info["mesh"]))
+print("  bpy.data.volumes.load exists: %s (bpy.ops.object.volume_import is the call)" % info["bpy_data_volumes_has_load"])
 gm = np.array(info["grids"][0]["matrix_object"])
 check(np.allclose(gm, np.diag([h, h, h, 1.0])), "Blender's grid matrix is dmap's: scale h, no shift: %s" % gm.tolist())
 check(np.allclose(np.array(info["object_matrix_world"]), np.eye(4)), "imported Volume object at identity")
@@ -267,17 +269,27 @@ file_v = read_obj_vertices(path("cube.obj"))
 check(np.allclose(local[:len(file_v)], file_v, atol=1e-5), "the importer keeps the file's vertices in mesh space")
 rot = np.stack([local[:, 0], -local[:, 2], local[:, 1]], axis=1)
 check(np.allclose(obj["world"], rot, atol=1e-4), "world = (x, -z, y) of the file: +90 deg about X")
-up_axis = open(path("up_axis_mode")).read().strip()
 for name, want_on in (("cube_y.vdb", False), ("cube_z.vdb", True)):
     g = read_grid(path(name), "surface")
     f = Trilinear(g)
     d = np.abs(f(obj["world"])) / f.h
-    print("  %s (%s): |distance| at Blender's OBJ points: max %.4f, mean %.4f voxels" % (
-        name, "dmap convert" if name == "cube_y.vdb" else up_axis, d.max(), d.mean()))
+    nv = len(file_v)
+    print("  %s (dmap convert%s): |distance| at Blender's OBJ vertices max %.4f, face centres max %.1e "
+          "voxels" % (name, " --up-axis z" if want_on else "", d[:nv].max(), d[nv:].max()))
     if want_on:
         check(d.max() < 1.0, "%s: Blender's OBJ lies on its zero level set: %.4f" % (name, d.max()))
     else:
         check(d.min() > 2.0, "%s (Y-up): Blender's imported OBJ is off it: %.4f" % (name, d.min()))
+# --up-axis z is the rotation (x, y, z) -> (x, -z, y) of the mesh, nothing else: its
+# grid is the default conversion of the rotated OBJ, voxel for voxel.
+gz, gr = read_grid(path("cube_z.vdb"), "surface"), read_grid(path("cube_rotated.vdb"), "surface")
+az, ar = Trilinear(gz), Trilinear(gr)
+same_box = gz.evalActiveVoxelBoundingBox() == gr.evalActiveVoxelBoundingBox() and \
+    gz.activeVoxelCount() == gr.activeVoxelCount()
+diff = float(np.abs(az.a - ar.a).max()) if az.a.shape == ar.a.shape else float("inf")
+print("  cube_z.vdb against the default conversion of the rotated OBJ: same active voxels %s, "
+      "largest value difference %.2e voxels" % (same_box, diff / az.h))
+check(same_box and diff / az.h < 1e-5, "--up-axis z is the rotated OBJ's grid: %s, %.2e" % (same_box, diff))
 
 print("blender measure: %d failures" % len(failures))
 sys.exit(1 if failures else 0)

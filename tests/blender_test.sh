@@ -55,18 +55,14 @@ vdb_tool -quiet -read "$work/ball.vdb" -ls2mesh adapt=0 -write "$work/vdb_tool.o
   vdb_tool -read "$work/ball.vdb" -ls2mesh adapt=0 -write "$work/vdb_tool.obj" >/dev/null
 
 # The axes: Blender's OBJ importer turns Y-up files to Z-up. cube_y.vdb is dmap's
-# default conversion; cube_z.vdb is the one meant to line up with the imported OBJ.
+# default conversion, cube_z.vdb the `--up-axis z` one meant to line up with the
+# imported OBJ, cube_rotated.vdb the default conversion of a copy of the OBJ rotated
+# (x, y, z) -> (x, -z, y) here: what --up-axis z is specified to write.
 cp "$root/scenes/fig4_polygon_cube.obj" "$work/cube.obj"
 "$dmap" convert "$work/cube.obj" -o "$work/cube_y.vdb" --voxel-size 1 --quiet
-if "$dmap" convert --help | grep -q -- "--up-axis"; then
-  "$dmap" convert "$work/cube.obj" -o "$work/cube_z.vdb" --voxel-size 1 --up-axis z --quiet
-  echo "dmap convert --up-axis z" >"$work/up_axis_mode"
-else
-  # TODO(up-axis): `dmap convert --up-axis z` does not exist yet. Until it does, the
-  # stand-in below writes what it is specified to write, the grid rotated
-  # (x, y, z) -> (x, -z, y), by converting a rotated copy of the OBJ; the branch above
-  # takes over, unchanged checks and all, as soon as --help lists the option.
-  /usr/bin/python3 - "$work/cube.obj" "$work/cube_rotated.obj" <<'EOF'
+"$dmap" convert --help | grep -q -- "--up-axis" || fail "dmap convert has no --up-axis"
+"$dmap" convert "$work/cube.obj" -o "$work/cube_z.vdb" --voxel-size 1 --up-axis z --quiet
+/usr/bin/python3 - "$work/cube.obj" "$work/cube_rotated.obj" <<'EOF'
 import sys
 with open(sys.argv[1]) as f, open(sys.argv[2], "w") as out:
     for line in f:
@@ -75,9 +71,7 @@ with open(sys.argv[1]) as f, open(sys.argv[2], "w") as out:
             line = "v %.17g %.17g %.17g\n" % (x, -z, y)
         out.write(line)
 EOF
-  "$dmap" convert "$work/cube_rotated.obj" -o "$work/cube_z.vdb" --voxel-size 1 --quiet
-  echo "stand-in for --up-axis z (TODO: option missing)" >"$work/up_axis_mode"
-fi
+"$dmap" convert "$work/cube_rotated.obj" -o "$work/cube_rotated.vdb" --voxel-size 1 --quiet
 
 # 2. Blender.
 start=$SECONDS
