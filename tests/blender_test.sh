@@ -92,7 +92,19 @@ run_blender "$work/blender1.log" --vdb "$work/ball.vdb" --grid ball \
   --obj "$work/cube.obj" --obj-out "$work/cube_obj.npz"
 run_blender "$work/blender2.log" --exr "$work/shot_blender.exr" --exr-out "$work/channels_blender.json" \
   --exr-pixels "$work/pixels_blender.npz"
-echo "blender: $((SECONDS - start)) s for both runs"
+# docs/conventions.md: why dmap's writes are atomic. Blender 3.4 aborts on a .vdb
+# cut short (an uncaught openvdb::KeyError while importing it).
+head -c 20000 "$work/ball.vdb" >"$work/truncated.vdb"
+set +e
+(ulimit -c 0; cd "$work" && blender -b --factory-startup --python-exit-code 1 --python "$here/blender_check.py" -- \
+  --vdb "$work/truncated.vdb" --grid ball --mesh-out "$work/truncated.npy") >"$work/blender3.log" 2>&1
+rc=$?
+set -e
+grep -q "terminate called after throwing" "$work/blender3.log" && [ $rc -eq 134 ] ||
+  { cat "$work/blender3.log"; fail "a truncated .vdb no longer aborts Blender (exit $rc): update docs/conventions.md"; }
+echo "blender: a truncated .vdb (20000 of $(stat -c %s "$work/ball.vdb") bytes) aborts it: exit $rc," \
+  "$(grep -o "what():.*" "$work/blender3.log" | head -1)"
+echo "blender: $((SECONDS - start)) s for the three runs"
 
 # 3. The measurements.
 /usr/bin/python3 "$here/blender_measure.py" "$work" || fail "measurements failed"
