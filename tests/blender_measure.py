@@ -221,12 +221,15 @@ def same(x, y):
     return float(np.max(np.abs(x - y) / np.maximum(1.0, np.abs(y))))
 
 
+original = dump(path("shot.exr"))
 for tag, exr, expect_socket in (("", "shot.exr", {}),
                                 ("_blender", "shot_blender.exr",
                                  {"dmap_error.V": "dmap_error", "dmap_irregular.V": "dmap_irregular"})):
     ch = json.load(open(path("channels%s.json" % tag)))
     pix = np.load(path("pixels%s.npz" % tag))
-    src = dump(path(exr))
+    # The renamed copy's channels, compared with the pixels dmap wrote.
+    src = {c: original[{"dmap_error.V": "dmap.error", "dmap_irregular.V": "dmap.irregular"}.get(c, c)]
+           for c in ch["file_channels"]}
     print("%s in Blender's compositor (Image node): image %s; sockets %s" % (
         exr, ch["image"]["type"], ", ".join("%s (%s)" % (s["name"], s["type"]) for s in ch["sockets"])))
     for c in ch["file_channels"]:
@@ -240,6 +243,7 @@ for tag, exr, expect_socket in (("", "shot.exr", {}),
         if sock in pix.files and c in src:
             err = same(pix[sock][..., k], src[c])
             check(err < 1e-6, "%s: socket %s[%d] holds %s pixel for pixel: %.2e" % (exr, sock, k, c, err))
+    check(np.all(pix["N"][..., 3] == 1.0), "%s: the N socket's alpha is 1" % exr)
     depth = pix["Depth"][..., 0]
     miss = src["A"] == 0
     check(miss.any() and np.all(depth[miss] == 1e10), "%s: Depth is 1e10 where nothing was hit" % exr)

@@ -8,7 +8,8 @@
 #   3. /usr/bin/python3 (tests/blender_measure.py) measures Blender's vertices against
 #      the exact sphere and dmap's grid, against OpenVDB's own meshers (pyopenvdb,
 #      vdb_tool), and the compositor's pixels against the EXR (oiiotool);
-#   4. oiiotool --info lists the EXR's channels and camera matrices.
+#   4. oiiotool --info lists the EXR's channels and camera matrices;
+#   5. Blender aborts on a truncated .vdb (why dmap's writes are atomic).
 # Usage: tests/blender_test.sh DMAP_EXE. Exit 77 (skipped) without blender, 1 on a
 # failure, 0 when every check passed. Prints the measured figures.
 set -euo pipefail
@@ -120,5 +121,12 @@ for m in worldToCamera worldToNDC; do
   echo "$xml" | grep -q "<attrib name=\"$m\" type=\"matrix\">" || fail "oiiotool: $m is not a matrix attribute"
   echo "$info" | grep -q "^ *$m: " || fail "oiiotool --info -v does not list $m"
   echo "oiiotool: $m is a matrix: $(echo "$xml" | grep -o "<attrib name=\"$m\"[^>]*>[^<]*" | sed 's/.*>//')"
+done
+# The Blender-readable copy keeps the header (oiiotool writes its channels as float).
+copy=$(oiiotool --info -v "$work/shot_blender.exr")
+echo "$copy" | grep "channel list"
+echo "$copy" | grep -q "10 channel, float openexr" || fail "oiiotool's renamed copy is not all float"
+for m in worldToCamera worldToNDC dmapCamera dmapDepth; do
+  echo "$copy" | grep -q "^ *$m: " || fail "oiiotool's renamed copy lost $m"
 done
 echo "blender test: ok"
