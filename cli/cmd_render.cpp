@@ -332,8 +332,9 @@ void writeImages(const RenderArgs& a, const RenderResult& rr, const RenderSettin
         ex.channels.push_back({"N.Z", img.normal.data() + 2, 3, false});
     }
     // layer.channel names: compositors (Blender, Nuke, OpenImageIO) read them as layers.
-    if (aov.error) ex.channels.push_back({"dmap.error", img.error.data(), 1, false});
-    if (aov.irregular) ex.channels.push_back({"dmap.irregular", img.irregular.data(), 1, true});
+    // One-letter last tokens: Blender's multilayer reader drops "dmap.error" (tests/blender_test.sh).
+    if (aov.error) ex.channels.push_back({"dmap_error.V", img.error.data(), 1, false});
+    if (aov.irregular) ex.channels.push_back({"dmap_irregular.V", img.irregular.data(), 1, true});
     ex.strings["software"] = std::string("dmap ") + DMAP_VERSION;
     ex.strings["dmapVersion"] = DMAP_VERSION;
     ex.strings["dmapInput"] = a.input.filename().string();

@@ -76,7 +76,7 @@ int main(int argc, char** argv) {
     r->add_option("--projection", rend.projection, "perspective|orthographic (default: the scene's, else perspective)");
     r->add_option("--ortho-width", rend.orthoWidth, "orthographic horizontal extent, world units (default: the objects' extent)");
     r->add_option("--grid", rend.grid, "render only this grid of a .vdb/.nvdb (default: every level-set grid)");
-    r->add_option("--aov", rend.aov, "extra EXR channels, comma-separated: depth (Z), normal (N.X/N.Y/N.Z), error (dmap.error), irregular (dmap.irregular) (default: none)");
+    r->add_option("--aov", rend.aov, "extra EXR channels, comma-separated: depth (Z), normal (N.X/N.Y/N.Z), error (dmap_error.V), irregular (dmap_irregular.V) (default: none)");
     r->add_option("--depth", rend.depth, "Z channel: ray (distance along the ray) or planar (along the view axis); misses 1e10")
         ->capture_default_str();
     r->add_flag("--float", rend.floatOut, "32-bit float RGBA instead of half");

@@ -9,7 +9,7 @@ with Cycles on the CPU):
       [--default-threshold-out thr.npy] [--volume-out volume.json] [--renders] \
       [--density-vdb density.vdb] \
       --exr shot.exr [--exr-out channels.json] [--exr-pixels pixels.npz] \
-      [--known-dropped dmap.error,dmap.irregular] \
+      [--known-dropped CHANNEL,...] \
       --obj cube.obj --obj-out obj.npz
 
 --vdb: imports the file as a Volume object (bpy.ops.object.volume_import, what File >
@@ -339,7 +339,7 @@ def do_renders(vol, mesh_obj, grid, prefix):
 # sockets are named by their pass; an RGBA socket carries R, G, B (and A).
 EXPECTED = {"R": "Combined", "G": "Combined", "B": "Combined", "A": "Alpha",
             "Z": "Depth", "N.X": "N", "N.Y": "N", "N.Z": "N",
-            "dmap.error": None, "dmap.irregular": None}
+            "dmap_error.V": "dmap_error", "dmap_irregular.V": "dmap_irregular"}
 
 
 def blender_socket_for(channel):

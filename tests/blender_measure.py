@@ -7,9 +7,8 @@ Usage: blender_measure.py WORK_DIR
 WORK_DIR holds the files blender_test.sh made: ball.vdb (dmap's sphere, grid
 "ball"), ball.json (its scene), blender_verts.npy / blender_moved.npy (Blender's
 Volume to Mesh vertices, the Volume object as imported / moved by minus half a
-voxel), volume.json, vdb_tool.obj (vdb_tool -ls2mesh of ball.vdb), shot.exr and its
-Blender-readable copy shot_blender.exr, channels*.json and pixels*.npz (what the
-compositor gave for them), and for the axes cube_obj.npz (Blender's OBJ import),
+voxel), volume.json, vdb_tool.obj (vdb_tool -ls2mesh of ball.vdb), shot.exr,
+channels.json and pixels.npz (what the compositor gave for it), and for the axes cube_obj.npz (Blender's OBJ import),
 cube_y.vdb (dmap convert of the OBJ), cube_z.vdb (`--up-axis z`) and cube_rotated.vdb
 (the default conversion of the OBJ rotated (x, y, z) -> (x, -z, y)). Prints every
 figure and exits 1 if any check fails.
@@ -222,14 +221,11 @@ def same(x, y):
 
 
 original = dump(path("shot.exr"))
-for tag, exr, expect_socket in (("", "shot.exr", {}),
-                                ("_blender", "shot_blender.exr",
-                                 {"dmap_error.V": "dmap_error", "dmap_irregular.V": "dmap_irregular"})):
+for tag, exr, expect_socket in (("", "shot.exr", {"dmap_error.V": "dmap_error", "dmap_irregular.V": "dmap_irregular"}),):
     ch = json.load(open(path("channels%s.json" % tag)))
     pix = np.load(path("pixels%s.npz" % tag))
     # The renamed copy's channels, compared with the pixels dmap wrote.
-    src = {c: original[{"dmap_error.V": "dmap.error", "dmap_irregular.V": "dmap.irregular"}.get(c, c)]
-           for c in ch["file_channels"]}
+    src = {c: original[c] for c in ch["file_channels"]}
     print("%s in Blender's compositor (Image node): image %s; sockets %s" % (
         exr, ch["image"]["type"], ", ".join("%s (%s)" % (s["name"], s["type"]) for s in ch["sockets"])))
     for c in ch["file_channels"]:
@@ -249,13 +245,7 @@ for tag, exr, expect_socket in (("", "shot.exr", {}),
     check(miss.any() and np.all(depth[miss] == 1e10), "%s: Depth is 1e10 where nothing was hit" % exr)
     print("  Depth: hits %.3f to %.3f world units, %d misses at %.0e" % (
         depth[~miss].min(), depth[~miss].max(), miss.sum(), depth[miss][0]))
-    if tag == "":
-        check(sorted(ch["dropped"]) == ["dmap.error", "dmap.irregular"],
-              "Blender 3.4 drops exactly dmap.error and dmap.irregular: %s" % sorted(ch["dropped"]))
-        for c in ("dmap.error", "dmap.irregular"):
-            check(any("unknown channel token" in m for m in ch["dropped"].get(c, [])),
-                  "%s dropped as an unknown channel token: %s" % (c, ch["dropped"].get(c)))
-    else:
+    if True:  # every channel arrives (dmap_error.V / dmap_irregular.V since Blender dropped dmap.error)
         check(not ch["dropped"], "%s: nothing dropped: %s" % (exr, ch["dropped"]))
         irr = pix["dmap_irregular"][..., 0]
         err = pix["dmap_error"][..., 0]

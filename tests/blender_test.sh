@@ -49,9 +49,6 @@ g = vdb.readAll(sys.argv[1] + "/ball.vdb")[0][0]
 g.name = "density"
 vdb.write(sys.argv[1] + "/density.vdb", grids=[g])
 EOF
-# The copy docs/blender.md tells Blender users to make: one-letter channel tokens.
-oiiotool "$work/shot.exr" --ch "R,G,B,A,Z,N.X,N.Y,N.Z,dmap_error.V=dmap.error,dmap_irregular.V=dmap.irregular" \
-  -o "$work/shot_blender.exr"
 vdb_tool -quiet -read "$work/ball.vdb" -ls2mesh adapt=0 -write "$work/vdb_tool.obj" >/dev/null 2>&1 ||
   vdb_tool -read "$work/ball.vdb" -ls2mesh adapt=0 -write "$work/vdb_tool.obj" >/dev/null
 
@@ -89,10 +86,7 @@ run_blender "$work/blender1.log" --vdb "$work/ball.vdb" --grid ball \
   --default-threshold-out "$work/blender_default_threshold.npy" \
   --volume-out "$work/volume.json" --renders --density-vdb "$work/density.vdb" \
   --exr "$work/shot.exr" --exr-out "$work/channels.json" --exr-pixels "$work/pixels.npz" \
-  --known-dropped dmap.error,dmap.irregular \
   --obj "$work/cube.obj" --obj-out "$work/cube_obj.npz"
-run_blender "$work/blender2.log" --exr "$work/shot_blender.exr" --exr-out "$work/channels_blender.json" \
-  --exr-pixels "$work/pixels_blender.npz"
 # docs/conventions.md: why dmap's writes are atomic. Blender 3.4 aborts on a .vdb
 # cut short (an uncaught openvdb::KeyError while importing it).
 head -c 20000 "$work/ball.vdb" >"$work/truncated.vdb"
@@ -105,7 +99,7 @@ grep -q "terminate called after throwing" "$work/blender3.log" && [ $rc -eq 134 
   { cat "$work/blender3.log"; fail "a truncated .vdb no longer aborts Blender (exit $rc): update docs/conventions.md"; }
 echo "blender: a truncated .vdb (20000 of $(stat -c %s "$work/ball.vdb") bytes) aborts it: exit $rc," \
   "$(grep -o "what():.*" "$work/blender3.log" | head -1)"
-echo "blender: $((SECONDS - start)) s for the three runs"
+echo "blender: $((SECONDS - start)) s for the two runs"
 
 # 3. The measurements.
 /usr/bin/python3 "$here/blender_measure.py" "$work" || fail "measurements failed"
@@ -114,19 +108,12 @@ echo "blender: $((SECONDS - start)) s for the three runs"
 info=$(oiiotool --info -v "$work/shot.exr")
 xml=$(oiiotool --info:format=xml -v "$work/shot.exr")
 echo "$info" | grep "channel list"
-for c in "R (half)" "A (half)" "Z (float)" "N.X (float)" "N.Y (float)" "N.Z (float)" "dmap.error (float)" "dmap.irregular (half)"; do
+for c in "R (half)" "A (half)" "Z (float)" "N.X (float)" "N.Y (float)" "N.Z (float)" "dmap_error.V (float)" "dmap_irregular.V (half)"; do
   echo "$info" | grep "channel list" | grep -qF "$c" || fail "oiiotool: no channel $c"
 done
 for m in worldToCamera worldToNDC; do
   echo "$xml" | grep -q "<attrib name=\"$m\" type=\"matrix\">" || fail "oiiotool: $m is not a matrix attribute"
   echo "$info" | grep -q "^ *$m: " || fail "oiiotool --info -v does not list $m"
   echo "oiiotool: $m is a matrix: $(echo "$xml" | grep -o "<attrib name=\"$m\"[^>]*>[^<]*" | sed 's/.*>//')"
-done
-# The Blender-readable copy keeps the header (oiiotool writes its channels as float).
-copy=$(oiiotool --info -v "$work/shot_blender.exr")
-echo "$copy" | grep "channel list"
-echo "$copy" | grep -q "10 channel, float openexr" || fail "oiiotool's renamed copy is not all float"
-for m in worldToCamera worldToNDC dmapCamera dmapDepth; do
-  echo "$copy" | grep -q "^ *$m: " || fail "oiiotool's renamed copy lost $m"
 done
 echo "blender test: ok"

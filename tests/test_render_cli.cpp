@@ -33,7 +33,7 @@ TEST_CASE("dmap render writes EXR with AOVs and attributes, a PNG and a report")
     const auto ex = dmap::readExr(tmp / "s.exr");
     CHECK(ex.width == 48);
     CHECK(ex.height == 32);
-    for (const char* c : {"R", "G", "B", "A", "Z", "N.X", "N.Y", "N.Z", "dmap.error", "dmap.irregular"})
+    for (const char* c : {"R", "G", "B", "A", "Z", "N.X", "N.Y", "N.Z", "dmap_error.V", "dmap_irregular.V"})
         CHECK_MESSAGE(ex.channels.count(c) == 1, c);
     CHECK(ex.channelIsHalf.at("R"));
     CHECK_FALSE(ex.channelIsHalf.at("Z"));
