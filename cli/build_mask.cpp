@@ -5,6 +5,7 @@
 #include "vdbio/mask_io.h"
 
 #include "core/base/errors.h"
+#include "core/grid/encoding.h"
 #include "core/mask/mask_baselines.h"
 #include "core/mesh/mesh_sdf.h"
 #include "core/mask/surface_nets.h"
@@ -26,6 +27,9 @@ double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::
 /// Sign agreement below which the net's distance is recomputed with winding-number
 /// signs: 0.999 of the mask's voxel centres on the right side.
 constexpr double kMinSignAgreement = 0.999;
+/// How far (voxels, beyond the encoding's rounding bound) every boundary centre is put on its
+/// side of zero by the sign repair.
+constexpr double kSignMarginVoxels = 0.01;
 
 /// The Gaussian baseline's sigma, in voxels.
 constexpr double kGaussianSigmaVoxels = 1.0;
@@ -210,6 +214,7 @@ std::optional<TriangleMesh> buildNet(const MaskJob& j, BuiltObject& b, nlohmann:
             for (size_t i = 0; i < smooth.size(); ++i) netMask.inside[i] = smooth[i] >= 0.5f;
         });
     if (netMask.countInside() == 0) {
+        info["erased"] = true; // no sign repair either: the grid stays empty
         b.warnings.push_back(b.name + ": Gaussian smoothing (sigma " + std::to_string(kGaussianSigmaVoxels) + " voxel) erased " +
                              j.sel.what + " (no voxel stays >= 0.5), so its grid is empty; use --method cesn");
         b.grid = openvdb::FloatGrid::create(float(b.halfWidth * b.voxelSize));
@@ -273,8 +278,22 @@ void checkSigns(const MaskJob& j, const std::optional<TriangleMesh>& mesh, Built
         agreement = timed(b, "sign_check_winding", agreementOf);
     }
     info["sign_method"] = mesh ? (info.contains("sign_agreement_flood") ? "winding" : "flood") : "none";
-    info["sign_agreement"] = agreement.all;
+    // Thresholding the output at 0 must give back the mask: every boundary centre is
+    // put on its side of zero, with a margin that the encoding's rounding keeps.
+    if (!info.contains("erased")) { // (an empty grid too: the edt of a 1-voxel rod samples to no band voxel)
+        const double margin = (kSignMarginVoxels + errorBoundVoxels(b.encoding, b.halfWidth, b.voxelSize)) * b.voxelSize;
+        const SignRepair rep = timed(b, "sign_repair", [&] { return repairBoundarySigns(*b.grid, j.mask, j.frame, margin); });
+        info["sign_repair"] = {{"centres", rep.centres}, {"short_of_margin", rep.wrong},
+                               {"voxels_changed", rep.voxelsChanged}, {"passes", rep.passes}, {"left_wrong", rep.left},
+                               {"margin_voxels", margin / b.voxelSize}};
+        info["boundary_voxels_wrong_before_repair"] = agreement.boundaryWrong;
+        if (rep.voxelsChanged > 0) agreement = timed(b, "sign_check_repaired", agreementOf);
+    }
+    // sign_agreement is the boundary figure (the centres a wrong sign can reach);
+    // sign_agreement_all counts every centre of the lattice grown by one voxel.
+    info["sign_agreement"] = agreement.boundary;
     info["sign_agreement_boundary"] = agreement.boundary;
+    info["sign_agreement_all"] = agreement.all;
     info["boundary_voxels"] = agreement.boundaryVoxels;
     info["boundary_voxels_wrong"] = agreement.boundaryWrong;
 }

@@ -13,6 +13,9 @@
 #include "render/renderer.h"
 
 #include <doctest/doctest.h>
+#include <openvdb/tools/Interpolation.h>
+
+#include <functional>
 #include <zlib.h>
 
 #include <chrono>
@@ -400,4 +403,56 @@ TEST_CASE("cesn anisotropic probe" * doctest::skip()) {
             std::printf("spacing %g:%g:%g r %g: cesn mean %.3f max %.3f voxels\n", s[0], s[1], s[2], r, m.err.meanAbs / unit,
                         m.err.maxAbs / unit);
         }
+}
+
+TEST_CASE("masks are sign-faithful at every boundary centre, at 1:1:1, 0.62:0.62:1.33, 0.96:0.96:1.5 and 1:1:5") {
+    // Thresholding the output at 0 gives back the mask: at every voxel centre next to
+    // a label change (and the ring just beyond the dims), the output's trilinear value
+    // is < 0 exactly where the mask is set. Checked here with OpenVDB's own sampler at
+    // the centres' world positions, independently of the report.
+    const std::array<int, 3> d{26, 24, 18};
+    struct Shape {
+        const char* name;
+        std::function<bool(int, int, int)> inside;
+    };
+    const std::vector<Shape> shapes = {
+        {"ball", [](int i, int j, int k) { return (i - 12.3) * (i - 12.3) + (j - 11.6) * (j - 11.6) + 2.0 * (k - 8.4) * (k - 8.4) < 40.0; }},
+        {"plate", [](int i, int j, int k) { return j > 2 && j < 21 && int(std::floor(k - 0.37 * i)) == 2; }},      // 1 voxel thick, tilted
+        {"rod", [](int i, int j, int k) { return i > 1 && i < 24 && j == 5 + (i * 2) / 3 && k == 9; }},          // 1 voxel across
+        {"plates", [](int i, int j, int k) { return (i % 4 == 1 && j > 3 && j < 20 && k > 2 && k < 15) || (k == 8 && i < 20); }},
+    };
+    const std::vector<Vec3d> spacings = {Vec3d(1, 1, 1), Vec3d(0.62, 0.62, 1.33), Vec3d(0.96, 0.96, 1.5), Vec3d(1, 1, 5)};
+    for (const Shape& sh : shapes)
+        for (const Vec3d& sp : spacings)
+            for (const std::string method : {"cesn", "edt"}) {
+                const std::string shape = sh.name;
+                CAPTURE(shape);
+                CAPTURE(sp);
+                CAPTURE(method);
+                const fs::path p = rawMask(std::string("faithful_") + sh.name, d, sh.inside);
+                const auto b = buildRaw(p, d, sp, method);
+                REQUIRE(b.size() == 1);
+                const auto& info = b[0].extra.at("mask");
+                CHECK(info.at("sign_agreement").get<double>() == 1.0);
+                CHECK(info.at("sign_repair").at("left_wrong").get<uint64_t>() == 0);
+                openvdb::tools::GridSampler<openvdb::FloatGrid, openvdb::tools::BoxSampler> sampler(*b[0].grid);
+                auto set = [&](int i, int j, int k) {
+                    return i >= 0 && j >= 0 && k >= 0 && i < d[0] && j < d[1] && k < d[2] && sh.inside(i, j, k);
+                };
+                uint64_t boundary = 0, wrong = 0;
+                for (int k = -1; k <= d[2]; ++k)
+                    for (int j = -1; j <= d[1]; ++j)
+                        for (int i = -1; i <= d[0]; ++i) {
+                            const bool in = set(i, j, k);
+                            if (set(i - 1, j, k) == in && set(i + 1, j, k) == in && set(i, j - 1, k) == in &&
+                                set(i, j + 1, k) == in && set(i, j, k - 1) == in && set(i, j, k + 1) == in)
+                                continue;
+                            ++boundary;
+                            const double v = sampler.wsSample(openvdb::Vec3d(i * sp[0], j * sp[1], k * sp[2]));
+                            wrong += in ? !(v < 0) : !(v >= 0);
+                        }
+                CHECK(boundary > 50);
+                CHECK(wrong == 0);
+                CHECK(info.at("boundary_voxels").get<uint64_t>() == boundary);
+            }
 }

@@ -385,4 +385,90 @@ SignAgreement signAgreement(const openvdb::FloatGrid& grid, const BinaryMask& m,
     return r;
 }
 
+SignRepair repairBoundarySigns(openvdb::FloatGrid& grid, const BinaryMask& m, const MaskFrame& frame, double margin,
+                               int maxPasses) {
+    const openvdb::math::Transform& xf = grid.transform();
+    auto set = [&](int i, int j, int k) {
+        return i >= 0 && j >= 0 && k >= 0 && i < m.dims[0] && j < m.dims[1] && k < m.dims[2] && m.inside[m.index(i, j, k)];
+    };
+    // The centres a wrong sign can reach: those with a 26-neighbour of the other
+    // class (signAgreement's boundary centres, 6-neighbours, among them), with their
+    // grid index positions.
+    struct Centre {
+        openvdb::Vec3d x;
+        bool in;
+    };
+    // Mixed 3x3x3 neighbourhoods: the max and min of the mask over them (separable
+    // passes over the mask padded by two voxels of outside) differ.
+    const int P[3] = {m.dims[0] + 4, m.dims[1] + 4, m.dims[2] + 4};
+    auto at = [&](int i, int j, int k) { return (size_t(k + 2) * P[1] + size_t(j + 2)) * P[0] + size_t(i + 2); };
+    std::vector<uint8_t> hi(size_t(P[0]) * P[1] * P[2], 0), lo;
+    for (int k = 0; k < m.dims[2]; ++k)
+        for (int j = 0; j < m.dims[1]; ++j)
+            for (int i = 0; i < m.dims[0]; ++i) hi[at(i, j, k)] = m.inside[m.index(i, j, k)] != 0;
+    lo = hi;
+    const size_t stride[3] = {1, size_t(P[0]), size_t(P[0]) * P[1]};
+    for (int a = 0; a < 3; ++a) {
+        std::vector<uint8_t> h2 = hi, l2 = lo;
+        for (size_t n = stride[a]; n + stride[a] < hi.size(); ++n) {
+            h2[n] = uint8_t(hi[n - stride[a]] | hi[n] | hi[n + stride[a]]);
+            l2[n] = uint8_t(lo[n - stride[a]] & lo[n] & lo[n + stride[a]]);
+        }
+        hi.swap(h2);
+        lo.swap(l2);
+    }
+    std::vector<Centre> centres;
+    for (int k = -1; k <= m.dims[2]; ++k)
+        for (int j = -1; j <= m.dims[1]; ++j)
+            for (int i = -1; i <= m.dims[0]; ++i)
+                if (hi[at(i, j, k)] != lo[at(i, j, k)])
+                    centres.push_back({xf.worldToIndex(openvdb::Vec3d(frame.toWorld(m.position(i, j, k)))), set(i, j, k)});
+    SignRepair r;
+    r.centres = centres.size();
+    const float bg = grid.background();
+    auto acc = grid.getAccessor();
+    std::vector<openvdb::Coord> changed;
+    for (int pass = 0; pass < maxPasses; ++pass) {
+        uint64_t wrong = 0;
+        for (const Centre& c : centres) {
+            const double v = openvdb::tools::BoxSampler::sample(acc, c.x);
+            // in: want v <= -margin; out: want v >= margin.
+            const double d = c.in ? v + margin : margin - v; // > 0: how far it is short
+            if (!(d > 0.0)) continue;
+            ++wrong;
+            const openvdb::Coord o(int(std::floor(c.x[0])), int(std::floor(c.x[1])), int(std::floor(c.x[2])));
+            const openvdb::Vec3d f = c.x - openvdb::Vec3d(o.x(), o.y(), o.z());
+            double w[8], s2 = 0.0;
+            for (int n = 0; n < 8; ++n) {
+                w[n] = (n & 1 ? f[0] : 1 - f[0]) * (n & 2 ? f[1] : 1 - f[1]) * (n & 4 ? f[2] : 1 - f[2]);
+                s2 += w[n] * w[n];
+            }
+            // The least change (in the 2-norm) of the 8 values that moves v by d, plus a
+            // hair so that float rounding cannot leave it just short.
+            const double step = (d + 1e-6 * margin) / s2 * (c.in ? -1.0 : 1.0);
+            for (int n = 0; n < 8; ++n) {
+                if (w[n] == 0.0) continue;
+                const openvdb::Coord q = o.offsetBy(n & 1, (n >> 1) & 1, (n >> 2) & 1);
+                const double nv = std::clamp(double(acc.getValue(q)) + step * w[n], -double(bg), double(bg));
+                acc.setValueOn(q, float(nv));
+                changed.push_back(q);
+            }
+        }
+        if (pass == 0) r.wrong = wrong;
+        r.passes = pass + 1;
+        r.left = wrong;
+        if (wrong == 0) break;
+    }
+    if (r.left > 0) { // the last pass changed values: count what is still short
+        r.left = 0;
+        for (const Centre& c : centres) {
+            const double v = openvdb::tools::BoxSampler::sample(acc, c.x);
+            r.left += c.in ? !(v < 0) : !(v > 0);
+        }
+    }
+    std::sort(changed.begin(), changed.end());
+    r.voxelsChanged = uint64_t(std::unique(changed.begin(), changed.end()) - changed.begin());
+    return r;
+}
+
 } // namespace dmap

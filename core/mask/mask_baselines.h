@@ -74,4 +74,22 @@ struct SignAgreement {
 SignAgreement signAgreement(const openvdb::FloatGrid& grid, const BinaryMask& mask, const MaskFrame& frame,
                             bool threaded = true);
 
+struct SignRepair {
+    uint64_t centres = 0;   ///< centres examined: those with a 26-neighbour of the other class
+    uint64_t wrong = 0;     ///< of them, on the wrong side of (or within the margin of) zero before
+    uint64_t left = 0;      ///< still wrong after the last pass (0 unless inside and outside conflict)
+    uint64_t voxelsChanged = 0;
+    int passes = 0;
+};
+
+/// Makes the trilinear value at every centre of the mask with a 26-neighbour of the
+/// other class (signAgreement's boundary centres and the corners of surface cubes)
+/// at least `margin` (world units) on the mask's side of zero: each
+/// wrong centre moves the 8 grid values of its cell by the least change (along the
+/// trilinear weights) that puts it there; passes repeat while a change undid a
+/// neighbour, up to maxPasses. Values elsewhere are untouched; changed voxels are
+/// activated and stay within +-background.
+SignRepair repairBoundarySigns(openvdb::FloatGrid& grid, const BinaryMask& mask, const MaskFrame& frame, double margin,
+                               int maxPasses = 16);
+
 } // namespace dmap
