@@ -163,6 +163,12 @@ FrameSpec parseFrames(const std::string& text) {
     return f;
 }
 
+std::string inputName(const std::filesystem::path& p) {
+    std::filesystem::path f = p.filename();
+    if (f.extension() == ".gz" || f.extension() == ".GZ") f = f.stem();
+    return f.stem().string();
+}
+
 void checkDistinctOutputs(const std::vector<Job>& jobs, const std::vector<std::string>& inputNames,
                           const OutputPattern& pattern, const std::string& flag) {
     std::map<std::filesystem::path, const Job*> seen;

@@ -34,6 +34,9 @@ private:
     bool mHasName = false, mHasFrame = false;
 };
 
+/// {name} of an input: its file name without its extension (and without .gz).
+std::string inputName(const std::filesystem::path& p);
+
 /// One output of a batch: input number `input` at `frame`.
 struct Job {
     size_t input = 0;

@@ -5,9 +5,11 @@
 #include "core/base/errors.h"
 #include "core/levelset/nano.h"
 #include "cli/build.h"
+#include "cli/batch.h"
 #include "cli/build_progress.h"
 #include "vdbio/atomic_file.h"
 #include "vdbio/nvdb_file.h"
+#include "vdbio/vdb_direct.h"
 #include "vdbio/vdb_file.h"
 
 #include <tbb/global_control.h>
@@ -131,19 +133,32 @@ nlohmann::json encodeGrid(BuiltObject& b, OutputGrids& out, nlohmann::json& repo
     return g;
 }
 
-} // namespace
+/// One input's conversion, checked: every check before any work (the output is
+/// not the input, the encodings suit it, the outputs can be written).
+struct ConvertJob {
+    ConvertArgs args;
+    OutputGrids out;
+    Scene scene;
+};
 
-int runConvert(const ConvertArgs& a) {
-    const auto t0 = Clock::now();
-    OutputGrids out{gridFileKind(a.output), {}, {}};
-    checkRequest(a, out.kind);
-    const Scene scene = sceneForInput(a.input, a.flags);
-    if (scene.objects.empty()) throw UserError(a.input.string() + ": the scene has no objects to convert");
-    checkObjectEncodings(a, scene, out.kind);
+ConvertJob prepareJob(const ConvertArgs& a) {
+    ConvertJob j{a, OutputGrids{gridFileKind(a.output), {}, {}}, {}};
+    checkRequest(a, j.out.kind);
+    j.scene = sceneForInput(a.input, a.flags);
+    if (j.scene.objects.empty()) throw UserError(a.input.string() + ": the scene has no objects to convert");
+    checkObjectEncodings(a, j.scene, j.out.kind);
     std::vector<OutputFile> outputs{{"-o", a.output}};
     if (!a.report.empty()) outputs.push_back({"--report", a.report});
-    checkOutputs(outputs, inputFiles(a.input, scene));
+    checkOutputs(outputs, inputFiles(a.input, j.scene));
+    return j;
+}
 
+/// Builds, encodes and writes one job's grids; its report.
+nlohmann::json convertJob(ConvertJob& job) {
+    const auto t0 = Clock::now();
+    const ConvertArgs& a = job.args;
+    const Scene& scene = job.scene;
+    OutputGrids& out = job.out;
     nlohmann::json report;
     report["command"] = "convert";
     report["input"] = a.input.string();
@@ -188,8 +203,99 @@ int runConvert(const ConvertArgs& a) {
     report["grids"] = grids;
     report["warnings"] = warnings;
     report["seconds"] = since(t0);
+    return report;
+}
+
+/// The output exists and reads back whole: --skip-existing leaves it.
+bool completeOutput(const std::filesystem::path& p) {
+    std::error_code ec;
+    if (!std::filesystem::is_regular_file(p, ec)) return false;
+    try {
+        if (gridFileKind(p) == GridFileKind::Vdb) return vdbFileComplete(p);
+        return !readNvdb(p).empty();
+    } catch (const std::exception&) {
+        return false;
+    }
+}
+
+int runBatch(const ConvertArgs& a) {
+    const auto t0 = Clock::now();
+    const OutputPattern pattern(a.output.string(), "-o");
+    if (pattern.hasFrame()) throw UserError("-o " + a.output.string() + ": convert has no frames; use {name}");
+    std::vector<Job> all;
+    std::vector<std::string> names;
+    for (size_t i = 0; i < a.inputs.size(); ++i) {
+        Job j;
+        j.input = i;
+        j.output = pattern.expand(inputName(a.inputs[i]), 0);
+        all.push_back(j);
+        names.push_back(a.inputs[i].string());
+    }
+    checkDistinctOutputs(all, names, pattern, "-o");
+    const Shard shard = a.shard.empty() ? Shard{} : parseShard(a.shard);
+    const std::vector<Job> mine = shardJobs(all, shard);
+    // Every job of this shard checked (inputs parsed, outputs writable) before any work.
+    std::vector<ConvertJob> jobs;
+    nlohmann::json skipped = nlohmann::json::array();
+    for (const Job& j : mine) {
+        ConvertArgs one = a;
+        one.input = a.inputs[j.input];
+        one.output = j.output;
+        one.report.clear();
+        if (a.skipExisting && completeOutput(j.output)) {
+            skipped.push_back({{"input", one.input.string()}, {"output", j.output.string()}});
+            continue;
+        }
+        jobs.push_back(prepareJob(one));
+    }
+    if (!a.report.empty()) checkOutputs({{"--report", a.report}}, a.inputs);
+    nlohmann::json reports = nlohmann::json::array();
+    uint64_t bytes = 0, voxels = 0;
+    for (size_t k = 0; k < jobs.size(); ++k) {
+        if (!a.quiet)
+            std::cerr << "dmap convert: [" << k + 1 << "/" << jobs.size() << "] " << jobs[k].args.input.string() << " -> "
+                      << jobs[k].args.output.string() << "\n";
+        nlohmann::json r = convertJob(jobs[k]);
+        bytes += r["file_bytes"].get<uint64_t>();
+        for (const auto& g : r["grids"]) voxels += g["active_voxels"].get<uint64_t>();
+        reports.push_back(std::move(r));
+        openvdb::GridPtrVec().swap(jobs[k].out.vdb); // the grids are written: free them
+        std::vector<NanoHandle>().swap(jobs[k].out.nano);
+    }
+    const double seconds = since(t0);
+    if (!a.quiet)
+        std::cerr << "dmap convert: " << reports.size() << " converted, " << skipped.size() << " skipped (complete), shard "
+                  << shard.index << "/" << shard.count << " of " << all.size() << " input(s), " << seconds << " s\n";
+    if (a.report.empty()) return 0;
+    nlohmann::json report;
+    report["command"] = "convert";
+    report["batch"] = true;
+    report["dmap_version"] = DMAP_VERSION;
+    report["shard"] = {{"index", shard.index}, {"count", shard.count}, {"jobs", all.size()}};
+    report["jobs"] = reports;
+    report["skipped"] = skipped;
+    report["totals"] = {{"converted", reports.size()}, {"skipped", skipped.size()}, {"file_bytes", bytes},
+                        {"active_voxels", voxels}, {"seconds", seconds}};
+    report["seconds"] = seconds;
+    writeJsonReport(a.report, report);
+    return 0;
+}
+
+} // namespace
+
+int runConvert(const ConvertArgs& a) {
+    const std::vector<std::filesystem::path> inputs = a.inputs.empty() ? std::vector<std::filesystem::path>{a.input} : a.inputs;
+    ConvertArgs one = a;
+    one.inputs = inputs;
+    const OutputPattern pattern(a.output.string(), "-o");
+    if (inputs.size() > 1 || pattern.hasName() || pattern.hasFrame() || !a.shard.empty() || a.skipExisting)
+        return runBatch(one);
+    one.input = inputs[0];
+    ConvertJob job = prepareJob(one);
+    const nlohmann::json report = convertJob(job);
     if (!a.report.empty()) writeJsonReport(a.report, report);
     return 0;
 }
+
 
 } // namespace dmap::cli

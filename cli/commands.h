@@ -34,6 +34,9 @@ struct InputFlags {
 
 struct ConvertArgs {
     std::filesystem::path input, output, report;
+    std::vector<std::filesystem::path> inputs; ///< the command line's; one: input
+    std::string shard;                         ///< "I/N" or "slurm"; empty: every job
+    bool skipExisting = false;                 ///< leave outputs that exist and read back whole
     std::string codec; ///< .nvdb: none|zip|blosc; empty: blosc when a grid is fp8/fp16, else none
     BuildOptions build;
     InputFlags flags;

@@ -12,7 +12,7 @@ _dmap() {
     local build="--voxel-size --resolution --half-width --encoding"
     local opts
     case $cmd in
-        convert) opts="-o --output --report --quiet --threads --grid --iso --codec $build $input --help" ;;
+        convert) opts="-o --output --report --quiet --threads --grid --iso --codec --shard --skip-existing $build $input --help" ;;
         render) opts="-o --output --png --frames --shard --skip-existing --res --samples --eye --look-at --up --fov
                       --projection --ortho-width --grid --aov --depth --float --report --debug-pixel --quiet
                       --no-irregular-fallback --threads --normals $build $input --help" ;;

@@ -47,8 +47,10 @@ int main(int argc, char** argv) {
     dmap::cli::ConvertArgs conv;
     std::string convEncoding;
     auto* c = app.add_subcommand("convert", "scene, mesh, mask or grid -> .vdb / .nvdb");
-    c->add_option("input", conv.input, "scene .json, mesh, mask or grid file")->required();
-    c->add_option("-o,--output", conv.output, "output .vdb or .nvdb (written whole or not at all)")->required();
+    c->add_option("inputs", conv.inputs, "scene .json, mesh, mask or grid files (several: -o is a pattern with {name})")->required();
+    c->add_option("-o,--output", conv.output, "output .vdb or .nvdb (written whole or not at all), or a pattern: {name}")->required();
+    c->add_option("--shard", conv.shard, "convert shard I/N of the inputs (0 <= I < N), or slurm (the job array's task; default: every input)");
+    c->add_flag("--skip-existing", conv.skipExisting, "leave outputs that exist and read back whole");
     c->add_option("--report", conv.report, "write a JSON report (\"-\" for stdout; default: none)");
     c->add_flag("--quiet", conv.quiet, "no summary on stderr");
     c->add_option("--threads", threads, "worker threads (default: all cores)")->check(CLI::Range(1, 4096));

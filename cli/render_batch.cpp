@@ -30,13 +30,6 @@ using Clock = std::chrono::steady_clock;
 using json = nlohmann::json;
 double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
 
-/// {name} of an input: its file name without its extension (and without .gz).
-std::string inputName(const std::filesystem::path& p) {
-    std::filesystem::path f = p.filename();
-    if (f.extension() == ".gz" || f.extension() == ".GZ") f = f.stem();
-    return f.stem().string();
-}
-
 /// One input of the batch, parsed (not built): its scene and frames.
 struct InputPlan {
     std::filesystem::path path;

@@ -126,3 +126,36 @@ for f in $(seq -w 1 16); do
     fail "frame $f of the job array differs from the single-process render"
 done
 echo "slurm test: 16 frames from a 4-task job array, each equal to the single-process render"
+
+# A folder of assets converted on a 3-task array: five shapes, each converted once,
+# each file equal to the single-process conversion of that input.
+mkdir -p "$work/assets" "$work/grids"
+for n in 1 2 3 4 5; do
+  printf '{"objects": [{"name": "s%s", "voxel_size": 0.1, "source": {"sphere": {"center": [0, %s, 0], "radius": 0.%s}}}]}' \
+    "$n" "$n" "$((n + 3))" > "$work/assets/shape$n.json"
+done
+left=$((deadline - SECONDS))
+[ $left -gt 5 ] || fail "no time left for the convert job"
+if ! timeout "$left" sbatch --wait --quiet --array=0-2 --chdir="$work" --output="$work/ctask.%a.log" \
+     "$root/scenes/slurm/convert-array.sbatch" "$work/grids/{name}.vdb" "$work"/assets/shape*.json -- --half-width 2; then
+  fail "sbatch --wait (convert) failed or timed out"
+fi
+n=$(ls "$work"/grids/shape*.vdb | wc -l)
+[ "$n" = 5 ] || fail "$n grids in grids/, expected 5"
+/usr/bin/python3 - "$work" <<'PY' || fail "the convert shards' reports do not cover the five inputs once each"
+import glob, json, sys
+jobs = [j["input"] for r in glob.glob(sys.argv[1] + "/grids/report.*.json") for j in json.load(open(r))["jobs"]]
+assert sorted(jobs) == sorted(glob.glob(sys.argv[1] + "/assets/shape*.json")), jobs
+PY
+for n in 1 2 3 4 5; do
+  "$dmap" convert "$work/assets/shape$n.json" -o "$work/one$n.vdb" --half-width 2 --quiet
+  /usr/bin/python3 - "$work/grids/shape$n.vdb" "$work/one$n.vdb" <<'PY' || fail "grid $n of the convert array differs from the single-process conversion"
+import sys, pyopenvdb as vdb
+a, b = vdb.readAll(sys.argv[1])[0][0], vdb.readAll(sys.argv[2])[0][0]
+assert a.name == b.name and a.activeVoxelCount() == b.activeVoxelCount() > 0
+ca, cb = a.getConstAccessor(), b.getConstAccessor()
+for it in a.citerOnValues():
+    assert cb.probeValue(it.min) == (it.value, True), it.min
+PY
+done
+echo "slurm test: 5 assets from a 3-task convert array, each equal to the single-process conversion"

@@ -198,3 +198,61 @@ TEST_CASE("a moving object is rendered through its moved map: errors stay those 
     CHECK(worst < 2e-3);
     CHECK(!samePixels(t / "m1.exr", t / "m2.exr"));
 }
+
+TEST_CASE("convert as a batch: {name} outputs, shards that cover every input once, --skip-existing") {
+    TempDir t;
+    std::vector<std::string> inputs;
+    for (int n = 0; n < 5; ++n) {
+        const std::string p = t / ("shape" + std::to_string(n) + ".json");
+        writeText(p, R"({"objects": [{"name": "s", "voxel_size": 0.1, "source": {"sphere": {"center": [0, 0, 0], "radius": )" +
+                         std::to_string(0.5 + 0.1 * n) + "}}}]}");
+        inputs.push_back(p);
+    }
+    std::string all;
+    for (const auto& p : inputs) all += p + " ";
+    std::filesystem::create_directories(t / "out");
+    // Two shards of three: together every input once, each output the single conversion's.
+    std::set<std::string> done;
+    for (int i = 0; i < 3; ++i) {
+        const auto r = runDmap("convert " + all + "-o '" + (t / "out/{name}.nvdb") + "' --shard " + std::to_string(i) +
+                               "/3 --quiet --report " + (t / ("r" + std::to_string(i) + ".json")));
+        REQUIRE_MESSAGE(r.status == 0, r.output);
+        const auto rep = readJson(t / ("r" + std::to_string(i) + ".json"));
+        CHECK(rep["batch"] == true);
+        CHECK(rep["shard"]["jobs"] == 5);
+        for (const auto& j : rep["jobs"]) {
+            CHECK(done.insert(j["input"].get<std::string>()).second);
+            CHECK(j["grids"][0]["active_voxels"].get<long>() > 100);
+        }
+        CHECK(rep["totals"]["converted"] == rep["jobs"].size());
+    }
+    CHECK(done.size() == 5);
+    for (int n = 0; n < 5; ++n) {
+        const std::string name = "shape" + std::to_string(n);
+        REQUIRE(runDmap("convert " + inputs[size_t(n)] + " -o " + (t / (name + ".nvdb")) + " --quiet").status == 0);
+        CHECK(readText(t / ("out/" + name + ".nvdb")) == readText(t / (name + ".nvdb")));
+    }
+    // --skip-existing: complete outputs stay, a damaged one is converted again.
+    const std::string damaged = t / "out/shape2.nvdb";
+    writeText(damaged, readText(damaged).substr(0, 100));
+    const auto s = runDmap("convert " + all + "-o '" + (t / "out/{name}.nvdb") + "' --skip-existing --quiet --report " + (t / "s.json"));
+    REQUIRE_MESSAGE(s.status == 0, s.output);
+    const auto rs = readJson(t / "s.json");
+    CHECK(rs["totals"]["converted"] == 1);
+    CHECK(rs["totals"]["skipped"] == 4);
+    CHECK(rs["jobs"][0]["input"] == inputs[2]);
+    CHECK(readText(damaged) == readText(t / "shape2.nvdb"));
+    // Two inputs and no {name}: refused before anything is written; so is {frame}.
+    const size_t before = fileCount(t / "out");
+    const auto bad = runDmap("convert " + all + "-o " + (t / "out/x.vdb"));
+    CHECK(bad.status == 1);
+    CHECK(bad.output.find("{name}") != std::string::npos);
+    const auto frame = runDmap("convert " + inputs[0] + " -o '" + (t / "out/{frame}.vdb") + "'");
+    CHECK(frame.status == 1);
+    CHECK(frame.output.find("convert has no frames") != std::string::npos);
+    // A missing input among them: exit 1 naming it, no output of the others written.
+    const auto missing = runDmap("convert " + inputs[0] + " " + (t / "nope.json") + " -o '" + (t / "out/{name}.vdb") + "'");
+    CHECK(missing.status == 1);
+    CHECK(missing.output.find("nope.json") != std::string::npos);
+    CHECK(fileCount(t / "out") == before);
+}
