@@ -10,7 +10,7 @@ here=$(cd "$(dirname "$0")" && pwd)
 root=$(cd "$here/../.." && pwd)
 full=$(realpath "${1:-$root/build}")/dmap
 plainDir=${2:-$root/build-plain}
-pairs=${3:-12}
+pairs=${3:-20}
 cmake -S "$root" -B "$plainDir" -DCMAKE_BUILD_TYPE=Release -DDMAP_RENDER_PLAIN_ONLY=ON -DDMAP_BUILD_TESTS=OFF >/dev/null
 cmake --build "$plainDir" -j2 --target dmap >/dev/null
 plain=$(realpath "$plainDir")/dmap
@@ -26,4 +26,10 @@ fi
 for input in s.vdb c.vdb s_fp8.nvdb c_fp8.nvdb; do
   echo "== $input: A = full build, B = plain build"
   /usr/bin/python3 "$here/ab_render.py" -n "$pairs" --input "$input" "$full" "$plain"
+done
+# The control: the normal build against a copy of itself (the method's order effect and noise).
+cp "$full" "$dir/dmap_copy"
+for input in s.vdb c.vdb; do
+  echo "== control $input: A = full build, B = its copy"
+  /usr/bin/python3 "$here/ab_render.py" -n "$pairs" --input "$input" "$full" "$dir/dmap_copy"
 done
