@@ -96,6 +96,12 @@ nlohmann::json encodeGrid(BuiltObject& b, OutputGrids& out, nlohmann::json& repo
         if (exact && !b.extra.contains("error")) err = measureGridError(*b.grid, b.encoding, exact);
         g["memory_bytes"] = b.grid->memUsage();
         b.grid->setSaveFloatAsHalf(b.encoding == Encoding::Half);
+        // A half .vdb stores rounded values: a mesh's or mask's error is measured on them.
+        if (!exact && b.measureStored && b.encoding == Encoding::Half) {
+            const openvdb::FloatGrid::Ptr stored = b.grid->deepCopy();
+            for (auto it = stored->tree().beginValueOn(); it; ++it) it.setValue(float(openvdb::math::half(*it)));
+            b.extra["error"] = b.measureStored(*stored);
+        }
     }
     double maxErr = -1;
     if (err) {

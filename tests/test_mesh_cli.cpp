@@ -178,6 +178,16 @@ TEST_CASE("dmap convert MESH to .nvdb: the error is measured on the stored value
     CHECK(h > f);
     CHECK(q > h);
     CHECK(q < 3.0 * 2.0 / 255.0 + 1e-3); // fp8's quantum: the band's 2 x 3 voxels in 255 steps
+    // A half .vdb: measured on the half values it stores, within half's 2^-11 w.
+    const fs::path rh = dir / "half.json";
+    REQUIRE(runDmap(bunny + " -o " + (dir / "half.vdb").string() + " --resolution 64 --encoding half --report " + rh.string() +
+                        " --quiet",
+                    dir)
+                .status == 0);
+    std::ifstream ish(rh);
+    const double hv = nlohmann::json::parse(ish)["grids"][0]["error"]["max_abs_voxels"];
+    CHECK(hv > f);
+    CHECK(hv <= 3.0 / 2048.0 + 1e-6);
     fs::remove_all(dir);
 }
 

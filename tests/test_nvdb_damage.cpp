@@ -301,10 +301,21 @@ TEST_CASE("compressed .nvdb: zip and blosc give back every byte, NanoVDB reads t
             std::memcpy(&m, file.data() + sizeof(nanovdb::io::Header), sizeof m);
             const size_t payload = sizeof(nanovdb::io::Header) + sizeof m + m.nameSize;
             CHECK(readError(file.substr(0, file.size() - 7)).find("damaged NanoVDB file") != std::string::npos);
+            // A flipped byte in the compressed data: zlib's Adler-32 catches it; Blosc
+            // carries no checksum of its own, so the read may succeed with other
+            // values (NanoVDB's partial checksum covers the headers only). Never a crash.
             std::string flipped = file;
             flipped[payload + 8 + (file.size() - payload - 8) / 2] ^= 0x5a;
             const std::string fe = readError(flipped);
-            CHECK_MESSAGE(fe.find("damaged NanoVDB file") != std::string::npos, fe);
+            if (codec == NvdbCodec::Zip) CHECK_MESSAGE(fe.find("damaged NanoVDB file") != std::string::npos, fe);
+            else CHECK_MESSAGE((fe.empty() || fe.find("damaged NanoVDB file") != std::string::npos), fe);
+            // A damaged Blosc header (its stored sizes) is refused.
+            if (codec == NvdbCodec::Blosc) {
+                std::string head = file;
+                for (size_t b = 4; b < 16; ++b) head[payload + 8 + b] = char(0xff);
+                const std::string he = readError(head);
+                CHECK_MESSAGE(he.find("damaged NanoVDB file") != std::string::npos, he);
+            }
             std::string big = file;
             const uint64_t huge = uint64_t(1) << 40;
             std::memcpy(&big[payload], &huge, sizeof huge);

@@ -46,6 +46,10 @@ namespace {
 using Bytes = std::vector<unsigned char>;
 constexpr uint64_t kBloscChunk = nanovdb::io::Internal::MAX_SIZE; // NanoVDB's reader splits at the same size
 constexpr size_t kZipBlock = size_t(4) << 20;            // deflated in parallel, one stream
+// zstd at level 3 inside Blosc: on the R=1000 fp8 sphere 1.02 bytes per voxel in 1.5 s of
+// write stage, against 0.94 in 2.6 s at level 5 and 1.70 with lz4 (docs/performance.md).
+constexpr int kBloscLevel = 3;
+constexpr const char* kBloscCompressor = "zstd";
 
 /// A zlib stream of n bytes whose deflate blocks are compressed in parallel (as
 /// pigz does): each 4 MB piece is raw deflate ending on a byte boundary (a sync
@@ -105,7 +109,7 @@ uint64_t writePayload(std::ostream& os, const NanoHandle& h, NvdbCodec codec, co
     for (uint64_t at = 0; at < n; at += kBloscChunk) {
         const uint64_t len = std::min(kBloscChunk, n - at);
         Bytes c(size_t(len) + BLOSC_MAX_OVERHEAD);
-        const int got = blosc_compress_ctx(5, BLOSC_SHUFFLE, 1, size_t(len), data + at, c.data(), c.size(), "zstd", 0, threads);
+        const int got = blosc_compress_ctx(kBloscLevel, BLOSC_SHUFFLE, 1, size_t(len), data + at, c.data(), c.size(), kBloscCompressor, 0, threads);
         if (got <= 0) throw std::runtime_error(what + ": blosc compression failed (" + std::to_string(got) + ")");
         const uint64_t size = uint64_t(got);
         put(&size, sizeof size);

@@ -27,8 +27,8 @@ const char* toString(NvdbCodec c);
 NvdbCodec parseNvdbCodec(const std::string& s);
 
 /// Writes the grids atomically. Zip: one zlib stream per grid, its deflate blocks
-/// compressed in parallel (level 6); Blosc: NanoVDB's 1 GB chunks, zstd inside
-/// Blosc with byte shuffle. Returns the file's size in bytes.
+/// compressed in parallel (level 6); Blosc: NanoVDB's 1 GB chunks, zstd (level 3)
+/// inside Blosc with byte shuffle, on every core. Returns the file's size in bytes.
 uint64_t writeNvdb(const std::filesystem::path& path, const std::vector<NanoHandle>& handles,
                    NvdbCodec codec = NvdbCodec::None);
 
