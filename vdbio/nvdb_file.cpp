@@ -7,6 +7,7 @@
 #include <nanovdb/util/IO.h>
 
 #include <blosc.h>
+#include <tbb/global_control.h>
 #include <tbb/parallel_for.h>
 #include <zlib.h>
 
@@ -55,7 +56,8 @@ constexpr const char* kBloscCompressor = "zstd";
 /// pigz does): each 4 MB piece is raw deflate ending on a byte boundary (a sync
 /// flush, the last one finished), the pieces concatenated after the zlib header,
 /// then the Adler-32 of the whole. zlib's uncompress reads it as any zlib stream.
-Bytes zipStream(const unsigned char* data, uint64_t n, const std::string& what) {
+/// Returned as its parts (header, pieces, trailer), written one after the other.
+std::vector<Bytes> zipStream(const unsigned char* data, uint64_t n, const std::string& what) {
     const size_t pieces = std::max<size_t>(1, size_t((n + kZipBlock - 1) / kZipBlock));
     std::vector<Bytes> out(pieces);
     std::vector<uLong> adler(pieces);
@@ -73,18 +75,16 @@ Bytes zipStream(const unsigned char* data, uint64_t n, const std::string& what) 
         const bool ok = i + 1 == pieces ? rc == Z_STREAM_END : rc == Z_OK && z.avail_in == 0 && z.avail_out > 0;
         o.resize(o.size() - z.avail_out);
         deflateEnd(&z);
-        if (!ok) throw std::runtime_error(what + ": zlib deflate failed (" + std::to_string(rc) + ")");
+        if (!ok) throw UserError(what + ": zlib compression failed (deflate " + std::to_string(rc) + "); nothing was written");
         adler[i] = adler32(1L, data + at, uInt(len));
     });
-    Bytes s{0x78, 0x9c}; // zlib header: deflate, 32 KB window, default level
     uLong a = adler[0];
-    for (size_t i = 0; i < pieces; ++i) {
-        if (i > 0) a = adler32_combine(a, adler[i], z_off_t(std::min<uint64_t>(kZipBlock, n - uint64_t(i) * kZipBlock)));
-        s.insert(s.end(), out[i].begin(), out[i].end());
-        Bytes().swap(out[i]);
-    }
-    for (int k = 3; k >= 0; --k) s.push_back(static_cast<unsigned char>(a >> (8 * k)));
-    return s;
+    for (size_t i = 1; i < pieces; ++i) a = adler32_combine(a, adler[i], z_off_t(std::min<uint64_t>(kZipBlock, n - uint64_t(i) * kZipBlock)));
+    Bytes trailer;
+    for (int k = 3; k >= 0; --k) trailer.push_back(static_cast<unsigned char>(a >> (8 * k)));
+    out.insert(out.begin(), Bytes{0x78, 0x9c}); // zlib header: deflate, 32 KB window, default level
+    out.push_back(std::move(trailer));
+    return out;
 }
 
 /// Writes one grid's bytes as NanoVDB's Internal::write lays them out for the
@@ -98,19 +98,27 @@ uint64_t writePayload(std::ostream& os, const NanoHandle& h, NvdbCodec codec, co
         total += len;
     };
     if (codec == NvdbCodec::Zip) {
-        const Bytes z = zipStream(data, n, what);
-        const uint64_t size = z.size();
+        const std::vector<Bytes> parts = zipStream(data, n, what);
+        uint64_t size = 0;
+        for (const Bytes& b : parts) size += b.size();
         put(&size, sizeof size);
-        put(z.data(), size);
+        for (const Bytes& b : parts) put(b.data(), b.size());
         return total;
     }
-    // Blosc: per chunk of up to 1 GB, its compressed size and the Blosc frame.
-    const int threads = int(std::max(1u, std::thread::hardware_concurrency()));
+    // Blosc: per chunk of up to 1 GB, its compressed size and the Blosc frame, on the
+    // threads TBB may use (--threads, a Slurm task's CPUs). Byte shuffle by 2 for fp16
+    // codes (R=1000: 2.30 bytes per voxel against 2.33 unshuffled); none for floats,
+    // where a 4-byte shuffle measured worse (3.93 against 3.52) or fp8 (1-byte codes).
+    const int threads = std::max(1, int(tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism)));
+    const size_t typesize = nanoEncoding(h) == Encoding::Fp16 ? 2 : 1;
     for (uint64_t at = 0; at < n; at += kBloscChunk) {
         const uint64_t len = std::min(kBloscChunk, n - at);
         Bytes c(size_t(len) + BLOSC_MAX_OVERHEAD);
-        const int got = blosc_compress_ctx(kBloscLevel, BLOSC_SHUFFLE, 1, size_t(len), data + at, c.data(), c.size(), kBloscCompressor, 0, threads);
-        if (got <= 0) throw std::runtime_error(what + ": blosc compression failed (" + std::to_string(got) + ")");
+        const int got = blosc_compress_ctx(kBloscLevel, BLOSC_SHUFFLE, typesize, size_t(len), data + at, c.data(), c.size(),
+                                           kBloscCompressor, 0, threads);
+        if (got <= 0)
+            throw UserError(what + ": blosc compression failed (" + std::to_string(got) +
+                            "; a Blosc without zstd?); nothing was written; --codec zip or none");
         const uint64_t size = uint64_t(got);
         put(&size, sizeof size);
         put(c.data(), size);
@@ -144,6 +152,8 @@ uint64_t writeNvdb(const std::filesystem::path& path, const std::vector<NanoHand
                 seg.write(os);
                 os.seekp(end);
             }
+        } catch (const UserError&) {
+            throw; // a compression failure, already said
         } catch (const std::ios_base::failure& e) {
             throw UserError(path.string() + ": the write was cut short (disk full or a file-size limit?): " + e.what() +
                             "; nothing was written");
@@ -241,6 +251,7 @@ std::vector<NanoHandle> readNvdb(const std::filesystem::path& path) {
     NvdbReader r(path);
     if (r.left() == 0) throw UserError(path.string() + ": empty file; a NanoVDB file was expected");
     std::vector<NanoHandle> out;
+    double held = 0.0; // bytes of the grids read so far
     while (r.left() > 0) {
         const uint64_t segAt = r.pos();
         nanovdb::io::Header h;
@@ -256,6 +267,8 @@ std::vector<NanoHandle> readNvdb(const std::filesystem::path& path) {
         if (h.codec != nanovdb::io::Codec::NONE && h.codec != nanovdb::io::Codec::ZIP && h.codec != nanovdb::io::Codec::BLOSC)
             r.damaged("codec " + std::to_string(unsigned(h.codec)) + " (valid: 0 none, 1 zip, 2 blosc)", segAt);
         if (h.gridCount == 0) r.damaged("a segment of no grids", segAt);
+        if (uint64_t(h.gridCount) * sizeof(nanovdb::io::MetaData) > r.left())
+            r.damaged(std::to_string(h.gridCount) + " grid descriptions, the file ends after " + std::to_string(r.left()) + " bytes", segAt);
         std::vector<nanovdb::io::MetaData> metas(h.gridCount);
         for (auto& m : metas) {
             const uint64_t at = r.pos();
@@ -272,9 +285,12 @@ std::vector<NanoHandle> readNvdb(const std::filesystem::path& path) {
             const uint64_t at = r.pos();
             if (m.fileSize > r.left())
                 r.damaged("a grid of " + std::to_string(m.fileSize) + " bytes, the file ends after " + std::to_string(r.left()), at);
-            const double need = double(m.gridSize) + (h.codec == nanovdb::io::Codec::NONE ? 0.0 : double(m.fileSize));
-            checkMemoryBudget(need, path.string() + ": NanoVDB grid of " + formatBytes(double(m.gridSize)),
+            // The grids already read stay in memory: a compressed file can claim far
+            // more than its size, so the budget covers them all.
+            const double need = held + double(m.gridSize) + (h.codec == nanovdb::io::Codec::NONE ? 0.0 : double(m.fileSize));
+            checkMemoryBudget(need, path.string() + ": NanoVDB grids of " + formatBytes(held + double(m.gridSize)),
                               "read a smaller grid or raise DMAP_MEMORY_LIMIT_MB");
+            held += double(m.gridSize);
             auto buffer = nanovdb::HostBuffer::create(m.gridSize);
             if (h.codec == nanovdb::io::Codec::NONE) r.read(buffer.data(), m.gridSize, "a grid");
             else readCompressed(r, h.codec, m, static_cast<unsigned char*>(buffer.data()));

@@ -28,7 +28,7 @@ NvdbCodec parseNvdbCodec(const std::string& s);
 
 /// Writes the grids atomically. Zip: one zlib stream per grid, its deflate blocks
 /// compressed in parallel (level 6); Blosc: NanoVDB's 1 GB chunks, zstd (level 3)
-/// inside Blosc with byte shuffle, on every core. Returns the file's size in bytes.
+/// inside Blosc (shuffled by 2 bytes for fp16), on the threads TBB may use. Returns the file's size in bytes.
 uint64_t writeNvdb(const std::filesystem::path& path, const std::vector<NanoHandle>& handles,
                    NvdbCodec codec = NvdbCodec::None);
 
