@@ -402,26 +402,33 @@ SignRepair repairBoundarySigns(openvdb::FloatGrid& grid, const BinaryMask& m, co
     // passes over the mask padded by two voxels of outside) differ.
     const int P[3] = {m.dims[0] + 4, m.dims[1] + 4, m.dims[2] + 4};
     auto at = [&](int i, int j, int k) { return (size_t(k + 2) * P[1] + size_t(j + 2)) * P[0] + size_t(i + 2); };
-    std::vector<uint8_t> hi(size_t(P[0]) * P[1] * P[2], 0), lo;
+    // One byte per voxel: bit 0 the max, bit 1 the min, each pass in place along one
+    // axis with the previous original value carried (2 bytes of state, not a copy).
+    std::vector<uint8_t> mm(size_t(P[0]) * P[1] * P[2], 0);
     for (int k = 0; k < m.dims[2]; ++k)
         for (int j = 0; j < m.dims[1]; ++j)
-            for (int i = 0; i < m.dims[0]; ++i) hi[at(i, j, k)] = m.inside[m.index(i, j, k)] != 0;
-    lo = hi;
+            for (int i = 0; i < m.dims[0]; ++i) mm[at(i, j, k)] = m.inside[m.index(i, j, k)] ? 3 : 0;
     const size_t stride[3] = {1, size_t(P[0]), size_t(P[0]) * P[1]};
+    const size_t len[3] = {size_t(P[0]), size_t(P[1]), size_t(P[2])};
     for (int a = 0; a < 3; ++a) {
-        std::vector<uint8_t> h2 = hi, l2 = lo;
-        for (size_t n = stride[a]; n + stride[a] < hi.size(); ++n) {
-            h2[n] = uint8_t(hi[n - stride[a]] | hi[n] | hi[n + stride[a]]);
-            l2[n] = uint8_t(lo[n - stride[a]] & lo[n] & lo[n + stride[a]]);
+        const size_t s = stride[a], L = len[a];
+        for (size_t base = 0; base < mm.size(); ++base) {
+            if ((base / s) % L != 0) continue; // the first voxel of each line along a
+            uint8_t prev = mm[base];
+            for (size_t t = 1; t + 1 < L; ++t) {
+                const size_t n = base + t * s;
+                const uint8_t cur = mm[n], next = mm[n + s];
+                mm[n] = uint8_t(((prev | cur | next) & 1) | ((prev & cur & next) & 2));
+                prev = cur;
+            }
         }
-        hi.swap(h2);
-        lo.swap(l2);
     }
+    auto mixed = [&](int i, int j, int k) { const uint8_t v = mm[at(i, j, k)]; return (v & 1) != (v >> 1 & 1); };
     std::vector<Centre> centres;
     for (int k = -1; k <= m.dims[2]; ++k)
         for (int j = -1; j <= m.dims[1]; ++j)
             for (int i = -1; i <= m.dims[0]; ++i)
-                if (hi[at(i, j, k)] != lo[at(i, j, k)])
+                if (mixed(i, j, k))
                     centres.push_back({xf.worldToIndex(openvdb::Vec3d(frame.toWorld(m.position(i, j, k)))), set(i, j, k)});
     SignRepair r;
     r.centres = centres.size();
@@ -449,7 +456,9 @@ SignRepair repairBoundarySigns(openvdb::FloatGrid& grid, const BinaryMask& m, co
             for (int n = 0; n < 8; ++n) {
                 if (w[n] == 0.0) continue;
                 const openvdb::Coord q = o.offsetBy(n & 1, (n >> 1) & 1, (n >> 2) & 1);
-                const double nv = std::clamp(double(acc.getValue(q)) + step * w[n], -double(bg), double(bg));
+                // Strictly inside +-background: an active voxel has |d| < background.
+                const double lim = double(bg) * (1.0 - 1e-6);
+                const double nv = std::clamp(double(acc.getValue(q)) + step * w[n], -lim, lim);
                 acc.setValueOn(q, float(nv));
                 changed.push_back(q);
             }

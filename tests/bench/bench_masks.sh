@@ -35,7 +35,7 @@ for m in ("cesn", "naive", "gaussian"):
     g = json.load(open(m + ".json"))["grids"][0]
     st = g["stages"]; mk = g["mask"]
     print(m, "| iterations", mk.get("iterations"), "| nodes", mk.get("nodes"), "| triangles", mk.get("triangles"),
-          "| sign", mk.get("sign_method"), mk.get("sign_agreement"), "| active", g["active_voxels"])
+          "| sign", mk.get("sign_method"), mk.get("sign_agreement"), "(boundary)", mk.get("sign_agreement_all"), "(all) | active", g["active_voxels"])
     print("   ", ", ".join("%s %.3f" % (k, v) for k, v in st.items() if "/" not in k),
           "| mesh path:", ", ".join("%s %.3f" % (k, v) for k, v in st.items() if "/" in k))
 PY
