@@ -160,8 +160,8 @@ ConvertJob prepareJob(const ConvertArgs& a) {
 }
 
 /// Builds, encodes and writes one job's grids; its report.
-nlohmann::json convertJob(ConvertJob& job) {
-    const auto t0 = Clock::now();
+/// t0: when the command started (the report's seconds include its checks).
+nlohmann::json convertJob(ConvertJob& job, Clock::time_point t0 = Clock::now()) {
     const ConvertArgs& a = job.args;
     const Scene& scene = job.scene;
     OutputGrids& out = job.out;
@@ -254,7 +254,13 @@ int runBatch(const ConvertArgs& a) {
         }
         jobs.push_back(prepareJob(one));
     }
-    if (!a.report.empty()) checkOutputs({{"--report", a.report}}, a.inputs);
+    // No job may write what another reads (its input or the files it names).
+    std::vector<std::filesystem::path> allInputs;
+    for (const ConvertJob& j : jobs)
+        for (const auto& f : inputFiles(j.args.input, j.scene)) allInputs.push_back(f);
+    for (size_t i = 0; i < a.inputs.size(); ++i) allInputs.push_back(a.inputs[i]);
+    for (const ConvertJob& j : jobs) checkOutputs({{"-o", j.args.output}}, allInputs);
+    if (!a.report.empty()) checkOutputs({{"--report", a.report}}, allInputs);
     nlohmann::json reports = nlohmann::json::array();
     uint64_t bytes = 0, voxels = 0;
     for (size_t k = 0; k < jobs.size(); ++k) {
@@ -290,15 +296,17 @@ int runBatch(const ConvertArgs& a) {
 } // namespace
 
 int runConvert(const ConvertArgs& a) {
+    const auto t0 = Clock::now();
     const std::vector<std::filesystem::path> inputs = a.inputs.empty() ? std::vector<std::filesystem::path>{a.input} : a.inputs;
     ConvertArgs one = a;
     one.inputs = inputs;
-    const OutputPattern pattern(a.output.string(), "-o");
-    if (inputs.size() > 1 || pattern.hasName() || pattern.hasFrame() || !a.shard.empty() || a.skipExisting)
-        return runBatch(one);
+    // One input and a plain path: the path as given (braces and all), as before batches.
+    const std::string o = a.output.string();
+    const bool fields = o.find("{name}") != std::string::npos || o.find("{frame") != std::string::npos;
+    if (inputs.size() > 1 || fields || !a.shard.empty() || a.skipExisting) return runBatch(one);
     one.input = inputs[0];
     ConvertJob job = prepareJob(one);
-    const nlohmann::json report = convertJob(job);
+    const nlohmann::json report = convertJob(job, t0);
     if (!a.report.empty()) writeJsonReport(a.report, report);
     return 0;
 }

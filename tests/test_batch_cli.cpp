@@ -255,4 +255,11 @@ TEST_CASE("convert as a batch: {name} outputs, shards that cover every input onc
     CHECK(missing.status == 1);
     CHECK(missing.output.find("nope.json") != std::string::npos);
     CHECK(fileCount(t / "out") == before);
+    // One job's output is another's input: refused before either is converted.
+    REQUIRE(runDmap("convert " + inputs[1] + " -o " + (t / "shape0_x.vdb") + " --quiet").status == 0);
+    const std::string kept = readText(t / "shape0_x.vdb");
+    const auto clash = runDmap("convert " + inputs[0] + " " + (t / "shape0_x.vdb") + " -o '" + (t / "{name}_x.vdb") + "'");
+    CHECK(clash.status == 1);
+    CHECK(clash.output.find("shape0_x.vdb") != std::string::npos);
+    CHECK(readText(t / "shape0_x.vdb") == kept);
 }
