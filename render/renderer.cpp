@@ -717,7 +717,11 @@ void renderTile(const Frame& f, const Tracers& tracers, std::vector<ObjRay>& st,
                 traceOpaqueN<Plain>(f.ctx, *tracers[0], &acc, n, rays, groupInfo, f.starts.get() ? f.starts.get()[0] : nullptr,
                              pixels, groupC);
             }
-            if (Plain || grouped) { // the group's result for this pixel (sum = 0 + c, as samplePixel's)
+            if constexpr (Plain) {
+                for (int j = 0; j < 4; ++j) sum[j] += groupC[gi][j];
+                first = groupInfo[gi];
+                (void)st;
+            } else if (grouped) { // the group's result for this pixel (sum = 0 + c, as samplePixel's)
                 for (int j = 0; j < 4; ++j) sum[j] += groupC[gi][j];
                 first = groupInfo[gi];
             } else {
