@@ -399,3 +399,82 @@ TEST_CASE("mesh files: every format and its .gz variant reads the same triangles
     }
     std::filesystem::remove_all(dir);
 }
+
+namespace {
+
+/// A UV sphere (radius r, outward triangles) with the triangles whose centroid lies
+/// within capDeg of any of `holes` removed: an open scan with round holes.
+TriangleMesh holedSphere(const Vec3d& c, double r, int nu, int nv, const std::vector<Vec3d>& holes, double capDeg) {
+    TriangleMesh m;
+    for (int j = 0; j <= nv; ++j)
+        for (int i = 0; i < nu; ++i) {
+            const double th = M_PI * j / nv, ph = 2 * M_PI * i / nu;
+            m.points.push_back(c + r * Vec3d(std::sin(th) * std::cos(ph), std::cos(th), std::sin(th) * std::sin(ph)));
+        }
+    auto at = [&](int i, int j) { return unsigned(j * nu + (i % nu)); };
+    const double cosCap = std::cos(capDeg * M_PI / 180.0);
+    auto keep = [&](const Vec3I& t) {
+        Vec3d d = (m.points[t[0]] + m.points[t[1]] + m.points[t[2]]) / 3.0 - c;
+        d.normalize();
+        for (Vec3d h : holes)
+            if (d.dot(h.unit()) > cosCap) return false;
+        return true;
+    };
+    for (int j = 0; j < nv; ++j)
+        for (int i = 0; i < nu; ++i) {
+            const Vec3I a(at(i, j), at(i + 1, j + 1), at(i + 1, j)), b(at(i, j), at(i, j + 1), at(i + 1, j + 1));
+            for (const Vec3I& t : {a, b})
+                if (t[0] != t[1] && t[1] != t[2] && t[0] != t[2] && keep(t)) m.triangles.push_back(t);
+        }
+    return m;
+}
+
+} // namespace
+
+TEST_CASE("open scans: winding signs of band voxels and tiles agree with the exact winding number") {
+    // Holes cut into a closed sphere: at clear-cut points (|w - 1/2| > 0.2 by the exact
+    // solid-angle sum) every voxel centre of the grid's box, active or in a tile, has the
+    // sign of w > 1/2 (issue 18: >= 99.9 %).
+    const Vec3d c(40.3, 39.7, 40.1);
+    std::vector<Vec3d> holes = {Vec3d(1, 0.2, 0), Vec3d(-0.3, 1, 0.4), Vec3d(0, -0.5, -1), Vec3d(-1, -1, 1)};
+    struct Case { std::vector<Vec3d> holes; double cap; };
+    std::vector<Case> cases = {{holes, 28.0}, {holes, 45.0}, {{Vec3d(0, 1, 0)}, 80.0}};
+    // Many open pieces: 26 holes on a lattice of directions, 20 degrees each.
+    std::vector<Vec3d> many;
+    for (int x = -1; x <= 1; ++x)
+        for (int y = -1; y <= 1; ++y)
+            for (int z = -1; z <= 1; ++z)
+                if (x || y || z) many.push_back(Vec3d(x, y, z));
+    cases.push_back({many, 20.0});
+    cases.push_back({many, 24.0});
+    cases.push_back({holes, 27.0}); // with 3 % of the triangles flipped, below
+    for (const Case& cs : cases) {
+    CAPTURE(cs.cap);
+    CAPTURE(cs.holes.size());
+    TriangleMesh m = holedSphere(c, 32.0, 96, 48, cs.holes, cs.cap);
+    if (cs.cap == 27.0)
+        for (size_t t = 0; t < m.triangles.size(); t += 33) std::swap(m.triangles[t][1], m.triangles[t][2]);
+    const MeshBandResult r = band(m, SignMethod::Winding, 0.625);
+    REQUIRE(r.topology.boundaryEdges > 50);
+    const TriangleBvh bvh(m.points, m.triangles);
+    auto acc = r.grid->getConstAccessor();
+    std::mt19937 rng(7);
+    std::uniform_real_distribution<double> u(-2.0, 82.0);
+    uint64_t clear = 0, wrong = 0, wrongTiles = 0;
+    for (int n = 0; n < 6000; ++n) {
+        const openvdb::Coord ijk = r.grid->transform().worldToIndexNodeCentered(Vec3d(u(rng), u(rng), u(rng)));
+        const Vec3d p = r.grid->transform().indexToWorld(ijk);
+        const double w = bvh.windingNumberExact(p);
+        if (std::abs(w - 0.5) <= 0.2) continue;
+        ++clear;
+        const bool in = acc.getValue(ijk) < 0;
+        if (in != (w > 0.5)) {
+            ++wrong;
+            wrongTiles += !acc.isValueOn(ijk);
+            if (wrong <= 5) MESSAGE("wrong at " << p << ": w " << w << ", value " << acc.getValue(ijk) << (acc.isValueOn(ijk) ? " (band)" : " (tile)"));
+        }
+    }
+    CHECK(clear > 3000);
+    CHECK_MESSAGE(double(wrong) <= 0.001 * double(clear), wrong << " of " << clear << " wrong (" << wrongTiles << " in tiles)");
+    }
+}
