@@ -112,7 +112,8 @@ int main(int argc, char** argv) {
     c->footer("Examples:\n"
               "  dmap convert scenes/fig3_sphere.json -o sphere.vdb\n"
               "  dmap convert bunny.ply -o bunny.nvdb --resolution 256 --encoding fp8 --report bunny.json\n"
-              "  dmap convert aal.nii.gz -o brain.vdb --labels all --method cesn");
+              "  dmap convert aal.nii.gz -o brain.vdb --labels all --method cesn\n"
+              "  dmap convert assets/*.ply -o 'grids/{name}.vdb' --shard slurm --skip-existing");
     r->footer("Examples:\n"
               "  dmap render scenes/fig4_cube.json -o cube.exr --png cube.png\n"
               "  dmap render sphere.vdb -o sphere.exr --eye 0,0,120 --look-at 0,0,0 --fov 35 --aov depth --depth planar\n"
