@@ -108,14 +108,20 @@ Shard parseShard(const std::string& text) {
             throw UserError("--shard slurm: SLURM_ARRAY_TASK_ID is not set to a number; run inside a Slurm job array "
                             "(sbatch --array=0-N), or give --shard I/N");
         const auto lo = env("SLURM_ARRAY_TASK_MIN"), hi = env("SLURM_ARRAY_TASK_MAX"), n = env("SLURM_ARRAY_TASK_COUNT");
-        const long long min = lo ? *lo : 0;
-        long long count = n ? *n : (hi ? *hi - min + 1 : 0);
-        if (hi && !n) count = *hi - min + 1;
-        if (count < 1 || *id < min || *id - min >= count)
+        const auto st = env("SLURM_ARRAY_TASK_STEP");
+        const long long min = lo ? *lo : 0, step = st && *st > 0 ? *st : 1;
+        // A range with a step (--array=0-9:2): task ids min, min + step, ..., max.
+        const long long spanned = hi ? (*hi - min) / step + 1 : 0;
+        const long long count = n ? *n : spanned;
+        if (hi && n && *n != spanned)
+            throw UserError("--shard slurm: the array's " + std::to_string(*n) + " tasks are not the range " +
+                            std::to_string(min) + "-" + std::to_string(*hi) + (step > 1 ? ":" + std::to_string(step) : "") +
+                            " (a list such as --array=1,3,7?); submit a range (sbatch --array=0-N[:STEP]) or give --shard I/N");
+        if (count < 1 || *id < min || (*id - min) % step != 0 || (*id - min) / step >= count)
             throw UserError("--shard slurm: task " + std::to_string(*id) + " is outside the array (SLURM_ARRAY_TASK_MIN " +
-                            std::to_string(min) + ", " + std::to_string(count) +
+                            std::to_string(min) + ", step " + std::to_string(step) + ", " + std::to_string(count) +
                             " tasks); set SLURM_ARRAY_TASK_MIN with _MAX or _COUNT");
-        s.index = int(*id - min);
+        s.index = int((*id - min) / step);
         s.count = int(count);
         return s;
     }

@@ -123,6 +123,24 @@ TEST_CASE("--shard slurm reads the job array's task id, minimum and count") {
     CHECK(s.count == 6);
     setenv("SLURM_ARRAY_TASK_ID", "11", 1);
     CHECK(throwsUserError([] { parseShard("slurm"); }, "outside the array"));
+    // A stepped range, --array=0-9:2: tasks 0, 2, 4, 6, 8 are shards 0..4 of 5.
+    setenv("SLURM_ARRAY_TASK_MIN", "0", 1);
+    setenv("SLURM_ARRAY_TASK_MAX", "8", 1);
+    setenv("SLURM_ARRAY_TASK_COUNT", "5", 1);
+    setenv("SLURM_ARRAY_TASK_STEP", "2", 1);
+    for (int id = 0; id <= 8; id += 2) {
+        setenv("SLURM_ARRAY_TASK_ID", std::to_string(id).c_str(), 1);
+        s = parseShard("slurm");
+        CHECK(s.index == id / 2);
+        CHECK(s.count == 5);
+    }
+    // A list, --array=1,3,7 (3 tasks, not the range 1-7): refused, never a shard missed.
+    unsetenv("SLURM_ARRAY_TASK_STEP");
+    setenv("SLURM_ARRAY_TASK_MIN", "1", 1);
+    setenv("SLURM_ARRAY_TASK_MAX", "7", 1);
+    setenv("SLURM_ARRAY_TASK_COUNT", "3", 1);
+    setenv("SLURM_ARRAY_TASK_ID", "3", 1);
+    CHECK(throwsUserError([] { parseShard("slurm"); }, "not the range"));
     unsetenv("SLURM_ARRAY_TASK_ID");
     CHECK(throwsUserError([] { parseShard("slurm"); }, "SLURM_ARRAY_TASK_ID"));
     unsetenv("SLURM_ARRAY_TASK_MIN");
