@@ -35,6 +35,20 @@ double parseNumber(const std::string& s, const std::string& flag) {
     throw UserError(flag + ": \"" + s + "\" is not a number");
 }
 
+/// Sets member of every source of type S in the scene to value; a flag that finds
+/// no such source is refused (UserError naming the flag and the file).
+template <class S>
+void overrideSources(Scene& scene, std::string S::*member, const std::string& value, const char* flag, const char* kind,
+                     const std::filesystem::path& input) {
+    bool any = false;
+    for (SceneObject& o : scene.objects)
+        if (auto* s = std::get_if<S>(&o.source)) {
+            s->*member = value;
+            any = true;
+        }
+    if (!any) throw UserError(std::string(flag) + " applies to " + kind + " sources; " + input.string() + " has none");
+}
+
 } // namespace
 
 InputKind inputKind(const std::filesystem::path& p) {
@@ -61,25 +75,9 @@ Scene sceneForInput(const std::filesystem::path& input, const InputFlags& f) {
         throw UserError("--up-axis applies to meshes; " + input.string() + " is not a mesh or a scene");
     if (kind == InputKind::Scene) {
         Scene scene = parseSceneFile(input);
-        if (!f.upAxis.empty()) {
-            // --up-axis wins over the scene's mesh sources, as --method over its masks.
-            bool any = false;
-            for (SceneObject& o : scene.objects)
-                if (auto* m = std::get_if<MeshSource>(&o.source)) {
-                    m->upAxis = f.upAxis;
-                    any = true;
-                }
-            if (!any) throw UserError("--up-axis applies to mesh sources; " + input.string() + " has none");
-        }
-        if (f.method.empty()) return scene;
-        // --method wins over the scene's mask sources, as the other overrides do.
-        bool any = false;
-        for (SceneObject& o : scene.objects)
-            if (auto* m = std::get_if<MaskSource>(&o.source)) {
-                m->method = f.method;
-                any = true;
-            }
-        if (!any) throw UserError("--method applies to mask sources; " + input.string() + " has none");
+        // The flags win over the scene's sources of their kind, as the other overrides do.
+        if (!f.upAxis.empty()) overrideSources(scene, &MeshSource::upAxis, f.upAxis, "--up-axis", "mesh", input);
+        if (!f.method.empty()) overrideSources(scene, &MaskSource::method, f.method, "--method", "mask", input);
         return scene;
     }
     std::error_code ec;
