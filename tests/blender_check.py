@@ -352,8 +352,8 @@ def blender_socket_for(channel):
     return parts[-2] if len(parts) >= 2 else channel
 
 
-def exr_channels(path):
-    """The channel names in an EXR header (the attribute 'channels', chlist)."""
+def exr_attribute(path, wanted):
+    """The value bytes of header attribute `wanted` of an EXR file (None if absent)."""
     with open(path, "rb") as f:
         data = f.read(1 << 16)
     assert data[:4] == b"\x76\x2f\x31\x01", "not an OpenEXR file"
@@ -363,16 +363,21 @@ def exr_channels(path):
         name = data[pos:end].decode()
         tend = data.index(b"\0", end + 1)
         size = int.from_bytes(data[tend + 1:tend + 5], "little")
-        value = data[tend + 5:tend + 5 + size]
-        if name == "channels":
-            chans, p = [], 0
-            while value[p] != 0:
-                e = value.index(b"\0", p)
-                chans.append(value[p:e].decode())
-                p = e + 1 + 16
-            return chans
+        if name == wanted:
+            return data[tend + 5:tend + 5 + size]
         pos = tend + 5 + size
-    return []
+    return None
+
+
+def exr_channels(path):
+    """The channel names in an EXR header (the attribute 'channels', chlist)."""
+    value = exr_attribute(path, "channels")
+    chans, p = [], 0
+    while value is not None and value[p] != 0:
+        e = value.index(b"\0", p)
+        chans.append(value[p:e].decode())
+        p = e + 1 + 16
+    return chans
 
 
 def do_exr(a):
@@ -463,20 +468,11 @@ def do_exr(a):
 
 def exr_size(path):
     """dataWindow of an EXR header (box2i)."""
-    with open(path, "rb") as f:
-        data = f.read(1 << 16)
-    pos = 8
-    while data[pos] != 0:
-        end = data.index(b"\0", pos)
-        name = data[pos:end].decode()
-        tend = data.index(b"\0", end + 1)
-        size = int.from_bytes(data[tend + 1:tend + 5], "little")
-        value = data[tend + 5:tend + 5 + size]
-        if name == "dataWindow":
-            x0, y0, x1, y1 = (int.from_bytes(value[i:i + 4], "little", signed=True) for i in range(0, 16, 4))
-            return x1 - x0 + 1, y1 - y0 + 1
-        pos = tend + 5 + size
-    raise ValueError("no dataWindow in " + path)
+    value = exr_attribute(path, "dataWindow")
+    if value is None:
+        raise ValueError("no dataWindow in " + path)
+    x0, y0, x1, y1 = (int.from_bytes(value[i:i + 4], "little", signed=True) for i in range(0, 16, 4))
+    return x1 - x0 + 1, y1 - y0 + 1
 
 
 def do_obj(a):
