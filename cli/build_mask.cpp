@@ -116,8 +116,9 @@ NetMethod netMethod(const std::string& method) {
     if (method == "cesn") return NetMethod::Cesn;
     if (method == "cesn-paper") return NetMethod::Paper;
     if (method == "naive") return NetMethod::Naive;
-    if (method == "gaussian" || method == "edt") return NetMethod::Naive; // not a net method
-    throw UserError("method \"" + method + "\" is unknown; valid: cesn, cesn-paper, naive, gaussian, edt");
+    if (method == "crossings") return NetMethod::Crossings; // nodes placed by buildNet, not relaxed
+    if (method == "gaussian" || method == "edt" || method == "auto") return NetMethod::Naive; // not a net method
+    throw UserError("method \"" + method + "\" is unknown; valid: " + maskMethodList());
 }
 
 /// Which voxels are inside, per output grid: a threshold, every voxel > 0, or the
@@ -202,8 +203,9 @@ MeshBandOptions bandOptions(const BuiltObject& b, SignMethod sign, bool threaded
     return mo;
 }
 
-/// Surface nets (cesn, cesn-paper, naive; gaussian: the net of the smoothed mask
-/// with nodes at its 0.5 crossings), relaxed, triangulated in world space, then
+/// Surface nets (cesn, cesn-paper, naive; crossings: nodes at the mask's binary
+/// 0.5-crossings; gaussian: the net of the smoothed mask with nodes at its 0.5
+/// crossings), relaxed, triangulated in world space, then
 /// the mesh's exact band. Returns the mesh, or nothing if smoothing erased the mask.
 std::optional<TriangleMesh> buildNet(const MaskJob& j, BuiltObject& b, nlohmann::json& info) {
     BinaryMask netMask = j.mask;
@@ -213,6 +215,8 @@ std::optional<TriangleMesh> buildNet(const MaskJob& j, BuiltObject& b, nlohmann:
             smooth = gaussianSmooth(j.mask, kGaussianSigmaVoxels, j.threaded);
             for (size_t i = 0; i < smooth.size(); ++i) netMask.inside[i] = smooth[i] >= 0.5f;
         });
+    else if (j.src.method == "crossings")
+        smooth.assign(j.mask.inside.begin(), j.mask.inside.end());
     if (netMask.countInside() == 0) {
         info["erased"] = true; // no sign repair either: the grid stays empty
         b.warnings.push_back(b.name + ": Gaussian smoothing (sigma " + std::to_string(kGaussianSigmaVoxels) + " voxel) erased " +
@@ -225,7 +229,7 @@ std::optional<TriangleMesh> buildNet(const MaskJob& j, BuiltObject& b, nlohmann:
     }
     SurfaceNet net = timed(b, "net", [&] {
         SurfaceNet n = buildSurfaceNet(netMask, j.threaded);
-        if (j.src.method == "gaussian") placeNodesAtCrossings(n, netMask, smooth, 0.5f, 0.0f, j.threaded);
+        if (!smooth.empty()) placeNodesAtCrossings(n, netMask, smooth, 0.5f, 0.0f, j.threaded);
         return n;
     });
     const RelaxResult rr = timed(b, "relax", [&] {
@@ -356,13 +360,24 @@ BuiltObject buildSelection(const SceneObject& o, const MaskSource& src, const Ma
     info["dims"] = {vol.dims[0], vol.dims[1], vol.dims[2]};
     info["spacing"] = {spacing[0], spacing[1], spacing[2]};
     info["foreground_voxels"] = count;
-    info["method"] = src.method;
+    // --method auto: the method the mask's spacing and size call for (chooseMaskMethod).
+    MaskSource chosen = src;
+    if (src.method == "auto") {
+        const MethodChoice c = chooseMaskMethod(mask);
+        chosen.method = c.method;
+        info["method_requested"] = "auto";
+        info["method_rule"] = c.rule;
+        info["anisotropy"] = c.anisotropy;
+        info["size_slices"] = c.radiusSlices;
+        b.sourceDescription = "mask " + src.path.filename().string() + " " + sel.what + " (auto: " + c.method + ")";
+    }
+    info["method"] = chosen.method;
     info["format"] = vol.format;
     info["selection"] = sel.what;
 
-    const MaskJob job{src, sel, mask, frame, opt.threaded};
+    const MaskJob job{chosen, sel, mask, frame, opt.threaded};
     std::optional<TriangleMesh> mesh;
-    if (src.method == "edt") buildEdt(job, b, info);
+    if (chosen.method == "edt") buildEdt(job, b, info);
     else mesh = buildNet(job, b, info);
     checkSigns(job, mesh, b, info);
     if (src.reference) measureAgainstReference(job, mesh, b, info);

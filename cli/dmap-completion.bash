@@ -26,7 +26,7 @@ _dmap() {
         --mesh-engine) COMPREPLY=($(compgen -W "dmap openvdb" -- "$cur")); return ;;
         --up-axis) COMPREPLY=($(compgen -W "y z" -- "$cur")); return ;;
         --codec) COMPREPLY=($(compgen -W "none zip blosc" -- "$cur")); return ;;
-        --method) COMPREPLY=($(compgen -W "cesn cesn-paper naive gaussian edt" -- "$cur")); return ;;
+        --method) COMPREPLY=($(compgen -W "auto cesn cesn-paper naive crossings gaussian edt" -- "$cur")); return ;;
         --type) COMPREPLY=($(compgen -W "u8 u16 f32" -- "$cur")); return ;;
         --projection) COMPREPLY=($(compgen -W "perspective orthographic" -- "$cur")); return ;;
         --depth) COMPREPLY=($(compgen -W "ray planar" -- "$cur")); return ;;

@@ -66,9 +66,9 @@ InputKind inputKind(const std::filesystem::path& p) {
 
 Scene sceneForInput(const std::filesystem::path& input, const InputFlags& f) {
     const InputKind kind = inputKind(input);
-    const std::vector<std::string> methods{"cesn", "cesn-paper", "naive", "gaussian", "edt"};
+    const auto& methods = maskMethods();
     if (!f.method.empty() && std::find(methods.begin(), methods.end(), f.method) == methods.end())
-        throw UserError("--method \"" + f.method + "\" is unknown; valid: cesn, cesn-paper, naive, gaussian, edt");
+        throw UserError("--method \"" + f.method + "\" is unknown; valid: " + maskMethodList());
     if (!f.upAxis.empty() && f.upAxis != "y" && f.upAxis != "z")
         throw UserError("--up-axis \"" + f.upAxis + "\" is unknown; valid: y (the file's axes), z (Blender's Z-up)");
     if (!f.upAxis.empty() && kind != InputKind::Scene && kind != InputKind::Mesh)

@@ -21,7 +21,7 @@ void addInputFlags(CLI::App* c, dmap::cli::InputFlags& f) {
     c->add_option("--label", f.label, "mask inputs: one label value (default: every voxel > 0 is inside)");
     c->add_option("--labels", f.labels, "mask inputs: A,B,... or all (one grid per label; default: one grid of every voxel > 0)");
     c->add_option("--threshold", f.threshold, "mask inputs: inside where value >= T (grey data; default: value > 0)");
-    c->add_option("--method", f.method, "masks (files and a scene's mask sources): cesn (default)|cesn-paper|naive|gaussian|edt");
+    c->add_option("--method", f.method, "masks (files and a scene's mask sources): cesn (default)|auto|cesn-paper|naive|crossings|gaussian|edt");
     c->add_option("--iterations", f.iterations, "mask inputs: relaxation iteration budget (default 500)");
     c->add_option("--dims", f.dims, "raw masks: X,Y,Z voxel counts (required for .raw)");
     c->add_option("--spacing", f.spacing, "raw masks: SX,SY,SZ voxel spacing, world units (default 1,1,1)");

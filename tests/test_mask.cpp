@@ -18,6 +18,7 @@
 #include <functional>
 #include <zlib.h>
 
+#include <atomic>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -278,6 +279,7 @@ struct Measured {
 /// The core pipeline of build_mask.cpp on a voxelized analytic shape, measured at the zero
 /// crossings of the distance grid against the exact surface.
 Measured measure(const AnalyticSdf& shape, const Vec3d& spacing, const std::string& method) {
+    if (method == "auto") return measure(shape, spacing, chooseMaskMethod(voxelizeShape(shape, spacing, 5)).method);
     const auto t0 = std::chrono::steady_clock::now();
     const BinaryMask mask = voxelizeShape(shape, spacing, 5);
     const double vs = std::min(spacing[0], std::min(spacing[1], spacing[2]));
@@ -392,6 +394,116 @@ TEST_CASE("mask accuracy table" * doctest::skip()) {
                 std::fflush(stdout);
             }
         }
+}
+
+TEST_CASE("--method auto picks within 15 % of the best method on every anisotropic sphere and torus") {
+    // Spheres of radius 1.5 to 30 (voxels of the finest spacing) and the torus of the
+    // accuracy table, at both anisotropies of docs/accuracy.md: the method auto picks
+    // has a mean distance error at most 1.15 x the lowest of crossings, edt and cesn.
+    // The picks themselves are asserted where the table's winner is clear.
+    struct Row {
+        ShapeParams p;
+        const char* expect; // nullptr: no assertion on the name
+    };
+    const std::vector<Row> rows = {
+        {Sphere{Vec3d(0.31, 0.17, -0.23), 30.0}, "edt"},   {Sphere{Vec3d(0.31, 0.17, -0.23), 20.0}, nullptr},
+        {Sphere{Vec3d(0.31, 0.17, -0.23), 14.0}, "cesn"},  {Sphere{Vec3d(0.31, 0.17, -0.23), 10.0}, "cesn"},
+        {Sphere{Vec3d(0.31, 0.17, -0.23), 7.0}, nullptr},  {Sphere{Vec3d(0.31, 0.17, -0.23), 5.0}, "cesn"},
+        {Sphere{Vec3d(0.31, 0.17, -0.23), 3.0}, "crossings"}, {Sphere{Vec3d(0.31, 0.17, -0.23), 2.0}, "crossings"},
+        {Sphere{Vec3d(0.31, 0.17, -0.23), 1.5}, nullptr},  {Torus{Vec3d(0.2, 0.1, 0.3), 12.0, 4.0, Vec3d(0.3, 1.0, 0.2)}, "cesn"},
+    };
+    for (const Vec3d s : {Vec3d(0.25, 0.25, 1.4), Vec3d(1.0, 1.0, 5.0)})
+        for (const Row& row : rows) {
+            const double unit = std::min(s[0], std::min(s[1], s[2]));
+            ShapeParams p = row.p;
+            if (auto* q = std::get_if<Sphere>(&p)) { q->radius *= unit; q->center *= unit; }
+            if (auto* q = std::get_if<Torus>(&p)) { q->majorRadius *= unit; q->minorRadius *= unit; q->center *= unit; }
+            const AnalyticSdf sh(p);
+            const MethodChoice c = chooseMaskMethod(voxelizeShape(sh, s, 5));
+            double best = 1e300, picked = 0.0;
+            std::string line;
+            for (const char* m : {"crossings", "edt", "cesn"}) {
+                const double e = measure(sh, s, m).err.meanAbs / unit;
+                best = std::min(best, e);
+                if (c.method == m) picked = e;
+                line += std::string(" ") + m + " " + std::to_string(e);
+            }
+            INFO(sh.describe() << " at " << s[0] << ":" << s[1] << ":" << s[2] << ": " << c.rule << ";" << line);
+            CHECK(picked > 0.0);
+            CHECK(picked <= 1.15 * best);
+            if (row.expect) CHECK(c.method == row.expect);
+        }
+    // Isotropic masks: cesn, the lowest error on every isotropic row.
+    const MethodChoice iso = chooseMaskMethod(voxelizeShape(AnalyticSdf(Sphere{Vec3d(0.31, 0.17, -0.23), 3.0}), Vec3d(1.0), 5));
+    CHECK(iso.method == "cesn");
+    CHECK(chooseMaskMethod(voxelizeShape(AnalyticSdf(Sphere{Vec3d(0.0), 3.0}), Vec3d(1.0, 1.0, 1.4), 5)).method == "cesn");
+}
+
+TEST_CASE("--method auto through the build: the report names the pick and its rule; crossings is a method") {
+    // A ball of radius 6 mm at 1 x 1 x 5 mm (1.2 slices): auto picks cesn; at radius
+    // 2.2 mm (0.44 slice) crossings; at 18 mm (3.6 slices) edt; the crossings build's zero crossings lie half-way
+    // between inside and outside centres along z (binary 0.5 crossings).
+    for (const auto& [radius, expect] : std::vector<std::pair<double, std::string>>{{6.0, "cesn"}, {2.2, "crossings"}, {18.0, "edt"}}) {
+        const std::array<int, 3> d{40, 40, 11};
+        const fs::path p = rawMask("auto_ball", d, [&](int i, int j, int k) {
+            const double x = i - 19.6, y = j - 20.3, z = (k - 5.1) * 5.0;
+            return x * x + y * y + z * z < radius * radius;
+        });
+        const auto built = buildRaw(p, d, Vec3d(1.0, 1.0, 5.0), "auto");
+        REQUIRE(built.size() == 1);
+        const auto& info = built[0].extra.at("mask");
+        INFO(info.value("method_rule", std::string()));
+        CHECK(info.at("method_requested") == "auto");
+        CHECK(info.at("method") == expect);
+        CHECK(info.at("method_rule").get<std::string>().find(": " + expect) != std::string::npos);
+        CHECK(info.at("anisotropy").get<double>() == doctest::Approx(5.0));
+        CHECK(signAgreementOf(built[0]) == 1.0);
+        CHECK(built[0].grid->activeVoxelCount() > 0);
+    }
+    const fs::path p = rawMask("auto_iso", {12, 12, 12}, [](int i, int j, int k) { return (i - 5.6) * (i - 5.6) + (j - 6.2) * (j - 6.2) + (k - 5.9) * (k - 5.9) < 12.0; });
+    const auto iso = buildRaw(p, {12, 12, 12}, Vec3d(1.0), "auto");
+    CHECK(iso[0].extra.at("mask").at("method") == "cesn");
+    const auto cr = buildRaw(p, {12, 12, 12}, Vec3d(1.0), "crossings");
+    CHECK(cr[0].extra.at("mask").at("method") == "crossings");
+    CHECK(!cr[0].extra.at("mask").contains("method_requested"));
+    // The crossings net's surface: between (5,6,6) inside and (2,6,6) ... sampled at a
+    // mixed x edge, the zero lies at the edge midpoint: value 0 at x = 2.5 on row (y 6, z 6).
+    const openvdb::tools::GridSampler<openvdb::FloatGrid, openvdb::tools::BoxSampler> smp(*cr[0].grid);
+    CHECK(std::abs(smp.wsSample(openvdb::Vec3d(2.5, 6.0, 6.0))) < 0.05);
+    CHECK_THROWS_WITH_AS(buildRaw(p, {12, 12, 12}, Vec3d(1.0), "best"), doctest::Contains("valid: auto, cesn, cesn-paper, naive, crossings"),
+                         UserError);
+}
+
+TEST_CASE("why cesn loses the anisotropic off-axis cube" * doctest::skip()) {
+    // The cube row (docs/accuracy.md): mean distance error of the zero crossings within
+    // 1.5 voxels (finest spacing) of an edge and elsewhere, per method.
+    for (const Vec3d s : {Vec3d(1.0), Vec3d(0.25, 0.25, 1.4), Vec3d(1.0, 1.0, 5.0)}) {
+        const double unit = std::min(s[0], std::min(s[1], s[2]));
+        const Box box{Vec3d(0.2, 0.1, 0.3) * unit, Vec3d(16.0 * unit), Vec3d(20.0, 30.0, 10.0)};
+        const AnalyticSdf sh(box);
+        const Mat3d r = rotationXYZ(box.rotationDeg);
+        auto nearEdge = [&](const Vec3d& p) {
+            const Vec3d q = r.transpose() * (p - box.center);
+            int close = 0;
+            for (int a = 0; a < 3; ++a) close += std::abs(std::abs(q[a]) - 0.5 * box.size[a]) < 1.5 * unit;
+            return close >= 2;
+        };
+        for (const char* m : {"crossings", "edt", "cesn"}) {
+            const Measured all = measure(sh, s, m);
+            for (int edge = 0; edge < 2; ++edge) {
+                std::atomic<uint64_t> n{0};
+                const ExactDistance part = [&](const Vec3d& p) {
+                    if (nearEdge(p) != bool(edge)) return 0.0;
+                    ++n;
+                    return sh.distance(p);
+                };
+                const SurfaceError e = surfaceError(*all.grid, part);
+                std::printf("cube at %g:%g:%g %s %s: mean %.3f voxels over %llu crossings\n", s[0], s[1], s[2], m,
+                            edge ? "near edges" : "faces", e.meanAbs * double(e.samples) / double(std::max<uint64_t>(n, 1)) / unit,
+                            (unsigned long long)n.load());
+            }
+        }
+    }
 }
 
 TEST_CASE("cesn anisotropic probe" * doctest::skip()) {

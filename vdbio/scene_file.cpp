@@ -287,7 +287,7 @@ ObjectSource parseSource(const Node& n, const std::filesystem::path& base) {
             }
         }
         if (s.has("threshold")) m.threshold = s.child("threshold").number(-1e300, 1e300);
-        if (s.has("method")) m.method = s.child("method").string({"cesn", "cesn-paper", "naive", "gaussian", "edt"});
+        if (s.has("method")) m.method = s.child("method").string({maskMethods().begin(), maskMethods().end()});
         if (s.has("iterations")) m.iterations = s.child("iterations").integer(0, 1000000);
         if (s.has("reference")) m.reference = reference(s.child("reference"));
         return m;

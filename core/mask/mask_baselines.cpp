@@ -8,6 +8,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <limits>
 #include <memory>
 
@@ -478,6 +479,27 @@ SignRepair repairBoundarySigns(openvdb::FloatGrid& grid, const BinaryMask& m, co
     std::sort(changed.begin(), changed.end());
     r.voxelsChanged = uint64_t(std::unique(changed.begin(), changed.end()) - changed.begin());
     return r;
+}
+
+MethodChoice chooseMaskMethod(const BinaryMask& mask) {
+    MethodChoice c;
+    const Vec3d& s = mask.spacing;
+    const double lo = std::min(s[0], std::min(s[1], s[2])), hi = std::max(s[0], std::max(s[1], s[2]));
+    c.anisotropy = hi / lo;
+    const double volume = double(mask.countInside()) * s[0] * s[1] * s[2];
+    c.radiusSlices = std::cbrt(3.0 * volume / (4.0 * M_PI)) / hi;
+    char buf[200];
+    if (c.anisotropy < kAutoAnisotropy) {
+        c.method = "cesn";
+        std::snprintf(buf, sizeof buf, "spacing anisotropy %.3g < %.3g: cesn", c.anisotropy, kAutoAnisotropy);
+    } else {
+        c.method = c.radiusSlices >= kAutoEdtSlices ? "edt" : c.radiusSlices >= kAutoCesnSlices ? "cesn" : "crossings";
+        std::snprintf(buf, sizeof buf, "spacing anisotropy %.3g >= %.3g, size %.3g slices (radius of the mask's volume over the "
+                      "largest spacing; edt >= %.3g, cesn >= %.3g, else crossings): %s",
+                      c.anisotropy, kAutoAnisotropy, c.radiusSlices, kAutoEdtSlices, kAutoCesnSlices, c.method.c_str());
+    }
+    c.rule = buf;
+    return c;
 }
 
 } // namespace dmap

@@ -18,6 +18,9 @@
 
 #include <openvdb/openvdb.h>
 
+#include <string>
+#include <vector>
+
 namespace dmap {
 
 /// Affine map from a mask's local frame (BinaryMask::position) to world coordinates.
@@ -91,5 +94,25 @@ struct SignRepair {
 /// activated and stay within +-background.
 SignRepair repairBoundarySigns(openvdb::FloatGrid& grid, const BinaryMask& mask, const MaskFrame& frame, double margin,
                                int maxPasses = 16);
+
+/// What `--method auto` picks for a mask, and why (docs/masks.md; the rule is fitted
+/// to the mask accuracy table of docs/accuracy.md, where each pick is the lowest
+/// mean distance error of its row but on the off-axis cube):
+/// - spacing anisotropy (largest / smallest spacing) below kAutoAnisotropy: cesn,
+///   the lowest error on every isotropic row;
+/// - else by the mask's size in slices, radiusSlices = the radius of the ball of
+///   its volume (inside voxels times the voxel volume) over the largest spacing:
+///   >= kAutoEdtSlices: edt (large smooth objects, where the slices sample the
+///   surface densely enough for the lattice distance); >= kAutoCesnSlices: cesn;
+///   below: crossings (objects a slice or two thick, which the nets' volume
+///   constraint fixes worst).
+struct MethodChoice {
+    std::string method;
+    std::string rule;          ///< the branch of the rule taken, with its figures
+    double anisotropy = 1.0;
+    double radiusSlices = 0.0;
+};
+constexpr double kAutoAnisotropy = 1.5, kAutoEdtSlices = 3.0, kAutoCesnSlices = 0.75;
+MethodChoice chooseMaskMethod(const BinaryMask& mask);
 
 } // namespace dmap

@@ -24,12 +24,24 @@ struct MeshSource {
     std::string upAxis = "y";
 };
 
+/// The mask methods a user can name (`--method`, a scene's mask `method`; docs/masks.md).
+inline const std::vector<std::string>& maskMethods() {
+    static const std::vector<std::string> m{"auto", "cesn", "cesn-paper", "naive", "crossings", "gaussian", "edt"};
+    return m;
+}
+/// "auto, cesn, ..." for messages.
+inline std::string maskMethodList() {
+    std::string s;
+    for (const auto& m : maskMethods()) s += (s.empty() ? "" : ", ") + m;
+    return s;
+}
+
 struct MaskSource {
     std::filesystem::path path;
     std::vector<int> labels;          ///< empty: every voxel > 0 (or threshold)
     bool allLabels = false;           ///< "labels": "all"
     std::optional<double> threshold;  ///< grey data: inside where value >= threshold
-    std::string method = "cesn";      ///< cesn | cesn-paper | naive | gaussian | edt
+    std::string method = "cesn";      ///< one of maskMethods()
     int iterations = -1;              ///< -1: method default
     // Raw volumes only (command line --dims/--spacing/--type):
     std::array<int, 3> rawDims{0, 0, 0};
