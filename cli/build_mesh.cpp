@@ -40,6 +40,7 @@ nlohmann::json meshErrorJson(const MeshErrorStats& err) {
     if (err.signAgreement >= 0) {
         e["sign_agreement"] = err.signAgreement;
         e["sign_reference"] = err.signReference;
+        if (err.signAgreementAsGiven >= 0) e["sign_agreement_as_given"] = err.signAgreementAsGiven;
     } else {
         e["sign_agreement"] = nullptr;
     }
@@ -96,7 +97,7 @@ std::vector<BuiltObject> buildMeshObject(const SceneObject& o, const MeshSource&
     for (const auto& st : r.stages) addStage(b, st.first, st.second);
 
     const auto tErr = std::chrono::steady_clock::now();
-    const MeshErrorStats err = measureMeshBandError(*b.grid, mesh, r.signUsed != SignMethod::Unsigned, opt.threaded);
+    const MeshErrorStats err = measureMeshBandError(*b.grid, mesh, r.signUsed != SignMethod::Unsigned, opt.threaded, r.signTriangles);
     addStage(b, "error", secondsSince(tErr));
 
     const MeshTopology& t = r.topology;
@@ -112,6 +113,7 @@ std::vector<BuiltObject> buildMeshObject(const SceneObject& o, const MeshSource&
                        {"degenerate_triangles", t.degenerateTriangles},
                        {"duplicate_triangles", t.duplicateTriangles},
                        {"flipped_triangles", t.flippedTriangles},
+                       {"rim_blocks", t.rimBlocks},
                        {"components", t.components},
                        {"sign_requested", toString(sign)},
                        {"sign_method", toString(r.signUsed)},
@@ -120,8 +122,8 @@ std::vector<BuiltObject> buildMeshObject(const SceneObject& o, const MeshSource&
     b.extra["error"] = meshErrorJson(err);
     // The same measurement of the values an encoding stores (.nvdb fp16 / fp8).
     const bool measureSign = r.signUsed != SignMethod::Unsigned;
-    b.measureStored = [meshOwner, measureSign, threaded = opt.threaded](const openvdb::FloatGrid& stored) {
-        return meshErrorJson(measureMeshBandError(stored, *meshOwner, measureSign, threaded));
+    b.measureStored = [meshOwner, measureSign, threaded = opt.threaded, tris = r.signTriangles](const openvdb::FloatGrid& stored) {
+        return meshErrorJson(measureMeshBandError(stored, *meshOwner, measureSign, threaded, tris));
     };
 
     if (sign == SignMethod::Flood && (t.boundaryEdges > 0 || t.nonmanifoldEdges > 0)) {

@@ -431,13 +431,59 @@ TriangleMesh holedSphere(const Vec3d& c, double r, int nu, int nv, const std::ve
 
 } // namespace
 
+namespace {
+
+struct SignCheck {
+    uint64_t clear = 0, wrong = 0, wrongTiles = 0;
+};
+
+/// At `count` random voxel centres of the box [lo, hi] (world units) where the exact
+/// solid-angle winding number is clear-cut (|w - 1/2| > 0.2), how many of the grid's
+/// values (active or in a tile) have the wrong sign (w > 1/2 is inside).
+SignCheck clearCutSigns(const openvdb::FloatGrid& grid, const TriangleMesh& m, double lo, double hi, int count, unsigned seed) {
+    const TriangleBvh bvh(m.points, m.triangles);
+    auto acc = grid.getConstAccessor();
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<double> u(lo, hi);
+    SignCheck sc;
+    for (int n = 0; n < count; ++n) {
+        const openvdb::Coord ijk = grid.transform().worldToIndexNodeCentered(Vec3d(u(rng), u(rng), u(rng)));
+        const Vec3d p = grid.transform().indexToWorld(ijk);
+        const double w = bvh.windingNumberExact(p);
+        if (std::abs(w - 0.5) <= 0.2) continue;
+        ++sc.clear;
+        const bool in = acc.getValue(ijk) < 0;
+        if (in != (w > 0.5)) {
+            ++sc.wrong;
+            sc.wrongTiles += !acc.isValueOn(ijk);
+            if (sc.wrong <= 5)
+                MESSAGE("wrong at " << p << ": w " << w << ", value " << acc.getValue(ijk) << (acc.isValueOn(ijk) ? " (band)" : " (tile)"));
+        }
+    }
+    return sc;
+}
+
+/// The mesh with each triangle dropped with probability `fraction` (a scan full of
+/// small holes and open pieces).
+TriangleMesh dropTriangles(const TriangleMesh& m, double fraction, unsigned seed) {
+    TriangleMesh out;
+    out.points = m.points;
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<double> u(0.0, 1.0);
+    for (const auto& t : m.triangles)
+        if (u(rng) >= fraction) out.triangles.push_back(t);
+    return out;
+}
+
+} // namespace
+
 TEST_CASE("open scans: winding signs of band voxels and tiles agree with the exact winding number") {
     // Holes cut into a closed sphere: at clear-cut points (|w - 1/2| > 0.2 by the exact
     // solid-angle sum) every voxel centre of the grid's box, active or in a tile, has the
     // sign of w > 1/2 (issue 18: >= 99.9 %).
     const Vec3d c(40.3, 39.7, 40.1);
     std::vector<Vec3d> holes = {Vec3d(1, 0.2, 0), Vec3d(-0.3, 1, 0.4), Vec3d(0, -0.5, -1), Vec3d(-1, -1, 1)};
-    struct Case { std::vector<Vec3d> holes; double cap; };
+    struct Case { std::vector<Vec3d> holes; double cap; double drop = 0.0; };
     std::vector<Case> cases = {{holes, 28.0}, {holes, 45.0}, {{Vec3d(0, 1, 0)}, 80.0}};
     // Many open pieces: 26 holes on a lattice of directions, 20 degrees each.
     std::vector<Vec3d> many;
@@ -448,33 +494,49 @@ TEST_CASE("open scans: winding signs of band voxels and tiles agree with the exa
     cases.push_back({many, 20.0});
     cases.push_back({many, 24.0});
     cases.push_back({holes, 27.0}); // with 3 % of the triangles flipped, below
+    cases.push_back({{}, 0.0, 0.12}); // a sieve: 12 % of the triangles dropped at random
     for (const Case& cs : cases) {
-    CAPTURE(cs.cap);
-    CAPTURE(cs.holes.size());
-    TriangleMesh m = holedSphere(c, 32.0, 96, 48, cs.holes, cs.cap);
-    if (cs.cap == 27.0)
-        for (size_t t = 0; t < m.triangles.size(); t += 33) std::swap(m.triangles[t][1], m.triangles[t][2]);
-    const MeshBandResult r = band(m, SignMethod::Winding, 0.625);
-    REQUIRE(r.topology.boundaryEdges > 50);
-    const TriangleBvh bvh(m.points, m.triangles);
-    auto acc = r.grid->getConstAccessor();
-    std::mt19937 rng(7);
-    std::uniform_real_distribution<double> u(-2.0, 82.0);
-    uint64_t clear = 0, wrong = 0, wrongTiles = 0;
-    for (int n = 0; n < 6000; ++n) {
-        const openvdb::Coord ijk = r.grid->transform().worldToIndexNodeCentered(Vec3d(u(rng), u(rng), u(rng)));
-        const Vec3d p = r.grid->transform().indexToWorld(ijk);
-        const double w = bvh.windingNumberExact(p);
-        if (std::abs(w - 0.5) <= 0.2) continue;
-        ++clear;
-        const bool in = acc.getValue(ijk) < 0;
-        if (in != (w > 0.5)) {
-            ++wrong;
-            wrongTiles += !acc.isValueOn(ijk);
-            if (wrong <= 5) MESSAGE("wrong at " << p << ": w " << w << ", value " << acc.getValue(ijk) << (acc.isValueOn(ijk) ? " (band)" : " (tile)"));
-        }
+        CAPTURE(cs.cap);
+        CAPTURE(cs.holes.size());
+        CAPTURE(cs.drop);
+        TriangleMesh m = holedSphere(c, 32.0, 96, 48, cs.holes, cs.cap);
+        if (cs.drop > 0) m = dropTriangles(m, cs.drop, 3);
+        if (cs.cap == 27.0)
+            for (size_t t = 0; t < m.triangles.size(); t += 33) std::swap(m.triangles[t][1], m.triangles[t][2]);
+        const MeshBandResult r = band(m, SignMethod::Winding, 0.625);
+        REQUIRE(r.topology.boundaryEdges > 50);
+        CHECK(r.topology.rimBlocks > 0);
+        const SignCheck sc = clearCutSigns(*r.grid, m, -2.0, 82.0, 6000, 7);
+        CHECK(sc.clear > 3000);
+        CHECK_MESSAGE(double(sc.wrong) <= 0.001 * double(sc.clear), sc.wrong << " of " << sc.clear << " wrong (" << sc.wrongTiles << " in tiles)");
     }
-    CHECK(clear > 3000);
-    CHECK_MESSAGE(double(wrong) <= 0.001 * double(clear), wrong << " of " << clear << " wrong (" << wrongTiles << " in tiles)");
+}
+
+TEST_CASE("open scans: the bunny with 12 % of its triangles dropped, at 128 voxels across") {
+    // The issue's scan: a real shape full of small holes (1,100+ boundary edges). Before
+    // the rim blocks, 37 of 5,981 clear-cut points had the wrong sign (20 in leaves'
+    // inactive voxels, 17 band voxels inheriting a sign across a hole) and the report's
+    // sign_agreement was 0.968.
+    const TriangleMesh bunny = readMeshFile(std::string(DMAP_SCENES_DIR) + "/bunny.ply");
+    BBoxd bb;
+    for (const auto& p : bunny.points) bb.expand(p);
+    const Vec3d ext = bb.max() - bb.min();
+    const double vs = std::max(ext[0], std::max(ext[1], ext[2])) / 128.0;
+    for (const bool flip : {false, true}) {
+        CAPTURE(flip);
+        TriangleMesh m = dropTriangles(bunny, 0.12, 1);
+        if (flip)
+            for (size_t t = 0; t < m.triangles.size(); t += 33) std::swap(m.triangles[t][1], m.triangles[t][2]);
+        const MeshBandResult r = band(m, SignMethod::Winding, vs);
+        REQUIRE(r.topology.boundaryEdges > 1000);
+        const double lo = std::min(bb.min()[0], std::min(bb.min()[1], bb.min()[2])) - 4 * vs;
+        const double hi = std::max(bb.max()[0], std::max(bb.max()[1], bb.max()[2])) + 4 * vs;
+        const SignCheck sc = clearCutSigns(*r.grid, m, lo, hi, 6000, 11);
+        CHECK(sc.clear > 3000);
+        CHECK_MESSAGE(double(sc.wrong) <= 0.001 * double(sc.clear), sc.wrong << " of " << sc.clear << " wrong (" << sc.wrongTiles << " in tiles)");
+        const MeshErrorStats e = measureMeshBandError(*r.grid, m, true, true, r.signTriangles);
+        CHECK(e.signAgreement >= 0.999);
+        CHECK(flip == !r.signTriangles.empty());
+        if (flip) CHECK(e.signAgreementAsGiven >= 0.0);
     }
 }

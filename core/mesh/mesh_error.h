@@ -6,9 +6,12 @@
 // band is smaller).
 // Distance error: | |stored value| - exact unsigned distance | at the voxel centre,
 // in voxels. Sign agreement: the fraction of samples whose sign (value < 0) matches
-// the input mesh's generalized winding number (> 1/2), the mesh taken as given
-// (samples on a triangle, closer than kOnSurfaceVoxels, are left out)
-// (no repair). The winding reference is the exact sum over all triangles when
+// the generalized winding number (> 1/2) of the triangles the sign used: the mesh
+// as given, or, where the conversion dropped duplicate triangles or re-oriented
+// patches (MeshBandResult::signTriangles), those triangles; then the agreement with
+// the mesh as given is reported too (a flipped triangle's own solid angle counts
+// against its neighbours there). Samples on a triangle, closer than kOnSurfaceVoxels,
+// are left out. The winding reference is the exact sum over all triangles when
 // triangles x samples <= kExactWindingBudget, else the hierarchical sum with the
 // tight opening ratio kReferenceBeta (tests check it against the exact sum).
 #pragma once
@@ -37,11 +40,14 @@ struct MeshErrorStats {
     double meanAbsVoxels = 0.0;
     uint64_t samples = 0;
     double signAgreement = -1.0; ///< -1: not measured (unsigned grids)
-    std::string signReference;   ///< "exact" or "hierarchical beta 4"
+    std::string signReference;   ///< "exact" or "hierarchical beta 4", and which triangles
+    double signAgreementAsGiven = -1.0; ///< with signTriangles: against the mesh as given, else -1
 };
 
 /// Compares `grid` (voxel size vs) with the mesh (see the file comment).
+/// signTriangles: MeshBandResult::signTriangles (empty: the mesh's own).
 MeshErrorStats measureMeshBandError(const openvdb::FloatGrid& grid, const TriangleMesh& mesh,
-                                    bool measureSign, bool threaded = true);
+                                    bool measureSign, bool threaded = true,
+                                    const std::vector<openvdb::Vec3I>& signTriangles = {});
 
 } // namespace dmap

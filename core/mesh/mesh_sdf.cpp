@@ -64,6 +64,8 @@ constexpr double kInsideWinding = 0.5;
 /// the rest inherit the sign (propagateSigns). Half a voxel keeps every link test
 /// between two inherited voxels strict (|a| + |b| > 1 voxel).
 constexpr double kWindingNearVoxels = 0.5;
+/// Rim blocks (RimBlocks) reach this far beyond the half-width from a rim edge.
+constexpr double kRimExtraVoxels = 2.0;
 /// Sign propagation passes: the band is at most 2 * halfWidth voxels deep, and the
 /// direct evaluation catches whatever is left.
 constexpr int kMaxSignPasses = 8;
@@ -287,14 +289,97 @@ using KnownSigns = std::vector<std::array<signed char, LeafT::NUM_VOXELS>>;
 
 Vec3d worldOf(const Coord& c, double vs) { return Vec3d(c.x() * vs, c.y() * vs, c.z() * vs); }
 
+/// Where the winding number can pass 1/2 away from the triangles: near the rims of
+/// holes (boundary edges), non-manifold edges and edges whose two triangles disagree
+/// in orientation. There w winds around the edge (|grad w| ~ 1 / (2 pi rho) at
+/// distance rho) and the surface that spans a hole, w = 1/2, meets the band within a
+/// half-width of the rim, so neither a sign inherited from a neighbour nor a block's
+/// centre value can be trusted. Rim blocks: the 8^3 blocks within kRimVoxels of such an
+/// edge (a closed, consistently oriented mesh has none); their voxels each get their
+/// own winding number.
+struct RimBlocks {
+    std::vector<Coord> blocks; ///< sorted 8^3 block origins
+    std::vector<Coord> nodes;  ///< sorted 128^3 node origins holding a rim block
+    bool has(const Coord& blockOrigin) const { return std::binary_search(blocks.begin(), blocks.end(), blockOrigin); }
+    bool hasNode(const Coord& nodeOrigin) const { return std::binary_search(nodes.begin(), nodes.end(), nodeOrigin); }
+};
+
+/// The rim edges of the winding triangles (see RimBlocks), in world units; the blocks
+/// within rimVoxels of them.
+RimBlocks rimBlocks(const std::vector<openvdb::Vec3d>& points, const std::vector<Vec3I>& tris, double vs, double rimVoxels) {
+    RimBlocks rim;
+    std::vector<char> use(tris.size(), 1);
+    const HugeVector<Edge> edges = edgesOf(tris, use);
+    std::vector<std::pair<uint32_t, uint32_t>> rims;
+    for (size_t i = 0; i < edges.size();) {
+        size_t j = i;
+        while (j < edges.size() && edges[j].lo == edges[i].lo && edges[j].hi == edges[i].hi) ++j;
+        if (j - i != 2 || edges[i].forward == edges[i + 1].forward) rims.emplace_back(edges[i].lo, edges[i].hi);
+        i = j;
+    }
+    if (rims.empty()) return rim;
+    // Samples along each edge at most kStep voxels apart; every block within
+    // rimVoxels + kStep / 2 of a sample.
+    constexpr double kStep = 2.0;
+    const double reach = rimVoxels + 0.5 * kStep;
+    std::vector<std::vector<Coord>> found(rims.size());
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, rims.size(), 256), [&](const tbb::blocked_range<size_t>& r) {
+        for (size_t e = r.begin(); e != r.end(); ++e) {
+            const openvdb::Vec3d a = points[rims[e].first] / vs, b = points[rims[e].second] / vs;
+            const int n = std::max(1, int(std::ceil((b - a).length() / kStep)));
+            auto& out = found[e];
+            for (int k = 0; k <= n; ++k) {
+                const openvdb::Vec3d p = a + (b - a) * (double(k) / n);
+                Coord lo, hi;
+                for (int c = 0; c < 3; ++c) {
+                    lo[c] = int(std::floor((p[c] - reach) / kLeafDim)) * kLeafDim;
+                    hi[c] = int(std::floor((p[c] + reach) / kLeafDim)) * kLeafDim;
+                }
+                for (int x = lo.x(); x <= hi.x(); x += kLeafDim)
+                    for (int y = lo.y(); y <= hi.y(); y += kLeafDim)
+                        for (int z = lo.z(); z <= hi.z(); z += kLeafDim) out.emplace_back(x, y, z);
+            }
+            std::sort(out.begin(), out.end());
+            out.erase(std::unique(out.begin(), out.end()), out.end());
+        }
+    });
+    for (const auto& f : found) rim.blocks.insert(rim.blocks.end(), f.begin(), f.end());
+    tbb::parallel_sort(rim.blocks.begin(), rim.blocks.end());
+    rim.blocks.erase(std::unique(rim.blocks.begin(), rim.blocks.end()), rim.blocks.end());
+    for (const Coord& b : rim.blocks) rim.nodes.push_back(b & ~(kNode1Dim - 1));
+    std::sort(rim.nodes.begin(), rim.nodes.end());
+    rim.nodes.erase(std::unique(rim.nodes.begin(), rim.nodes.end()), rim.nodes.end());
+    return rim;
+}
+
+/// 1r. Rim leaves (RimBlocks): every voxel by its own winding number, the active
+/// ones' sign and the inactive ones +-background; all marked known.
+void signRimLeaves(BandLeaves& leaves, KnownSigns& known, const RimBlocks& rim, const TriangleBvh& bvh, double vs,
+                   float outside, float inside) {
+    if (rim.blocks.empty()) return;
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, leaves.leafCount()), [&](const tbb::blocked_range<size_t>& r) {
+        for (size_t li = r.begin(); li != r.end(); ++li) {
+            LeafT& leaf = leaves.leaf(li);
+            if (!rim.has(leaf.origin())) continue;
+            for (openvdb::Index n = 0; n < LeafT::NUM_VOXELS; ++n) {
+                const bool in = bvh.windingNumber(worldOf(leaf.offsetToGlobalCoord(n), vs)) > kInsideWinding;
+                if (leaf.isValueOn(n)) leaf.setValueOnly(n, in ? -std::abs(leaf.getValue(n)) : std::abs(leaf.getValue(n)));
+                else leaf.setValueOnly(n, in ? inside : outside);
+                known[li][n] = 1;
+            }
+        }
+    });
+}
+
 /// 1a. Band voxels nearer the surface than kWindingNearVoxels: the sign of their own
 /// winding number.
-void signNearVoxels(BandLeaves& leaves, KnownSigns& known, const TriangleBvh& bvh, double vs) {
+void signNearVoxels(BandLeaves& leaves, KnownSigns& known, const RimBlocks& rim, const TriangleBvh& bvh, double vs) {
     const size_t nLeaves = leaves.leafCount();
     tbb::parallel_for(tbb::blocked_range<size_t>(0, nLeaves), [&](const tbb::blocked_range<size_t>& r) {
         for (size_t li = r.begin(); li != r.end(); ++li) {
             LeafT& leaf = leaves.leaf(li);
             known[li].fill(0);
+            if (rim.has(leaf.origin())) continue; // signRimLeaves
             for (auto it = leaf.beginValueOn(); it; ++it) {
                 if (std::abs(*it) >= float(kWindingNearVoxels * vs)) continue;
                 if (bvh.windingNumber(worldOf(it.getCoord(), vs)) > kInsideWinding) it.setValue(-std::abs(*it));
@@ -358,15 +443,17 @@ void propagateSigns(BandLeaves& leaves, KnownSigns& known, double vs) {
 
 /// 1c. Band voxels the passes did not reach: their own winding number. Then the inactive
 /// voxels of band leaves, by a scanline fill from their leaf's band voxels.
-void finishBandLeaves(BandLeaves& leaves, const KnownSigns& known, const TriangleBvh& bvh, double vs, float outside,
-                      float inside) {
+void finishBandLeaves(BandLeaves& leaves, const KnownSigns& known, const RimBlocks& rim, const TriangleBvh& bvh, double vs,
+                      float outside, float inside) {
     leaves.foreach([&](LeafT& leaf, size_t li) {
         for (auto it = leaf.beginValueOn(); it; ++it)
             if (!known[li][it.pos()] && bvh.windingNumber(worldOf(it.getCoord(), vs)) > kInsideWinding)
                 it.setValue(-std::abs(*it));
     });
     openvdb::tools::SignedFloodFillOp<openvdb::FloatTree> leafFill(outside, inside, 0);
-    leaves.foreach([&](LeafT& leaf, size_t) { leafFill(leaf); });
+    leaves.foreach([&](LeafT& leaf, size_t) {
+        if (!rim.has(leaf.origin())) leafFill(leaf); // rim leaves' inactive voxels are set
+    });
 }
 
 /// An inside block found by classifyBlocks.
@@ -383,8 +470,8 @@ Vec3d blockCentre(const Coord& o, int dim, double vs) {
 
 /// The 8^3 block at o by the winding number at its centre; voxel by voxel where that is
 /// within kBlockAmbiguity of the threshold.
-void classifyLeafBlock(const Coord& o, const TriangleBvh& bvh, double vs, std::vector<InsideBlock>& out) {
-    const double w = bvh.windingNumber(blockCentre(o, kLeafDim, vs));
+void classifyLeafBlock(const Coord& o, const TriangleBvh& bvh, double vs, const RimBlocks& rim, std::vector<InsideBlock>& out) {
+    const double w = rim.has(o) ? kInsideWinding : bvh.windingNumber(blockCentre(o, kLeafDim, vs)); // a rim block: by voxel
     if (w > kInsideWinding + kBlockAmbiguity) {
         out.push_back(InsideBlock{o, 1, {}});
     } else if (w > kInsideWinding - kBlockAmbiguity) {
@@ -401,7 +488,7 @@ void classifyLeafBlock(const Coord& o, const TriangleBvh& bvh, double vs, std::v
 /// 2. The inside blocks of the index box outside the band leaves, per 128^3 node: the
 /// whole node at once where its centre is clearly inside or outside and it has no leaf.
 std::vector<std::vector<InsideBlock>> classifyBlocks(const openvdb::FloatTree& tree, const TriangleBvh& bvh, double vs,
-                                                     const openvdb::CoordBBox& indexBox) {
+                                                     const openvdb::CoordBBox& indexBox, const RimBlocks& rim) {
     std::vector<Coord> node1s;
     auto alignDown = [](int v, int dim) { return int(std::floor(double(v) / dim)) * dim; };
     for (int x = alignDown(indexBox.min().x(), kNode1Dim); x <= indexBox.max().x(); x += kNode1Dim)
@@ -414,7 +501,7 @@ std::vector<std::vector<InsideBlock>> classifyBlocks(const openvdb::FloatTree& t
             const Coord o = node1s[i];
             const Node1T* node = tree.probeConstNode<Node1T>(o);
             if (node && node->origin() != o) node = nullptr;
-            if (!node) {
+            if (!node && !rim.hasNode(o)) { // a node holding a rim block goes block by block
                 const double w = bvh.windingNumber(blockCentre(o, kNode1Dim, vs));
                 if (w > kInsideWinding + kBlockAmbiguity) {
                     found[i].push_back(InsideBlock{o, 2, {}});
@@ -427,7 +514,7 @@ std::vector<std::vector<InsideBlock>> classifyBlocks(const openvdb::FloatTree& t
                     for (int c = 0; c < kNode1Dim; c += kLeafDim) {
                         const Coord lo = o.offsetBy(a, b, c);
                         if (node && node->isChildMaskOn(Node1T::coordToOffset(lo))) continue;
-                        classifyLeafBlock(lo, bvh, vs, found[i]);
+                        classifyLeafBlock(lo, bvh, vs, rim, found[i]);
                     }
         }
     });
@@ -436,7 +523,7 @@ std::vector<std::vector<InsideBlock>> classifyBlocks(const openvdb::FloatTree& t
 
 /// Signs an unsigned band by the winding number and fills the inside (file comment).
 void applyWindingSign(openvdb::FloatGrid& grid, const TriangleBvh& bvh, double vs, double bg,
-                      const openvdb::CoordBBox& indexBox) {
+                      const openvdb::CoordBBox& indexBox, const RimBlocks& rim) {
     openvdb::FloatTree& tree = grid.tree();
     const float outside = float(bg), inside = -float(bg);
 
@@ -444,13 +531,14 @@ void applyWindingSign(openvdb::FloatGrid& grid, const TriangleBvh& bvh, double v
     //    a neighbour where that is sure, the rest are evaluated; then the leaves' inactive voxels.
     BandLeaves leaves(tree);
     KnownSigns known(leaves.leafCount());
-    signNearVoxels(leaves, known, bvh, vs);
+    signNearVoxels(leaves, known, rim, bvh, vs);
+    signRimLeaves(leaves, known, rim, bvh, vs, outside, inside);
     propagateSigns(leaves, known, vs);
-    finishBandLeaves(leaves, known, bvh, vs, outside, inside);
+    finishBandLeaves(leaves, known, rim, bvh, vs, outside, inside);
 
     // 2. Every other 8^3 block of the index box: classify by the winding number.
     // Outside the mesh's bounding box (so outside its convex hull) |w| <= 1/2: nothing to do.
-    for (auto& list : classifyBlocks(tree, bvh, vs, indexBox))
+    for (auto& list : classifyBlocks(tree, bvh, vs, indexBox, rim))
         for (InsideBlock& b : list) {
             if (b.level > 0) {
                 tree.addTile(openvdb::Index(b.level), b.origin, inside, false);
@@ -627,6 +715,7 @@ MeshBandResult meshToNarrowBand(const TriangleMesh& mesh, const MeshBandOptions&
             oriented = windingTriangles(an, &flipped, &duplicates);
             res.topology.flippedTriangles = flipped;
             res.topology.duplicateTriangles = duplicates;
+            if (flipped > 0 || duplicates > 0) res.signTriangles = oriented;
         }
         const std::vector<Vec3I>& bandTris = oriented.empty() ? mesh.triangles : oriented;
 
@@ -678,7 +767,10 @@ MeshBandResult meshToNarrowBand(const TriangleMesh& mesh, const MeshBandOptions&
             // Leaves the band repair emptied become tiles first, so that step 2 of
             // applyWindingSign classifies them like any other block.
             res.grid->tree().prune();
-            applyWindingSign(*res.grid, bvh, vs, opt.halfWidth * vs, box);
+            const RimBlocks rim = rimBlocks(mesh.points, wt, vs, opt.halfWidth + kRimExtraVoxels);
+            res.topology.rimBlocks = rim.blocks.size();
+            applyWindingSign(*res.grid, bvh, vs, opt.halfWidth * vs, box, rim);
+            if (flipped > 0 || duplicates > 0) res.signTriangles = wt;
         }
         res.grid->tree().prune();
         res.stages.emplace_back("sign", since(t0));

@@ -36,6 +36,7 @@ struct MeshTopology {
     uint64_t inconsistentEdges = 0;   ///< two-triangle edges both traversed the same way
     uint64_t duplicateTriangles = 0;  ///< winding sign only: repeated triangles ignored
     uint64_t flippedTriangles = 0;    ///< winding sign only: triangles re-oriented
+    uint64_t rimBlocks = 0;           ///< winding sign only: 8^3 blocks near rim edges, signed voxel by voxel
 };
 
 struct MeshBandOptions {
@@ -51,6 +52,10 @@ struct MeshBandResult {
     SignMethod signUsed = SignMethod::Flood;
     MeshTopology topology;
     std::vector<std::pair<std::string, double>> stages; ///< seconds per stage
+    /// The triangles the sign used when it dropped duplicates or re-oriented patches
+    /// (topology.duplicateTriangles or flippedTriangles > 0; indices into the mesh's
+    /// points), else empty: the mesh's own triangles.
+    std::vector<openvdb::Vec3I> signTriangles;
 };
 
 /// Builds the narrow band; throws UserError on invalid meshes (no triangles, NaN
