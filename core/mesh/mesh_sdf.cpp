@@ -66,6 +66,9 @@ constexpr double kInsideWinding = 0.5;
 constexpr double kWindingNearVoxels = 0.5;
 /// Rim blocks (RimBlocks) reach this far beyond the half-width from a rim edge.
 constexpr double kRimExtraVoxels = 2.0;
+/// A rim block's voxel off the band takes its even neighbour's sign when that
+/// neighbour's winding number is this far from 1/2 (rimBlockInside).
+constexpr double kRimCoarseMargin = 0.2;
 /// Sign propagation passes: the band is at most 2 * halfWidth voxels deep, and the
 /// direct evaluation catches whatever is left.
 constexpr int kMaxSignPasses = 8;
@@ -352,19 +355,51 @@ RimBlocks rimBlocks(const std::vector<openvdb::Vec3d>& points, const std::vector
     return rim;
 }
 
-/// 1r. Rim leaves (RimBlocks): every voxel by its own winding number, the active
+/// Inside flags of a rim block's 512 voxels (RimBlocks), each by its own winding
+/// number, but for the voxels off the band (near[n] false: at least a half-width from
+/// every triangle, where w is smooth and changes slowly even next to a rim, about
+/// 1 / (2 pi rho) per voxel at rho voxels from it): those take the winding number of
+/// their block's even-coordinate voxel (at most sqrt(3) voxels away) when it is off the
+/// band too and clear of 1/2 by kRimCoarseMargin. Cuts the evaluations of a block off
+/// the band from 512 to about 64 (tests/test_mesh.cpp checks the signs against the
+/// exact winding number on sieve-like scans).
+void rimBlockInside(const Coord& o, const bool near[LeafT::NUM_VOXELS], const TriangleBvh& bvh, double vs,
+                    char inside[LeafT::NUM_VOXELS]) {
+    double coarse[LeafT::NUM_VOXELS]; // w at the even voxels off the band
+    for (openvdb::Index n = 0; n < LeafT::NUM_VOXELS; ++n) {
+        const Coord l = LeafT::offsetToLocalCoord(n);
+        const bool even = (l.x() & 1) == 0 && (l.y() & 1) == 0 && (l.z() & 1) == 0;
+        if (near[n] || even) {
+            const double w = bvh.windingNumber(worldOf(o + l, vs));
+            inside[n] = w > kInsideWinding;
+            coarse[n] = w;
+        }
+    }
+    for (openvdb::Index n = 0; n < LeafT::NUM_VOXELS; ++n) {
+        const Coord l = LeafT::offsetToLocalCoord(n);
+        if (near[n] || ((l.x() & 1) == 0 && (l.y() & 1) == 0 && (l.z() & 1) == 0)) continue;
+        const openvdb::Index e = LeafT::coordToOffset(Coord(l.x() & ~1, l.y() & ~1, l.z() & ~1));
+        if (!near[e] && std::abs(coarse[e] - kInsideWinding) > kRimCoarseMargin) inside[n] = inside[e];
+        else inside[n] = bvh.windingNumber(worldOf(o + l, vs)) > kInsideWinding;
+    }
+}
+
+/// 1r. Rim leaves (RimBlocks): every voxel's inside flag (rimBlockInside), the active
 /// ones' sign and the inactive ones +-background; all marked known.
 void signRimLeaves(BandLeaves& leaves, KnownSigns& known, const RimBlocks& rim, const TriangleBvh& bvh, double vs,
                    float outside, float inside) {
     if (rim.blocks.empty()) return;
     tbb::parallel_for(tbb::blocked_range<size_t>(0, leaves.leafCount()), [&](const tbb::blocked_range<size_t>& r) {
+        bool near[LeafT::NUM_VOXELS];
+        char in[LeafT::NUM_VOXELS];
         for (size_t li = r.begin(); li != r.end(); ++li) {
             LeafT& leaf = leaves.leaf(li);
             if (!rim.has(leaf.origin())) continue;
+            for (openvdb::Index n = 0; n < LeafT::NUM_VOXELS; ++n) near[n] = leaf.isValueOn(n);
+            rimBlockInside(leaf.origin(), near, bvh, vs, in);
             for (openvdb::Index n = 0; n < LeafT::NUM_VOXELS; ++n) {
-                const bool in = bvh.windingNumber(worldOf(leaf.offsetToGlobalCoord(n), vs)) > kInsideWinding;
-                if (leaf.isValueOn(n)) leaf.setValueOnly(n, in ? -std::abs(leaf.getValue(n)) : std::abs(leaf.getValue(n)));
-                else leaf.setValueOnly(n, in ? inside : outside);
+                if (near[n]) leaf.setValueOnly(n, in[n] ? -std::abs(leaf.getValue(n)) : std::abs(leaf.getValue(n)));
+                else leaf.setValueOnly(n, in[n] ? inside : outside);
                 known[li][n] = 1;
             }
         }
@@ -471,7 +506,14 @@ Vec3d blockCentre(const Coord& o, int dim, double vs) {
 /// The 8^3 block at o by the winding number at its centre; voxel by voxel where that is
 /// within kBlockAmbiguity of the threshold.
 void classifyLeafBlock(const Coord& o, const TriangleBvh& bvh, double vs, const RimBlocks& rim, std::vector<InsideBlock>& out) {
-    const double w = rim.has(o) ? kInsideWinding : bvh.windingNumber(blockCentre(o, kLeafDim, vs)); // a rim block: by voxel
+    if (rim.has(o)) { // voxel by voxel, every voxel off the band
+        static const std::array<bool, LeafT::NUM_VOXELS> kOff{};
+        InsideBlock b{o, 0, std::vector<char>(LeafT::NUM_VOXELS, 0)};
+        rimBlockInside(o, kOff.data(), bvh, vs, b.insideVoxels.data());
+        if (std::find(b.insideVoxels.begin(), b.insideVoxels.end(), 1) != b.insideVoxels.end()) out.push_back(std::move(b));
+        return;
+    }
+    const double w = bvh.windingNumber(blockCentre(o, kLeafDim, vs));
     if (w > kInsideWinding + kBlockAmbiguity) {
         out.push_back(InsideBlock{o, 1, {}});
     } else if (w > kInsideWinding - kBlockAmbiguity) {
