@@ -7,6 +7,9 @@
 #include <doctest/doctest.h>
 
 #include <cmath>
+#include <functional>
+#include <cstdio>
+#include <openvdb/tools/Interpolation.h>
 
 using namespace dmap;
 
@@ -120,4 +123,136 @@ TEST_CASE("smooth spheres raise no irregular flags") {
     const auto r = render(objs, makeCamera(cs, 96, 96, BBoxd()), RenderSettings{});
     CHECK(r.stats.objects[0].hits > 1000);
     CHECK(r.stats.objects[0].irregular == 0);
+}
+
+namespace {
+double kKinkHi = 0.1, kKinkLo = 0.02;
+/// Normal estimators on the hits of a render: mean angle to the exact normal.
+void probeEstimators(const char* label, const openvdb::FloatGrid& grid, const AnalyticSdf& sdf, const Camera& cam,
+                     const RenderResult& r, int w, int h, const std::function<bool(const Vec3d&)>& select) {
+    const openvdb::tools::GridSampler<openvdb::FloatGrid, openvdb::tools::BoxSampler> smp(grid);
+    auto ang = [](const Vec3d& a, const Vec3d& b) {
+        const double c = std::max(-1.0, std::min(1.0, a.unit().dot(b.unit())));
+        return std::acos(c) * 180 / M_PI;
+    };
+    const double vs = grid.voxelSize()[0];
+    double sum[8] = {};
+    long n = 0;
+    for (int y = 0; y < h; ++y)
+        for (int x = 0; x < w; ++x) {
+            const size_t p = size_t(y) * w + x;
+            if (r.image.rgba[4 * p + 3] == 0.0f) continue;
+            const Vec3d hit = cam.ray(x + 0.5, y + 0.5)(r.image.depth[p]);
+            if (!select(hit)) continue;
+            const Vec3d nx = sdf.normal(hit);
+            auto f = [&](const Vec3d& d) { return smp.wsSample(hit + d * vs) / vs; };
+            const double f0 = f(Vec3d(0.0));
+            double fm[3], fp[3], fm2[3], fp2[3];
+            for (int a = 0; a < 3; ++a) {
+                Vec3d e(0.0);
+                e[a] = 1.0;
+                fp[a] = f(e); fm[a] = f(-e); fp2[a] = f(e * 2.0); fm2[a] = f(-e * 2.0);
+            }
+            const Vec3d g(0.5 * (fp[0] - fm[0]), 0.5 * (fp[1] - fm[1]), 0.5 * (fp[2] - fm[2]));
+            const bool irregular = std::abs(g.length() - 1.0) > 0.1;
+            double best = 1e9, bestDev = 1e9;
+            Vec3d selA = g;
+            for (int m = 0; m < 8; ++m) {
+                Vec3d c;
+                for (int a = 0; a < 3; ++a) c[a] = (m >> a) & 1 ? fp[a] - f0 : f0 - fm[a];
+                best = std::min(best, ang(c, nx));
+                const double dv = std::abs(c.length() - 1.0);
+                if (dv < bestDev) { bestDev = dv; selA = c; }
+            }
+            Vec3d selE, selG;
+            bool anyKink = false;
+            for (int a = 0; a < 3; ++a) {
+                const double kf = std::abs(fp2[a] - 2 * fp[a] + f0), kb = std::abs(fm2[a] - 2 * fm[a] + f0);
+                const double fw = fp[a] - f0, bw = f0 - fm[a];
+                selE[a] = kf < kb ? fw : bw;
+                const bool kink = std::max(kf, kb) > kKinkHi && std::min(kf, kb) < kKinkLo;
+                anyKink |= kink;
+                selG[a] = kink ? (kf < kb ? fw : bw) : g[a];
+            }
+            ++n;
+            sum[0] += ang(g, nx);
+            sum[1] += best;
+            sum[2] += irregular && bestDev <= 0.02 ? ang(selA, nx) : ang(g, nx);
+            sum[3] += ang(selE, nx);
+            sum[4] += irregular ? ang(selE, nx) : ang(g, nx);
+            sum[5] += ang(selG, nx);
+            {
+                // L: E where its octant is linear: the value at the octant's diagonal and 2-step samples as c predicts
+                Vec3d sgn;
+                for (int a = 0; a < 3; ++a) {
+                    const double kf = std::abs(fp2[a] - 2 * fp[a] + f0), kb = std::abs(fm2[a] - 2 * fm[a] + f0);
+                    sgn[a] = kf < kb ? 1.0 : -1.0;
+                }
+                double res = 0.0;
+                for (int a = 0; a < 3; ++a) res = std::max(res, std::abs((sgn[a] > 0 ? fp2[a] : fm2[a]) - (f0 + 2.0 * sgn[a] * selE[a])));
+                const Vec3d dgl(sgn[0], sgn[1], sgn[2]);
+                res = std::max(res, std::abs(f(dgl) - (f0 + dgl.dot(selE))));
+                sum[6] += res < kKinkLo ? ang(selE, nx) : ang(g, nx);
+                sum[7] += res < kKinkLo;
+            }
+            (void)anyKink;
+        }
+    std::printf("%s: %ld hits: central %.2f oracle8 %.2f current %.2f E %.2f E|irr %.2f G %.2f L(linear octant?E:central) %.2f used %.3f\n", label, n,
+                sum[0] / n, sum[1] / n, sum[2] / n, sum[3] / n, sum[4] / n, sum[5] / n, sum[6] / n, sum[7] / n);
+}
+} // namespace
+
+TEST_CASE("edge normal probe" * doctest::skip()) {
+  for (auto [hi, lo] : std::vector<std::pair<double, double>>{{0.1, 0.05}, {0.1, 0.02}, {0.1, 0.01}, {0.1, 0.005}}) {
+    kKinkHi = hi; kKinkLo = lo;
+    std::printf("kink hi %.2f lo %.2f\n", hi, lo);
+    {
+        SceneObject so;
+        so.name = "cube";
+        const Box box{Vec3d(32, 32, 32), Vec3d(30), Vec3d(45, 45, 0)};
+        so.source = box;
+        auto built = buildObject(so, BuildOptions{});
+        std::vector<RenderObject> objs;
+        objs.push_back(prepareObject(built[0], so));
+        CameraSpec cs;
+        cs.eye = Vec3d(32, 32, 150);
+        cs.lookAt = Vec3d(32, 32, 32);
+        cs.fovDeg = 32;
+        const Camera cam = makeCamera(cs, 256, 256, BBoxd());
+        RenderSettings s;
+        s.aov.depth = true;
+        const auto r = render(objs, cam, s);
+        const Mat3d rot = rotationXYZ(box.rotationDeg);
+        auto edge = [&](double lo, double hi) {
+            return [&, lo, hi](const Vec3d& hit) {
+                const Vec3d local = rot.transpose() * (hit - box.center);
+                double gaps[3];
+                for (int a = 0; a < 3; ++a) gaps[a] = 15.0 - std::abs(local[a]);
+                std::sort(gaps, gaps + 3);
+                return gaps[1] >= lo && gaps[1] < hi;
+            };
+        };
+        probeEstimators("cube edges <1.5", *built[0].grid, AnalyticSdf(box), cam, r, 256, 256, edge(0, 1.5));
+        probeEstimators("cube 1.5-3", *built[0].grid, AnalyticSdf(box), cam, r, 256, 256, edge(1.5, 3));
+        probeEstimators("cube all", *built[0].grid, AnalyticSdf(box), cam, r, 256, 256, edge(0, 1e9));
+    }
+    for (double rad : {1.5, 2.0, 3.0, 10.0, 30.0}) {
+        SceneObject so;
+        so.name = "s";
+        const Sphere sp{Vec3d(0.31, 0.17, -0.23), rad};
+        so.source = sp;
+        auto built = buildObject(so, BuildOptions{});
+        std::vector<RenderObject> objs;
+        objs.push_back(prepareObject(built[0], so));
+        CameraSpec cs;
+        cs.eye = Vec3d(0.6, 1.1, 4.0) * rad;
+        cs.lookAt = Vec3d(0.0);
+        const Camera cam = makeCamera(cs, 128, 128, BBoxd());
+        RenderSettings s;
+        s.aov.depth = true;
+        const auto r = render(objs, cam, s);
+        const std::string label = "sphere r" + std::to_string(rad);
+        probeEstimators(label.c_str(), *built[0].grid, AnalyticSdf(sp), cam, r, 128, 128, [](const Vec3d&) { return true; });
+    }
+  }
 }
