@@ -15,7 +15,6 @@
 #include <cctype>
 #include <cstring>
 #include <fstream>
-#include <thread>
 
 namespace dmap {
 
