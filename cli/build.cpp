@@ -6,6 +6,7 @@
 #include "core/base/errors.h"
 #include "core/levelset/error_metrics.h"
 #include "core/levelset/nano.h"
+#include "core/levelset/nano_band.h"
 #include "core/levelset/narrowband.h"
 #include "core/mesh/mesh_sdf.h"
 
@@ -37,15 +38,21 @@ BuiltObject buildAnalytic(const SceneObject& o, const ShapeParams& shape, const 
     b.voxelSize = resolveVoxelSize(o, opt, b.exact->bounds());
     b.sourceDescription = b.exact->describe();
     BandStats st;
-    b.grid = sampleNarrowBand(*b.exact, b.voxelSize, b.halfWidth, opt.threaded, &st,
-                              b.encoding == Encoding::Half);
-    if (b.encoding == Encoding::Float || b.encoding == Encoding::Half) {
+    if (opt.nanoOutput && b.encoding != Encoding::Half) {
+        // Straight into NanoVDB, leaf by leaf: no float grid is held (nano_band.h).
+        ErrorStats stored;
+        b.nano = sampleNarrowBandNano(*b.exact, b.voxelSize, b.halfWidth, b.encoding, b.name, opt.threaded, &st, &stored);
+        b.storedError = stored;
+    } else {
+        b.grid = sampleNarrowBand(*b.exact, b.voxelSize, b.halfWidth, opt.threaded, &st, b.encoding == Encoding::Half);
+        b.grid->setName(b.name);
+    }
+    if (b.grid && (b.encoding == Encoding::Float || b.encoding == Encoding::Half)) {
         // The sampler compared every stored active value with the exact distance.
         b.extra["error"] = {{"max_abs_voxels", st.maxErrorVoxels},
                             {"mean_abs_voxels", st.meanErrorVoxels},
                             {"samples", st.activeVoxels}};
     }
-    b.grid->setName(b.name);
     if (st.insideVoxels == 0) {
         std::ostringstream s;
         s << "object \"" << b.name << "\" (" << b.sourceDescription
@@ -267,7 +274,11 @@ std::string sourceName(const SceneObject& o) {
 
 std::vector<BuiltObject> buildObject(const SceneObject& o, const BuildOptions& opt) {
     try {
-        if (auto shape = analyticShape(o.source)) return {buildAnalytic(o, *shape, opt)};
+        if (auto shape = analyticShape(o.source)) {
+            std::vector<BuiltObject> one; // BuiltObject moves only (its NanoVDB handle)
+            one.push_back(buildAnalytic(o, *shape, opt));
+            return one;
+        }
         if (auto* m = std::get_if<MeshSource>(&o.source)) return buildMeshObject(o, *m, opt);
         if (auto* m = std::get_if<MaskSource>(&o.source)) return buildMaskObject(o, *m, opt);
         return buildFromVdb(o, std::get<VdbSource>(o.source), opt);

@@ -10,6 +10,8 @@
 #include "vdbio/scene_file.h"
 
 #include "core/analytic/shapes.h"
+#include "core/grid/nano_handle.h"
+#include "core/levelset/error_metrics.h"
 #include "render/renderer.h"
 
 #include <nlohmann/json.hpp>
@@ -25,7 +27,11 @@ namespace dmap {
 
 struct BuiltObject {
     std::string name;
-    openvdb::FloatGrid::Ptr grid;
+    openvdb::FloatGrid::Ptr grid; ///< null when built straight into `nano`
+    /// Analytic sources with BuildOptions::nanoOutput: the NanoVDB grid in its
+    /// encoding, and storedError its values' error against the exact distance.
+    std::optional<NanoHandle> nano;
+    std::optional<ErrorStats> storedError;
     double voxelSize = 1.0;
     double halfWidth = 3.0;
     Encoding encoding = Encoding::Float;

@@ -15,6 +15,9 @@ struct BuildOptions {
     std::optional<double> halfWidth;  ///< voxels
     std::optional<Encoding> encoding;
     bool threaded = true;
+    /// The grids go to a .nvdb file: analytic sources are sampled straight into
+    /// NanoVDB (core/levelset/nano_band.h), without an OpenVDB float grid.
+    bool nanoOutput = false;
 };
 
 } // namespace dmap

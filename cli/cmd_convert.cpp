@@ -75,7 +75,8 @@ nlohmann::json encodeGrid(BuiltObject& b, OutputGrids& out, nlohmann::json& repo
     g["encoding"] = toString(b.encoding);
     g["voxel_size"] = b.voxelSize;
     g["half_width"] = b.halfWidth;
-    g["active_voxels"] = b.grid->activeVoxelCount();
+    const uint64_t activeVoxels = b.grid ? b.grid->activeVoxelCount() : b.nano->gridMetaData()->activeVoxelCount();
+    g["active_voxels"] = activeVoxels;
     const double bound = errorBoundVoxels(b.encoding, b.halfWidth, b.voxelSize);
     std::optional<ErrorStats> err;
     ExactDistance exact;
@@ -84,8 +85,10 @@ nlohmann::json encodeGrid(BuiltObject& b, OutputGrids& out, nlohmann::json& repo
         exact = [sdf](const Vec3d& p) { return sdf.distance(p); };
     }
     if (out.kind == GridFileKind::Nvdb) {
-        NanoHandle h = toNano(*b.grid, b.encoding);
-        if (exact) err = measureNanoError(*b.grid, h, exact);
+        // Analytic sources arrive as NanoVDB grids, measured on their stored values.
+        NanoHandle h = b.nano ? std::move(*b.nano) : toNano(*b.grid, b.encoding);
+        b.nano.reset();
+        if (exact) err = b.storedError ? *b.storedError : measureNanoError(*b.grid, h, exact);
         b.extra.erase("error"); // measured on the float grid, not what is stored
         if (!exact && b.measureStored)
             if (const auto stored = fromNano(h)) b.extra["error"] = b.measureStored(*stored);
@@ -132,7 +135,7 @@ nlohmann::json encodeGrid(BuiltObject& b, OutputGrids& out, nlohmann::json& repo
         out.vdb.push_back(b.grid);
     }
     if (!quiet) {
-        std::cerr << "dmap: " << b.name << ": " << b.grid->activeVoxelCount() << " active voxels, " << toString(b.encoding);
+        std::cerr << "dmap: " << b.name << ": " << activeVoxels << " active voxels, " << toString(b.encoding);
         if (err) std::cerr << ", max error " << err->maxAbsVoxels << " voxels (bound " << bound << ")";
         std::cerr << ", " << g["seconds"].get<double>() << " s\n";
     }
@@ -150,6 +153,7 @@ struct ConvertJob {
 ConvertJob prepareJob(const ConvertArgs& a) {
     ConvertJob j{a, OutputGrids{gridFileKind(a.output), {}, {}}, {}};
     checkRequest(a, j.out.kind);
+    j.args.build.nanoOutput = j.out.kind == GridFileKind::Nvdb;
     j.scene = sceneForInput(a.input, a.flags);
     if (j.scene.objects.empty()) throw UserError(a.input.string() + ": the scene has no objects to convert");
     checkObjectEncodings(a, j.scene, j.out.kind);
