@@ -15,6 +15,7 @@
 #include <cctype>
 #include <cstring>
 #include <fstream>
+#include <memory>
 
 namespace dmap {
 
@@ -112,15 +113,18 @@ uint64_t writePayload(std::ostream& os, const NanoHandle& h, NvdbCodec codec, co
     const size_t typesize = nanoEncoding(h) == Encoding::Fp16 ? 2 : 1;
     for (uint64_t at = 0; at < n; at += kBloscChunk) {
         const uint64_t len = std::min(kBloscChunk, n - at);
-        Bytes c(size_t(len) + BLOSC_MAX_OVERHEAD);
-        const int got = blosc_compress_ctx(kBloscLevel, BLOSC_SHUFFLE, typesize, size_t(len), data + at, c.data(), c.size(),
+        // Not zero-filled: a chunk's worst case is as large as the grid, and zeroing
+        // it would touch every page; blosc touches only what it writes.
+        const size_t cap = size_t(len) + BLOSC_MAX_OVERHEAD;
+        const std::unique_ptr<unsigned char[]> c(new unsigned char[cap]);
+        const int got = blosc_compress_ctx(kBloscLevel, BLOSC_SHUFFLE, typesize, size_t(len), data + at, c.get(), cap,
                                            kBloscCompressor, 0, threads);
         if (got <= 0)
             throw UserError(what + ": blosc compression failed (" + std::to_string(got) +
                             "; a Blosc without zstd?); nothing was written; --codec zip or none");
         const uint64_t size = uint64_t(got);
         put(&size, sizeof size);
-        put(c.data(), size);
+        put(c.get(), size);
     }
     return total;
 }
