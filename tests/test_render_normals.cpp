@@ -136,7 +136,7 @@ void probeEstimators(const char* label, const openvdb::FloatGrid& grid, const An
         return std::acos(c) * 180 / M_PI;
     };
     const double vs = grid.voxelSize()[0];
-    double sum[8] = {};
+    double sum[8] = {}, extra[8] = {};
     long n = 0;
     for (int y = 0; y < h; ++y)
         for (int x = 0; x < w; ++x) {
@@ -193,17 +193,25 @@ void probeEstimators(const char* label, const openvdb::FloatGrid& grid, const An
                 const Vec3d dgl(sgn[0], sgn[1], sgn[2]);
                 res = std::max(res, std::abs(f(dgl) - (f0 + dgl.dot(selE))));
                 sum[6] += res < kKinkLo ? ang(selE, nx) : ang(g, nx);
+                const double de = std::abs(selE.length() - 1.0);
+                for (int q = 0; q < 4; ++q) {
+                    const double tol = q == 0 ? 0.01 : q == 1 ? 0.02 : q == 2 ? 0.05 : 0.1;
+                    extra[q] += irregular && de < tol ? ang(selE, nx) : ang(g, nx);
+                    extra[4 + q] += de < tol ? ang(selE, nx) : ang(g, nx);
+                }
                 sum[7] += res < kKinkLo;
             }
             (void)anyKink;
         }
     std::printf("%s: %ld hits: central %.2f oracle8 %.2f current %.2f E %.2f E|irr %.2f G %.2f L(linear octant?E:central) %.2f used %.3f\n", label, n,
                 sum[0] / n, sum[1] / n, sum[2] / n, sum[3] / n, sum[4] / n, sum[5] / n, sum[6] / n, sum[7] / n);
+    std::printf("   irr&&||E|-1|<0.01/0.02/0.05/0.1: %.2f %.2f %.2f %.2f; ||E|-1|<...: %.2f %.2f %.2f %.2f\n", extra[0] / n, extra[1] / n,
+                extra[2] / n, extra[3] / n, extra[4] / n, extra[5] / n, extra[6] / n, extra[7] / n);
 }
 } // namespace
 
 TEST_CASE("edge normal probe" * doctest::skip()) {
-  for (auto [hi, lo] : std::vector<std::pair<double, double>>{{0.1, 0.05}, {0.1, 0.02}, {0.1, 0.01}, {0.1, 0.005}}) {
+  for (auto [hi, lo] : std::vector<std::pair<double, double>>{{0.1, 0.02}}) {
     kKinkHi = hi; kKinkLo = lo;
     std::printf("kink hi %.2f lo %.2f\n", hi, lo);
     {
