@@ -49,6 +49,8 @@ struct Tracer {
     virtual bool march(const Vec3d& o, const Vec3d& d, double t0, double t1, int sign, detail::MarchHit& hit,
                        detail::StreamTrace trace) const = 0;
     virtual void stencil(const Vec3d& p, double& f0, double fm[3], double fp[3]) const = 0;
+    /// The trilinear field (voxels) at an index-space point (the fallback normal's probes).
+    virtual double sample(const Vec3d& p) const = 0;
     virtual Vec3d gradientToWorld(const Vec3d& g) const = 0;
     /// march() (sign 0, no trace) of n <= kRaysInFlight rays at once (Marcher::marchN).
     virtual void marchN(int n, const Vec3d o[], const Vec3d d[], const double t0[], const double t1[],
@@ -126,6 +128,7 @@ struct TracerT final : Tracer {
         return m.march(o, d, t0, t1, sign, hit, trace);
     }
     void stencil(const Vec3d& p, double& f0, double fm[3], double fp[3]) const override { m.stencil(p, f0, fm, fp); }
+    double sample(const Vec3d& p) const override { return m.sample(p); }
     void marchN(int n, const Vec3d o[], const Vec3d d[], const double t0[], const double t1[], detail::MarchHit hit[],
                 bool got[]) const override {
         m.template marchN<kRaysInFlight>(n, o, d, t0, t1, hit, got);
@@ -217,13 +220,77 @@ struct Stencil {
     double f0, fm[3], fp[3];
 };
 
+/// The fallback normal of an irregular hit p (docs/rendering.md): of the central
+/// difference g, the per-axis smoother one-sided difference (the side whose 2-voxel
+/// second difference is smaller) and the 8 one-sided combinations, the direction
+/// along which the field grows fastest over kFallbackProbeVoxels, a distance growing
+/// by at most that much and by exactly that much along the normal; g stays unless
+/// another grows more by kFallbackGrowthMargin. A direction that wins is refined by
+/// a pattern search of the fastest growth (steps of 8 down to 0.5 degrees).
+/// sample(q): the field (voxels) at index point q.
+template <class Sample, class Trace>
+Vec3d growthFallback(const Stencil& st, const Vec3d& g, const Vec3d& p, const Sample& sample, const Trace& trace) {
+    const double f0 = st.f0, t = kFallbackProbeVoxels;
+    Vec3d smoother;
+    for (int a = 0; a < 3; ++a) {
+        Vec3d e(0.0);
+        e[a] = 2.0;
+        const double kf = std::abs(sample(p + e) - 2.0 * st.fp[a] + f0), kb = std::abs(sample(p - e) - 2.0 * st.fm[a] + f0);
+        smoother[a] = kf < kb ? st.fp[a] - f0 : f0 - st.fm[a];
+    }
+    auto growth = [&](const Vec3d& c) { return sample(p + c * (t / c.length())); };
+    Vec3d best = g;
+    double bestGrowth = g.length() > 0.0 ? growth(g) + kFallbackGrowthMargin : -1e300;
+    auto consider = [&](const Vec3d& c) {
+        if (!(c.length() > 0.0)) return;
+        const double gr = growth(c);
+        if (gr > bestGrowth) {
+            bestGrowth = gr;
+            best = c;
+        }
+    };
+    consider(smoother);
+    for (int m = 0; m < 8; ++m) {
+        Vec3d c;
+        for (int a = 0; a < 3; ++a) c[a] = (m >> a) & 1 ? st.fp[a] - f0 : f0 - st.fm[a];
+        consider(c);
+    }
+    if (best == g) {
+        trace([&](std::ostream& os) { os << "  fallback kept the central difference (no direction grows faster)\n"; });
+        return g;
+    }
+    Vec3d n = best.unit();
+    for (const double deg : {8.0, 4.0, 2.0, 1.0, 0.5}) {
+        const double c = std::cos(deg * M_PI / 180.0), s = std::sin(deg * M_PI / 180.0);
+        for (int moves = 0; moves < 4; ++moves) {
+            Vec3d u = std::abs(n[0]) < 0.9 ? Vec3d(1, 0, 0).cross(n) : Vec3d(0, 1, 0).cross(n);
+            u.normalize();
+            const Vec3d v = n.cross(u);
+            bool moved = false;
+            for (const Vec3d& dir : {u, -u, v, -v}) {
+                const Vec3d cand = n * c + dir * s;
+                const double gr = growth(cand);
+                if (gr > bestGrowth) {
+                    bestGrowth = gr;
+                    n = cand.unit();
+                    moved = true;
+                }
+            }
+            if (!moved) break;
+        }
+    }
+    trace([&](std::ostream& os) { os << "  fallback fastest growth " << n << " (" << bestGrowth - f0 << " over " << t << " voxels)\n"; });
+    return n;
+}
+
 /// Outward normal (index-space gradient, voxel per voxel) at a hit p, with the
-/// irregularity test and the one-sided fallback, from the stencil there.
+/// irregularity test and the fallback, from the stencil there (sample: the field
+/// for the fallback's probes).
 /// Plain: the caller knows the object has distance normals (no normal field), so
 /// the test is compiled out of the plain pixel loop (renderTile<true>).
-template <bool Plain, class Trace>
+template <bool Plain, class Sample, class Trace>
 Vec3d estimateGradient(const Stencil& st, const RenderObject& obj, const Vec3d& p, bool fallback, bool& irregular,
-                       const Trace& trace) {
+                       const Sample& sample, const Trace& trace) {
     const double f0 = st.f0;
     const double* fm = st.fm;
     const double* fp = st.fp;
@@ -241,28 +308,7 @@ Vec3d estimateGradient(const Stencil& st, const RenderObject& obj, const Vec3d& 
         (void)obj;
         (void)p;
     }
-    if (irregular && fallback) {
-        // One-sided differences, per axis forward or backward: of the 8 choices keep
-        // the one whose magnitude is closest to 1 (a true distance has |grad| = 1 on
-        // each smooth side of an edge; the central stencil straddles the edge).
-        Vec3d best = g;
-        double bestDev = dev;
-        for (int m = 0; m < 8; ++m) {
-            Vec3d c;
-            for (int a = 0; a < 3; ++a) c[a] = (m >> a) & 1 ? fp[a] - f0 : f0 - fm[a];
-            const double cd = std::abs(c.length() - 1.0);
-            if (cd < bestDev) {
-                bestDev = cd;
-                best = c;
-            }
-        }
-        if (bestDev > kFallbackAcceptTolerance) {
-            trace([&](std::ostream& os) { os << "  fallback rejected (best one-sided |g|-1 = " << bestDev << ")\n"; });
-            return g;
-        }
-        trace([&](std::ostream& os) { os << "  fallback one-sided " << best << "\n"; });
-        return best;
-    }
+    if (irregular && fallback) return growthFallback(st, g, p, sample, trace);
     return g;
 }
 
@@ -328,7 +374,8 @@ ShadedHit shadeHit(const Context& ctx, const Tracer& tr, size_t k, const Ray& ra
     const RenderObject& obj = ctx.objects[k];
     ShadedHit h;
     bool irregular = false;
-    const Vec3d gi = estimateGradient<Plain>(st, obj, hit.ijk, ctx.settings.irregularFallback, irregular, trace);
+    const Vec3d gi = estimateGradient<Plain>(st, obj, hit.ijk, ctx.settings.irregularFallback, irregular,
+                                             [&](const Vec3d& q) { return tr.sample(q); }, trace);
     Vec3d nw = tr.gradientToWorld(gi);
     const double len = nw.length();
     h.normal = nw = len > 0.0 ? nw * (1.0 / len) : -ray.dir;

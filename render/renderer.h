@@ -10,7 +10,8 @@
 // difference of trilinear distances one voxel apart) or the object's chosen
 // estimator (normal_field.h). Hits whose gradient magnitude departs from 1 by more
 // than kIrregularGradientTolerance are flagged irregular and, for distance
-// normals, re-estimated by one-sided differences (see docs/rendering.md).
+// normals, re-estimated along the direction the field grows fastest (see
+// docs/rendering.md).
 // Transparent objects composite front to back until the accumulated opacity
 // reaches RenderSettings::opacityCutoff. Every pixel is computed independently
 // and statistics are merged in tile order, so 1 and N threads give bit-identical
@@ -42,12 +43,15 @@ namespace dmap {
 /// irregular. No hit on a sphere of radius 3 voxels exceeds it (tested); a face
 /// point a voxels from a cube edge has |g| = sqrt(2 + 2a^2) / 2, 0.71 at the edge.
 constexpr double kIrregularGradientTolerance = 0.1;
-/// The one-sided fallback is accepted only if its gradient magnitude is this close
-/// to 1: on the flat side of an edge exact distances give |grad| = 1 to rounding,
-/// while on strongly curved smooth surfaces (spheres of radius 1.5-2 voxels, whose
-/// central differences also drop below 0.9) no one-sided choice comes that close
-/// and the central difference is the better estimate.
-constexpr double kFallbackAcceptTolerance = 0.02;
+/// The fallback of an irregular hit (docs/rendering.md) probes the field this far
+/// (voxels) along each candidate normal: a distance grows by at most that much, and
+/// by exactly that much along the true normal.
+constexpr double kFallbackProbeVoxels = 2.0;
+/// A candidate replaces the central difference only if the field grows this much
+/// more (voxels) along it: small spheres (radius 1.5-2 voxels), whose central
+/// differences are flagged too, keep them (measured: 0.02 made them worse, 0.05
+/// left the cube's edges at 5.1 degrees).
+constexpr double kFallbackGrowthMargin = 0.0475;
 /// Half-width (voxels) the distance normal needs: its 6-point stencil reaches 1 voxel
 /// either side of a hit and interpolates voxels up to 2 voxels from the surface.
 constexpr double kNormalStencilHalfWidth = 2.0;

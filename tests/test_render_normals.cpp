@@ -6,8 +6,10 @@
 
 #include <doctest/doctest.h>
 
+#include <array>
 #include <cmath>
 #include <functional>
+#include <vector>
 #include <cstdio>
 #include <openvdb/tools/Interpolation.h>
 
@@ -104,11 +106,28 @@ TEST_CASE("irregular hits on the off-axis cube: flagged near edges, fallback low
     const double mWith = sumWith / nEdge, mWithout = sumWithout / nEdge;
     MESSAGE("edge pixels " << nEdge << ": mean normal error " << mWithout << " deg central, " << mWith << " deg with fallback; "
             "irregular fraction " << double(with.stats.objects[0].irregular) / with.stats.objects[0].hits);
-    CHECK(mWith < 0.7 * mWithout); // measured: 17.2 deg central, 10.8 deg with the fallback
+    CHECK(mWith <= 5.0); // issue 18: measured 17.2 deg central, 4.84 deg with the fallback (10.8 with the former one)
     CHECK(with.stats.objects[0].irregular > 0);
     CHECK(with.stats.objects[0].irregular == without.stats.objects[0].irregular);
     CHECK(flaggedFar == 0);           // flat faces away from edges are regular
     CHECK(sumFar / nFar < 0.01);      // and exact there
+}
+
+TEST_CASE("the fallback leaves small spheres as central differences have them (radius 1.5 to 30)") {
+    // Spheres of radius 1.5 and 2 voxels are mostly flagged irregular (their
+    // curvature is at the voxel scale), but the fallback must not make them worse.
+    for (const char* scene : {"fig1a_sphere_r30.json", "fig1b_sphere_r3.json", "fig1c_sphere_r2.json", "fig1d_sphere_r1_5.json"}) {
+        CAPTURE(scene);
+        Loaded l = loadScene(scene);
+        const Camera cam = makeCamera(l.scene.camera.value_or(CameraSpec{}), 256, 256, sceneBounds(l.objects));
+        RenderSettings s;
+        const auto with = render(l.objects, cam, s);
+        s.irregularFallback = false;
+        const auto without = render(l.objects, cam, s);
+        const std::string name = l.objects[0].name;
+        CHECK(meanError(with, name) <= meanError(without, name));
+        CHECK(with.stats.objects[0].hits > 1000);
+    }
 }
 
 TEST_CASE("smooth spheres raise no irregular flags") {
@@ -126,7 +145,7 @@ TEST_CASE("smooth spheres raise no irregular flags") {
 }
 
 namespace {
-double kKinkHi = 0.1, kKinkLo = 0.02;
+double kKinkHi = 0.1, kKinkLo = 0.02, kGrowT = 2.0, kGrowMargin = 0.02, kGrowMargin2 = 0.05;
 /// Normal estimators on the hits of a render: mean angle to the exact normal.
 void probeEstimators(const char* label, const openvdb::FloatGrid& grid, const AnalyticSdf& sdf, const Camera& cam,
                      const RenderResult& r, int w, int h, const std::function<bool(const Vec3d&)>& select) {
@@ -197,23 +216,60 @@ void probeEstimators(const char* label, const openvdb::FloatGrid& grid, const An
                 for (int q = 0; q < 4; ++q) {
                     const double tol = q == 0 ? 0.01 : q == 1 ? 0.02 : q == 2 ? 0.05 : 0.1;
                     extra[q] += irregular && de < tol ? ang(selE, nx) : ang(g, nx);
-                    extra[4 + q] += de < tol ? ang(selE, nx) : ang(g, nx);
                 }
                 sum[7] += res < kKinkLo;
+                // M: of the candidates, the one along which the field grows fastest over t
+                // voxels (a distance grows by at most t: equality along the normal).
+                for (int q = 0; q < 2; ++q) {
+                    const double t = kGrowT, margin = q == 0 ? kGrowMargin : kGrowMargin2;
+                    std::vector<Vec3d> cands{g, selE};
+                    for (int m = 0; m < 8; ++m) {
+                        Vec3d cc;
+                        for (int a = 0; a < 3; ++a) cc[a] = (m >> a) & 1 ? fp[a] - f0 : f0 - fm[a];
+                        cands.push_back(cc);
+                    }
+                    Vec3d bestC = g;
+                    double bestF = f(g.unit() * t) + margin; // central unless another grows clearly faster
+                    for (const Vec3d& cc : cands) {
+                        if (cc.length() == 0.0) continue;
+                        const double fv = f(cc.unit() * t);
+                        if (fv > bestF) { bestF = fv; bestC = cc; }
+                    }
+                    extra[4 + 2 * q] += ang(bestC, nx);
+                    // refined: pattern search of the direction of fastest growth from the pick
+                    Vec3d nd = bestC.unit();
+                    double fb = f(nd * t);
+                    for (double step : {8.0, 4.0, 2.0, 1.0, 0.5}) {
+                        const double rad = step * M_PI / 180.0;
+                        for (int it = 0; it < 4; ++it) {
+                            Vec3d u1 = std::abs(nd[0]) < 0.9 ? Vec3d(1, 0, 0).cross(nd) : Vec3d(0, 1, 0).cross(nd);
+                            u1.normalize();
+                            const Vec3d u2 = nd.cross(u1);
+                            bool moved = false;
+                            for (const Vec3d& dir : {u1, -u1, u2, -u2}) {
+                                const Vec3d c2 = (nd * std::cos(rad) + dir * std::sin(rad)).unit();
+                                const double fv = f(c2 * t);
+                                if (fv > fb) { fb = fv; nd = c2; moved = true; }
+                            }
+                            if (!moved) break;
+                        }
+                    }
+                    const bool changed = !(bestC == g);
+                    extra[5 + 2 * q] += irregular && changed ? ang(nd, nx) : irregular ? ang(bestC, nx) : ang(g, nx);
+                }
             }
             (void)anyKink;
         }
     std::printf("%s: %ld hits: central %.2f oracle8 %.2f current %.2f E %.2f E|irr %.2f G %.2f L(linear octant?E:central) %.2f used %.3f\n", label, n,
                 sum[0] / n, sum[1] / n, sum[2] / n, sum[3] / n, sum[4] / n, sum[5] / n, sum[6] / n, sum[7] / n);
-    std::printf("   irr&&||E|-1|<0.01/0.02/0.05/0.1: %.2f %.2f %.2f %.2f; ||E|-1|<...: %.2f %.2f %.2f %.2f\n", extra[0] / n, extra[1] / n,
-                extra[2] / n, extra[3] / n, extra[4] / n, extra[5] / n, extra[6] / n, extra[7] / n);
+    std::printf("   M(fastest growth) margin1 all %.2f irr+refine-if-changed %.2f; margin2 all %.2f irr+refine-if-changed %.2f\n", extra[4] / n, extra[5] / n, extra[6] / n, extra[7] / n);
 }
 } // namespace
 
 TEST_CASE("edge normal probe" * doctest::skip()) {
-  for (auto [hi, lo] : std::vector<std::pair<double, double>>{{0.1, 0.02}}) {
-    kKinkHi = hi; kKinkLo = lo;
-    std::printf("kink hi %.2f lo %.2f\n", hi, lo);
+  for (auto [t, m1, m2] : std::vector<std::array<double, 3>>{{2.0, 0.03, 0.04}, {2.0, 0.02, 0.05}}) {
+    kGrowT = t; kGrowMargin = m1; kGrowMargin2 = m2;
+    std::printf("growth t %.1f margins %.2f / %.2f\n", t, m1, m2);
     {
         SceneObject so;
         so.name = "cube";

@@ -27,6 +27,8 @@ public:
 
     /// The Equation 1 stencil at p (CellFetcher::stencil).
     void stencil(const Vec3d& p, double& f0, double fm[3], double fp[3]) const { mCells.stencil(p, f0, fm, fp); }
+    /// The trilinear field (voxels) at an index-space point.
+    double sample(const Vec3d& p) const { return mCells.sample(p); }
 
     /// Finds the first zero crossing of the trilinear field on [t0, t1] (world t).
     /// startSign 0: taken from the field at t0. trace: gets every step (trace.h).
