@@ -145,8 +145,10 @@ TEST_CASE("smooth spheres raise no irregular flags") {
 }
 
 namespace {
-double kKinkHi = 0.1, kKinkLo = 0.02, kGrowT = 2.0, kGrowMargin = 0.02, kGrowMargin2 = 0.05;
-/// Normal estimators on the hits of a render: mean angle to the exact normal.
+
+/// The estimators of docs/rendering.md's "How it was found" table at the first hits
+/// of a render, the stored grid sampled with OpenVDB's trilinear sampler: mean angle
+/// to the exact normal (degrees) over the hits `select` keeps, printed as one row.
 void probeEstimators(const char* label, const openvdb::FloatGrid& grid, const AnalyticSdf& sdf, const Camera& cam,
                      const RenderResult& r, int w, int h, const std::function<bool(const Vec3d&)>& select) {
     const openvdb::tools::GridSampler<openvdb::FloatGrid, openvdb::tools::BoxSampler> smp(grid);
@@ -155,7 +157,8 @@ void probeEstimators(const char* label, const openvdb::FloatGrid& grid, const An
         return std::acos(c) * 180 / M_PI;
     };
     const double vs = grid.voxelSize()[0];
-    double sum[8] = {}, extra[8] = {};
+    enum { Central, Oracle, Former, Smoother, SmootherIrr, Kink, Linear, Growth, N };
+    double sum[N] = {};
     long n = 0;
     for (int y = 0; y < h; ++y)
         for (int x = 0; x < w; ++x) {
@@ -174,102 +177,70 @@ void probeEstimators(const char* label, const openvdb::FloatGrid& grid, const An
             }
             const Vec3d g(0.5 * (fp[0] - fm[0]), 0.5 * (fp[1] - fm[1]), 0.5 * (fp[2] - fm[2]));
             const bool irregular = std::abs(g.length() - 1.0) > 0.1;
-            double best = 1e9, bestDev = 1e9;
-            Vec3d selA = g;
+            std::vector<Vec3d> combos;
+            double oracle = 1e9, formerDev = 1e9;
+            Vec3d former = g;
             for (int m = 0; m < 8; ++m) {
                 Vec3d c;
                 for (int a = 0; a < 3; ++a) c[a] = (m >> a) & 1 ? fp[a] - f0 : f0 - fm[a];
-                best = std::min(best, ang(c, nx));
+                combos.push_back(c);
+                oracle = std::min(oracle, ang(c, nx));
                 const double dv = std::abs(c.length() - 1.0);
-                if (dv < bestDev) { bestDev = dv; selA = c; }
+                if (dv < formerDev) { formerDev = dv; former = c; }
             }
-            Vec3d selE, selG;
-            bool anyKink = false;
+            // Per axis the smoother side (smaller 2-voxel second difference); a kink: one
+            // side's second difference < 0.02 and the other's > 0.1.
+            Vec3d smoother, side;
+            bool kink = false;
             for (int a = 0; a < 3; ++a) {
                 const double kf = std::abs(fp2[a] - 2 * fp[a] + f0), kb = std::abs(fm2[a] - 2 * fm[a] + f0);
-                const double fw = fp[a] - f0, bw = f0 - fm[a];
-                selE[a] = kf < kb ? fw : bw;
-                const bool kink = std::max(kf, kb) > kKinkHi && std::min(kf, kb) < kKinkLo;
-                anyKink |= kink;
-                selG[a] = kink ? (kf < kb ? fw : bw) : g[a];
+                smoother[a] = kf < kb ? fp[a] - f0 : f0 - fm[a];
+                side[a] = kf < kb ? 1.0 : -1.0;
+                kink |= std::max(kf, kb) > 0.1 && std::min(kf, kb) < 0.02;
             }
-            ++n;
-            sum[0] += ang(g, nx);
-            sum[1] += best;
-            sum[2] += irregular && bestDev <= 0.02 ? ang(selA, nx) : ang(g, nx);
-            sum[3] += ang(selE, nx);
-            sum[4] += irregular ? ang(selE, nx) : ang(g, nx);
-            sum[5] += ang(selG, nx);
-            {
-                // L: E where its octant is linear: the value at the octant's diagonal and 2-step samples as c predicts
-                Vec3d sgn;
-                for (int a = 0; a < 3; ++a) {
-                    const double kf = std::abs(fp2[a] - 2 * fp[a] + f0), kb = std::abs(fm2[a] - 2 * fm[a] + f0);
-                    sgn[a] = kf < kb ? 1.0 : -1.0;
-                }
-                double res = 0.0;
-                for (int a = 0; a < 3; ++a) res = std::max(res, std::abs((sgn[a] > 0 ? fp2[a] : fm2[a]) - (f0 + 2.0 * sgn[a] * selE[a])));
-                const Vec3d dgl(sgn[0], sgn[1], sgn[2]);
-                res = std::max(res, std::abs(f(dgl) - (f0 + dgl.dot(selE))));
-                sum[6] += res < kKinkLo ? ang(selE, nx) : ang(g, nx);
-                const double de = std::abs(selE.length() - 1.0);
-                for (int q = 0; q < 4; ++q) {
-                    const double tol = q == 0 ? 0.01 : q == 1 ? 0.02 : q == 2 ? 0.05 : 0.1;
-                    extra[q] += irregular && de < tol ? ang(selE, nx) : ang(g, nx);
-                }
-                sum[7] += res < kKinkLo;
-                // M: of the candidates, the one along which the field grows fastest over t
-                // voxels (a distance grows by at most t: equality along the normal).
-                for (int q = 0; q < 2; ++q) {
-                    const double t = kGrowT, margin = q == 0 ? kGrowMargin : kGrowMargin2;
-                    std::vector<Vec3d> cands{g, selE};
-                    for (int m = 0; m < 8; ++m) {
-                        Vec3d cc;
-                        for (int a = 0; a < 3; ++a) cc[a] = (m >> a) & 1 ? fp[a] - f0 : f0 - fm[a];
-                        cands.push_back(cc);
-                    }
-                    Vec3d bestC = g;
-                    double bestF = f(g.unit() * t) + margin; // central unless another grows clearly faster
-                    for (const Vec3d& cc : cands) {
-                        if (cc.length() == 0.0) continue;
-                        const double fv = f(cc.unit() * t);
-                        if (fv > bestF) { bestF = fv; bestC = cc; }
-                    }
-                    extra[4 + 2 * q] += ang(bestC, nx);
-                    // refined: pattern search of the direction of fastest growth from the pick
-                    Vec3d nd = bestC.unit();
-                    double fb = f(nd * t);
-                    for (double step : {8.0, 4.0, 2.0, 1.0, 0.5}) {
-                        const double rad = step * M_PI / 180.0;
-                        for (int it = 0; it < 4; ++it) {
-                            Vec3d u1 = std::abs(nd[0]) < 0.9 ? Vec3d(1, 0, 0).cross(nd) : Vec3d(0, 1, 0).cross(nd);
-                            u1.normalize();
-                            const Vec3d u2 = nd.cross(u1);
-                            bool moved = false;
-                            for (const Vec3d& dir : {u1, -u1, u2, -u2}) {
-                                const Vec3d c2 = (nd * std::cos(rad) + dir * std::sin(rad)).unit();
-                                const double fv = f(c2 * t);
-                                if (fv > fb) { fb = fv; nd = c2; moved = true; }
-                            }
-                            if (!moved) break;
+            // Its octant linear to 0.02 voxel: the 2-voxel and diagonal samples as it predicts.
+            double res = std::abs(f(side) - (f0 + side.dot(smoother)));
+            for (int a = 0; a < 3; ++a) res = std::max(res, std::abs((side[a] > 0 ? fp2[a] : fm2[a]) - (f0 + 2.0 * side[a] * smoother[a])));
+            // The renderer's fallback with margin 0.04: fastest growth over 2 voxels, refined.
+            auto growth = [&](const Vec3d& c) { return f(c.unit() * 2.0); };
+            Vec3d best = g;
+            double bestGrowth = growth(g) + 0.04;
+            combos.push_back(smoother);
+            for (const Vec3d& c : combos)
+                if (c.length() > 0.0 && growth(c) > bestGrowth) { bestGrowth = growth(c); best = c; }
+            Vec3d nd = best.unit();
+            if (!(best == g))
+                for (double step : {8.0, 4.0, 2.0, 1.0, 0.5})
+                    for (int it = 0; it < 4; ++it) {
+                        Vec3d u1 = std::abs(nd[0]) < 0.9 ? Vec3d(1, 0, 0).cross(nd) : Vec3d(0, 1, 0).cross(nd);
+                        u1.normalize();
+                        const Vec3d u2 = nd.cross(u1);
+                        bool moved = false;
+                        for (const Vec3d& dir : {u1, -u1, u2, -u2}) {
+                            const Vec3d c2 = (nd * std::cos(step * M_PI / 180.0) + dir * std::sin(step * M_PI / 180.0)).unit();
+                            if (growth(c2) > bestGrowth) { bestGrowth = growth(c2); nd = c2; moved = true; }
                         }
+                        if (!moved) break;
                     }
-                    const bool changed = !(bestC == g);
-                    extra[5 + 2 * q] += irregular && changed ? ang(nd, nx) : irregular ? ang(bestC, nx) : ang(g, nx);
-                }
-            }
-            (void)anyKink;
+            ++n;
+            sum[Central] += ang(g, nx);
+            sum[Oracle] += oracle;
+            sum[Former] += irregular && formerDev <= 0.02 ? ang(former, nx) : ang(g, nx);
+            sum[Smoother] += ang(smoother, nx);
+            sum[SmootherIrr] += irregular ? ang(smoother, nx) : ang(g, nx);
+            sum[Kink] += kink ? ang(smoother, nx) : ang(g, nx);
+            sum[Linear] += res < 0.02 ? ang(smoother, nx) : ang(g, nx);
+            sum[Growth] += irregular ? ang(nd, nx) : ang(g, nx);
         }
-    std::printf("%s: %ld hits: central %.2f oracle8 %.2f current %.2f E %.2f E|irr %.2f G %.2f L(linear octant?E:central) %.2f used %.3f\n", label, n,
-                sum[0] / n, sum[1] / n, sum[2] / n, sum[3] / n, sum[4] / n, sum[5] / n, sum[6] / n, sum[7] / n);
-    std::printf("   M(fastest growth) margin1 all %.2f irr+refine-if-changed %.2f; margin2 all %.2f irr+refine-if-changed %.2f\n", extra[4] / n, extra[5] / n, extra[6] / n, extra[7] / n);
+    std::printf("%-20s %6ld hits: central %.2f | oracle %.2f | former %.2f | smoother %.2f, on irregular %.2f | "
+                "at kinks %.2f | in linear octants %.2f | growth 0.04 %.2f\n",
+                label, n, sum[Central] / n, sum[Oracle] / n, sum[Former] / n, sum[Smoother] / n, sum[SmootherIrr] / n,
+                sum[Kink] / n, sum[Linear] / n, sum[Growth] / n);
 }
+
 } // namespace
 
 TEST_CASE("edge normal probe" * doctest::skip()) {
-  for (auto [t, m1, m2] : std::vector<std::array<double, 3>>{{2.0, 0.03, 0.04}, {2.0, 0.02, 0.05}}) {
-    kGrowT = t; kGrowMargin = m1; kGrowMargin2 = m2;
-    std::printf("growth t %.1f margins %.2f / %.2f\n", t, m1, m2);
     {
         SceneObject so;
         so.name = "cube";
@@ -296,11 +267,10 @@ TEST_CASE("edge normal probe" * doctest::skip()) {
                 return gaps[1] >= lo && gaps[1] < hi;
             };
         };
-        probeEstimators("cube edges <1.5", *built[0].grid, AnalyticSdf(box), cam, r, 256, 256, edge(0, 1.5));
+        probeEstimators("cube edges < 1.5", *built[0].grid, AnalyticSdf(box), cam, r, 256, 256, edge(0, 1.5));
         probeEstimators("cube 1.5-3", *built[0].grid, AnalyticSdf(box), cam, r, 256, 256, edge(1.5, 3));
-        probeEstimators("cube all", *built[0].grid, AnalyticSdf(box), cam, r, 256, 256, edge(0, 1e9));
     }
-    for (double rad : {1.5, 2.0, 3.0, 10.0, 30.0}) {
+    for (double rad : {1.5, 2.0, 3.0, 30.0}) {
         SceneObject so;
         so.name = "s";
         const Sphere sp{Vec3d(0.31, 0.17, -0.23), rad};
@@ -315,8 +285,7 @@ TEST_CASE("edge normal probe" * doctest::skip()) {
         RenderSettings s;
         s.aov.depth = true;
         const auto r = render(objs, cam, s);
-        const std::string label = "sphere r" + std::to_string(rad);
+        const std::string label = "sphere r " + std::to_string(rad).substr(0, 4);
         probeEstimators(label.c_str(), *built[0].grid, AnalyticSdf(sp), cam, r, 128, 128, [](const Vec3d&) { return true; });
     }
-  }
 }
