@@ -228,9 +228,21 @@ struct Stencil {
 /// another grows more by kFallbackGrowthMargin. A direction that wins is refined by
 /// a pattern search of the fastest growth (steps of 8 down to 0.5 degrees).
 /// sample(q): the field (voxels) at index point q.
+/// halfWidth: the band's (voxels); a band under kFallbackProbeVoxels + 0.5 voxels
+/// shortens the probe to halfWidth - 0.5 and the margin with it, so that the probes'
+/// cells stay inside the band instead of saturating at the background; below
+/// kNormalStencilHalfWidth (where the render warns) the central difference stays
+/// (measured: at half-width 1.5 the radius-1.5 sphere got worse, 2.98 against 2.18
+/// degrees; at 2 and 2.5 no sphere changed and the cube improved).
 template <class Sample, class Trace>
-Vec3d growthFallback(const Stencil& st, const Vec3d& g, const Vec3d& p, const Sample& sample, const Trace& trace) {
-    const double f0 = st.f0, t = kFallbackProbeVoxels;
+Vec3d growthFallback(const Stencil& st, const Vec3d& g, const Vec3d& p, double halfWidth, const Sample& sample,
+                     const Trace& trace) {
+    if (halfWidth < kNormalStencilHalfWidth) {
+        trace([&](std::ostream& os) { os << "  fallback off: the band is too narrow for its probes\n"; });
+        return g;
+    }
+    const double f0 = st.f0, t = std::min(kFallbackProbeVoxels, halfWidth - 0.5);
+    const double margin = kFallbackGrowthMargin * t / kFallbackProbeVoxels;
     Vec3d smoother;
     for (int a = 0; a < 3; ++a) {
         Vec3d e(0.0);
@@ -240,7 +252,7 @@ Vec3d growthFallback(const Stencil& st, const Vec3d& g, const Vec3d& p, const Sa
     }
     auto growth = [&](const Vec3d& c) { return sample(p + c * (t / c.length())); };
     Vec3d best = g;
-    double bestGrowth = g.length() > 0.0 ? growth(g) + kFallbackGrowthMargin : -1e300;
+    double bestGrowth = g.length() > 0.0 ? growth(g) + margin : -1e300;
     auto consider = [&](const Vec3d& c) {
         if (!(c.length() > 0.0)) return;
         const double gr = growth(c);
@@ -308,7 +320,7 @@ Vec3d estimateGradient(const Stencil& st, const RenderObject& obj, const Vec3d& 
         (void)obj;
         (void)p;
     }
-    if (irregular && fallback) return growthFallback(st, g, p, sample, trace);
+    if (irregular && fallback) return growthFallback(st, g, p, nanoBackground(obj.handle) / obj.voxelSize, sample, trace);
     return g;
 }
 

@@ -522,12 +522,15 @@ TEST_CASE("open scans: the bunny with 12 % of its triangles dropped, at 128 voxe
     for (const auto& p : bunny.points) bb.expand(p);
     const Vec3d ext = bb.max() - bb.min();
     const double vs = std::max(ext[0], std::max(ext[1], ext[2])) / 128.0;
-    for (const bool flip : {false, true}) {
+    // Half-width 1: too narrow for the rim blocks' even-neighbour shortcut, so every
+    // voxel of a rim block gets its own winding number.
+    for (const auto& [flip, hw] : std::vector<std::pair<bool, double>>{{false, 3.0}, {true, 3.0}, {false, 1.0}}) {
         CAPTURE(flip);
+        CAPTURE(hw);
         TriangleMesh m = dropTriangles(bunny, 0.12, 1);
         if (flip)
             for (size_t t = 0; t < m.triangles.size(); t += 33) std::swap(m.triangles[t][1], m.triangles[t][2]);
-        const MeshBandResult r = band(m, SignMethod::Winding, vs);
+        const MeshBandResult r = band(m, SignMethod::Winding, vs, hw);
         REQUIRE(r.topology.boundaryEdges > 1000);
         const double lo = std::min(bb.min()[0], std::min(bb.min()[1], bb.min()[2])) - 4 * vs;
         const double hi = std::max(bb.max()[0], std::max(bb.max()[1], bb.max()[2])) + 4 * vs;

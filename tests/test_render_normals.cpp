@@ -22,11 +22,11 @@ struct Loaded {
     std::vector<RenderObject> objects;
 };
 
-Loaded loadScene(const std::string& file) {
+Loaded loadScene(const std::string& file, const BuildOptions& opt = BuildOptions{}) {
     Loaded l;
     l.scene = parseSceneFile(std::string(DMAP_SCENES_DIR) + "/" + file);
     for (const auto& so : l.scene.objects)
-        for (auto& b : buildObject(so, BuildOptions{})) l.objects.push_back(prepareObject(b, so));
+        for (auto& b : buildObject(so, opt)) l.objects.push_back(prepareObject(b, so));
     return l;
 }
 
@@ -116,9 +116,15 @@ TEST_CASE("irregular hits on the off-axis cube: flagged near edges, fallback low
 TEST_CASE("the fallback leaves small spheres as central differences have them (radius 1.5 to 30)") {
     // Spheres of radius 1.5 and 2 voxels are mostly flagged irregular (their
     // curvature is at the voxel scale), but the fallback must not make them worse.
-    for (const char* scene : {"fig1a_sphere_r30.json", "fig1b_sphere_r3.json", "fig1c_sphere_r2.json", "fig1d_sphere_r1_5.json"}) {
+    // Also in narrower bands, where the probes are shortened (2.5, 2) or the fallback
+    // is off (1.5: below the stencil's own half-width).
+    for (const char* scene : {"fig1a_sphere_r30.json", "fig1b_sphere_r3.json", "fig1c_sphere_r2.json", "fig1d_sphere_r1_5.json"})
+      for (const double hw : {3.0, 2.5, 2.0, 1.5}) {
         CAPTURE(scene);
-        Loaded l = loadScene(scene);
+        CAPTURE(hw);
+        BuildOptions opt;
+        opt.halfWidth = hw;
+        Loaded l = loadScene(scene, opt);
         const Camera cam = makeCamera(l.scene.camera.value_or(CameraSpec{}), 256, 256, sceneBounds(l.objects));
         RenderSettings s;
         const auto with = render(l.objects, cam, s);

@@ -22,6 +22,7 @@
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <stdexcept>
 #include <map>
 #include <type_traits>
 
@@ -72,8 +73,10 @@ struct EncodeSink {
         scratch.fill(background, false);
         return &scratch;
     }
+    uint64_t limit = 0;      ///< one past this node's last leaf (the first pass' count)
     void end(LeafT& leaf, bool keep) {
         if (!keep) return;
+        if (next >= limit) throw std::logic_error("sampleNarrowBandNano: the second pass keeps more leaves than the first");
         NLeaf* nano = leaves + next;
         auto* d = nano->data();
         std::memset(static_cast<void*>(d), 0, sizeof(NLeaf));
@@ -96,8 +99,8 @@ struct EncodeSink {
             for (int i = 0; i < 512; ++i) code[i] = ArrayT(encode * (src[i] - min) + (*lut)(i));
         }
         const openvdb::Index slot = NLower::CoordToOffset(nanovdb::Coord(leaf.origin().x(), leaf.origin().y(), leaf.origin().z()));
+        lower->data()->mChildMask.setOn(slot); // before setChild, which asserts it
         lower->data()->setChild(slot, nano);
-        lower->data()->mChildMask.setOn(slot);
         // What measureNanoError reports: the stored value against the exact distance.
         ErrorPartial p;
         for (auto it = leaf.getValueMask().beginOn(); it; ++it) {
@@ -226,6 +229,7 @@ NanoHandle build(const AnalyticSdf& sdf, double vs, double halfWidth, const std:
         sink.leaves = leaves;
         sink.lower = node;
         sink.next = l.firstLeaf;
+        sink.limit = l.firstLeaf + results[l.node1].leaves;
         sink.parts = parts.data();
         sink.lut = &lut;
         Node1Result again;
@@ -245,8 +249,8 @@ NanoHandle build(const AnalyticSdf& sdf, double vs, double halfWidth, const std:
         for (uint32_t n = 0; n < NUpper::SIZE; ++n) d->setValue(n, background);
         for (const Coord& t : tilesOf[i]) d->setValue(NUpper::CoordToOffset(nanovdb::Coord(t.x(), t.y(), t.z())), -background);
         for (uint32_t li : lowersOf[i]) {
+            d->mChildMask.setOn(lowers[li].slot); // before setChild, which asserts it
             d->setChild(lowers[li].slot, lowerAt(li));
-            d->mChildMask.setOn(lowers[li].slot);
         }
     }
 
@@ -321,6 +325,7 @@ double estimateNanoBandBytes(double area, double vs, double halfWidth, Encoding 
 
 NanoHandle sampleNarrowBandNano(const AnalyticSdf& sdf, double vs, double halfWidth, Encoding e, const std::string& name,
                                 bool threaded, BandStats* stats, ErrorStats* stored) {
+    validateBandRequest(sdf.bounds(), vs, halfWidth); // a bad voxel size is a UserError, not an inf estimate
     checkMemoryBudget(estimateNanoBandBytes(sdf.surfaceArea(), vs, halfWidth, e),
                       "the " + std::string(toString(e)) + " NanoVDB narrow band of " + sdf.describe() + " at voxel size " +
                           std::to_string(vs));

@@ -12,7 +12,7 @@
 // The result is byte for byte toNano(*sampleNarrowBand(sdf, vs, hw), e,
 // NanoUse::File) with the grid named `name`: the same leaves in the same order,
 // OpenToNanoVDB's node layout and quantisation (no dithering), then NanoVDB's own
-// gridStats and checksum (tested in tests/test_encoding.cpp).
+// gridStats and checksum (tested in tests/test_nano_band.cpp).
 #pragma once
 
 #include "core/analytic/shapes.h"
@@ -31,7 +31,8 @@ double estimateNanoBandBytes(double surfaceAreaWorld, double voxelSize, double h
 
 /// The narrow band of sampleNarrowBand as a NanoVDB grid of encoding e (Float,
 /// Fp16 or Fp8; UserError otherwise), level-set class, named `name`. stats: as
-/// sampleNarrowBand's. stored: |stored - exact| over the active voxels, the values
+/// sampleNarrowBand's counts (its error fields stay 0: the error of what is stored
+/// is `stored`). stored: |stored - exact| over the active voxels, the values
 /// read back from the NanoVDB grid (what measureNanoError reports). Throws
 /// ResourceError if the estimate exceeds the memory budget.
 NanoHandle sampleNarrowBandNano(const AnalyticSdf& sdf, double voxelSize, double halfWidthVoxels, Encoding e,

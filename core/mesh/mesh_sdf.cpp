@@ -303,14 +303,22 @@ Vec3d worldOf(const Coord& c, double vs) { return Vec3d(c.x() * vs, c.y() * vs, 
 struct RimBlocks {
     std::vector<Coord> blocks; ///< sorted 8^3 block origins
     std::vector<Coord> nodes;  ///< sorted 128^3 node origins holding a rim block
+    /// rimBlockInside's even-neighbour shortcut holds: off-band voxels (a half-width
+    /// hw from every triangle) sqrt(3) voxels apart pass a rim no closer than
+    /// sqrt(hw^2 - 3/4), where w changes by at most sqrt(3) / (2 pi sqrt(hw^2 - 3/4)),
+    /// below kRimCoarseMargin from hw = 1.63 on; narrower bands evaluate every voxel.
+    bool coarseOk = false;
     bool has(const Coord& blockOrigin) const { return std::binary_search(blocks.begin(), blocks.end(), blockOrigin); }
     bool hasNode(const Coord& nodeOrigin) const { return std::binary_search(nodes.begin(), nodes.end(), nodeOrigin); }
 };
 
 /// The rim edges of the winding triangles (see RimBlocks), in world units; the blocks
 /// within rimVoxels of them.
-RimBlocks rimBlocks(const std::vector<openvdb::Vec3d>& points, const std::vector<Vec3I>& tris, double vs, double rimVoxels) {
+RimBlocks rimBlocks(const std::vector<openvdb::Vec3d>& points, const std::vector<Vec3I>& tris, double vs, double halfWidth,
+                    double rimVoxels) {
     RimBlocks rim;
+    rim.coarseOk = halfWidth * halfWidth > 0.75 &&
+                   std::sqrt(3.0) / (2.0 * M_PI * std::sqrt(halfWidth * halfWidth - 0.75)) < kRimCoarseMargin;
     std::vector<char> use(tris.size(), 1);
     const HugeVector<Edge> edges = edgesOf(tris, use);
     std::vector<std::pair<uint32_t, uint32_t>> rims;
@@ -325,6 +333,14 @@ RimBlocks rimBlocks(const std::vector<openvdb::Vec3d>& points, const std::vector
     // rimVoxels + kStep / 2 of a sample.
     constexpr double kStep = 2.0;
     const double reach = rimVoxels + 0.5 * kStep;
+    {
+        // The block lists before they are merged: at most a cube of blocks per sample.
+        double samples = 0.0;
+        for (const auto& e : rims) samples += std::ceil((points[e.second] - points[e.first]).length() / vs / kStep) + 1.0;
+        const double perSample = std::pow(std::floor(2.0 * reach / kLeafDim) + 2.0, 3.0);
+        checkMemoryBudget(2.0 * samples * perSample * sizeof(Coord),
+                          "the rim blocks of " + std::to_string(rims.size()) + " boundary, non-manifold or inconsistent edges");
+    }
     std::vector<std::vector<Coord>> found(rims.size());
     tbb::parallel_for(tbb::blocked_range<size_t>(0, rims.size(), 256), [&](const tbb::blocked_range<size_t>& r) {
         for (size_t e = r.begin(); e != r.end(); ++e) {
@@ -362,9 +378,10 @@ RimBlocks rimBlocks(const std::vector<openvdb::Vec3d>& points, const std::vector
 /// their block's even-coordinate voxel (at most sqrt(3) voxels away) when it is off the
 /// band too and clear of 1/2 by kRimCoarseMargin. Cuts the evaluations of a block off
 /// the band from 512 to about 64 (tests/test_mesh.cpp checks the signs against the
-/// exact winding number on sieve-like scans).
+/// exact winding number on sieve-like scans). coarseOk false (RimBlocks::coarseOk:
+/// a half-width under 1.63 voxels): every voxel is evaluated.
 void rimBlockInside(const Coord& o, const bool near[LeafT::NUM_VOXELS], const TriangleBvh& bvh, double vs,
-                    char inside[LeafT::NUM_VOXELS]) {
+                    bool coarseOk, char inside[LeafT::NUM_VOXELS]) {
     double coarse[LeafT::NUM_VOXELS]; // w at the even voxels off the band
     for (openvdb::Index n = 0; n < LeafT::NUM_VOXELS; ++n) {
         const Coord l = LeafT::offsetToLocalCoord(n);
@@ -379,7 +396,7 @@ void rimBlockInside(const Coord& o, const bool near[LeafT::NUM_VOXELS], const Tr
         const Coord l = LeafT::offsetToLocalCoord(n);
         if (near[n] || ((l.x() & 1) == 0 && (l.y() & 1) == 0 && (l.z() & 1) == 0)) continue;
         const openvdb::Index e = LeafT::coordToOffset(Coord(l.x() & ~1, l.y() & ~1, l.z() & ~1));
-        if (!near[e] && std::abs(coarse[e] - kInsideWinding) > kRimCoarseMargin) inside[n] = inside[e];
+        if (coarseOk && !near[e] && std::abs(coarse[e] - kInsideWinding) > kRimCoarseMargin) inside[n] = inside[e];
         else inside[n] = bvh.windingNumber(worldOf(o + l, vs)) > kInsideWinding;
     }
 }
@@ -396,7 +413,7 @@ void signRimLeaves(BandLeaves& leaves, KnownSigns& known, const RimBlocks& rim, 
             LeafT& leaf = leaves.leaf(li);
             if (!rim.has(leaf.origin())) continue;
             for (openvdb::Index n = 0; n < LeafT::NUM_VOXELS; ++n) near[n] = leaf.isValueOn(n);
-            rimBlockInside(leaf.origin(), near, bvh, vs, in);
+            rimBlockInside(leaf.origin(), near, bvh, vs, rim.coarseOk, in);
             for (openvdb::Index n = 0; n < LeafT::NUM_VOXELS; ++n) {
                 if (near[n]) leaf.setValueOnly(n, in[n] ? -std::abs(leaf.getValue(n)) : std::abs(leaf.getValue(n)));
                 else leaf.setValueOnly(n, in[n] ? inside : outside);
@@ -509,7 +526,7 @@ void classifyLeafBlock(const Coord& o, const TriangleBvh& bvh, double vs, const 
     if (rim.has(o)) { // voxel by voxel, every voxel off the band
         static const std::array<bool, LeafT::NUM_VOXELS> kOff{};
         InsideBlock b{o, 0, std::vector<char>(LeafT::NUM_VOXELS, 0)};
-        rimBlockInside(o, kOff.data(), bvh, vs, b.insideVoxels.data());
+        rimBlockInside(o, kOff.data(), bvh, vs, rim.coarseOk, b.insideVoxels.data());
         if (std::find(b.insideVoxels.begin(), b.insideVoxels.end(), 1) != b.insideVoxels.end()) out.push_back(std::move(b));
         return;
     }
@@ -809,7 +826,7 @@ MeshBandResult meshToNarrowBand(const TriangleMesh& mesh, const MeshBandOptions&
             // Leaves the band repair emptied become tiles first, so that step 2 of
             // applyWindingSign classifies them like any other block.
             res.grid->tree().prune();
-            const RimBlocks rim = rimBlocks(mesh.points, wt, vs, opt.halfWidth + kRimExtraVoxels);
+            const RimBlocks rim = rimBlocks(mesh.points, wt, vs, opt.halfWidth, opt.halfWidth + kRimExtraVoxels);
             res.topology.rimBlocks = rim.blocks.size();
             applyWindingSign(*res.grid, bvh, vs, opt.halfWidth * vs, box, rim);
             if (flipped > 0 || duplicates > 0) res.signTriangles = wt;
