@@ -407,13 +407,15 @@ void placeNodesAtCrossings(SurfaceNet& net, const BinaryMask& mask, const std::v
         const int cfg = cubeConfig(mask, C);
         Vec3d sum(0.0);
         int cnt = 0;
-        for (int p = 0; p < 8; ++p)
-            for (int bit = 1; bit < 8; bit <<= 1) {
-                const int q = p ^ bit;
-                if (q < p) continue;
-                const bool ip = cfg >> p & 1, iq = cfg >> q & 1;
-                if (ip == iq) continue;
-                if (T.comp[size_t(cfg)][size_t(ip ? p : q)] != K) continue;
+        // The 12 cube edges (corner pairs differing in one bit, p < q).
+        static constexpr int kEdge[12][2] = {{0, 1}, {2, 3}, {4, 5}, {6, 7}, {0, 2}, {1, 3},
+                                             {4, 6}, {5, 7}, {0, 4}, {1, 5}, {2, 6}, {3, 7}};
+        for (const auto& edge : kEdge) {
+                const int p = edge[0], q = edge[1];
+                const int bp = (cfg >> p) & 1, bq = (cfg >> q) & 1;
+                if (bp == bq) continue; // not a mixed edge
+                const int insideCorner = bp ? p : q;
+                if (int(T.comp[size_t(cfg)][size_t(insideCorner)]) != K) continue;
                 const auto op = cornerOffset(p), oq = cornerOffset(q);
                 const double fp = value(C[0] + op[0], C[1] + op[1], C[2] + op[2]);
                 const double fq = value(C[0] + oq[0], C[1] + oq[1], C[2] + oq[2]);
