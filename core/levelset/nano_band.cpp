@@ -39,7 +39,8 @@ struct LowerPlan {
     uint32_t upper = 0, slot = 0;
 };
 
-/// The first pass' sink: counts what fillNode1 keeps in one scratch leaf.
+/// The first pass' sink: every leaf fillNode1 samples goes into one scratch leaf
+/// (the pass only counts what it keeps, in Node1Result).
 struct CountSink {
     float background = 0.0f;
     LeafT scratch;
@@ -54,10 +55,9 @@ struct CountSink {
 /// The second pass' sink: encodes every kept leaf into its slot of the NanoVDB
 /// leaf array (processLeafs), enters it in its lower node and measures it.
 template <typename BuildT>
-struct EncodeSink {
+struct EncodeSink : CountSink { // begin(): the same scratch leaf
     using NLeaf = nanovdb::NanoLeaf<BuildT>;
     using NLower = nanovdb::NanoLower<BuildT>;
-    float background = 0.0f;
     const AnalyticSdf* sdf = nullptr;
     openvdb::Mat4d indexToWorld;
     double vs = 1.0;
@@ -66,13 +66,6 @@ struct EncodeSink {
     uint64_t next = 0;       ///< next leaf index
     ErrorPartial* parts = nullptr;
     nanovdb::DitherLUT* lut = nullptr; // its operator() is not const
-    LeafT scratch;
-
-    LeafT* begin(const Coord& lo) {
-        scratch.setOrigin(lo);
-        scratch.fill(background, false);
-        return &scratch;
-    }
     uint64_t limit = 0;      ///< one past this node's last leaf (the first pass' count)
     void end(LeafT& leaf, bool keep) {
         if (!keep) return;
@@ -123,8 +116,7 @@ NanoHandle build(const AnalyticSdf& sdf, double vs, double halfWidth, const std:
     using NLower = nanovdb::NanoLower<BuildT>;
     using NLeaf = nanovdb::NanoLeaf<BuildT>;
 
-    const BBoxd wb = sdf.bounds();
-    validateBandRequest(wb, vs, halfWidth);
+    const BBoxd wb = sdf.bounds(); // validated by sampleNarrowBandNano
     const double band = halfWidth * vs;
     const float background = float(band);
 
