@@ -1,5 +1,7 @@
 #include "render/renderer.h"
 
+#include "render/growth_search.h"
+
 #include "core/grid/nanovdb_layout.h"
 
 #include "render/march.h"
@@ -271,26 +273,7 @@ Vec3d growthFallback(const Stencil& st, const Vec3d& g, const Vec3d& p, double h
         trace([&](std::ostream& os) { os << "  fallback kept the central difference (no direction grows faster)\n"; });
         return g;
     }
-    Vec3d n = best.unit();
-    for (const double deg : {8.0, 4.0, 2.0, 1.0, 0.5}) {
-        const double c = std::cos(deg * M_PI / 180.0), s = std::sin(deg * M_PI / 180.0);
-        for (int moves = 0; moves < 4; ++moves) {
-            Vec3d u = std::abs(n[0]) < 0.9 ? Vec3d(1, 0, 0).cross(n) : Vec3d(0, 1, 0).cross(n);
-            u.normalize();
-            const Vec3d v = n.cross(u);
-            bool moved = false;
-            for (const Vec3d& dir : {u, -u, v, -v}) {
-                const Vec3d cand = n * c + dir * s;
-                const double gr = growth(cand);
-                if (gr > bestGrowth) {
-                    bestGrowth = gr;
-                    n = cand.unit();
-                    moved = true;
-                }
-            }
-            if (!moved) break;
-        }
-    }
+    const Vec3d n = refineFastestGrowth(best.unit(), bestGrowth, growth);
     trace([&](std::ostream& os) { os << "  fallback fastest growth " << n << " (" << bestGrowth - f0 << " over " << t << " voxels)\n"; });
     return n;
 }
@@ -303,7 +286,6 @@ Vec3d growthFallback(const Stencil& st, const Vec3d& g, const Vec3d& p, double h
 template <bool Plain, class Sample, class Trace>
 Vec3d estimateGradient(const Stencil& st, const RenderObject& obj, const Vec3d& p, bool fallback, bool& irregular,
                        const Sample& sample, const Trace& trace) {
-    const double f0 = st.f0;
     const double* fm = st.fm;
     const double* fp = st.fp;
     Vec3d g(0.5 * (fp[0] - fm[0]), 0.5 * (fp[1] - fm[1]), 0.5 * (fp[2] - fm[2]));

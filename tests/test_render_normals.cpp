@@ -1,5 +1,6 @@
 // Normal estimators (paper Figure 5) and irregularity detection (paper section 4).
 #include "render/renderer.h"
+#include "render/growth_search.h"
 
 #include "cli/build.h"
 #include "vdbio/scene_file.h"
@@ -29,6 +30,37 @@ Loaded loadScene(const std::string& file, const BuildOptions& opt = BuildOptions
         for (auto& b : buildObject(so, opt)) l.objects.push_back(prepareObject(b, so));
     return l;
 }
+
+/// The off-axis cube of fig4_cube.json (edge 30 voxels, rotated 45, 45, 0), built
+/// and framed as the scene frames it, 256 x 256.
+struct CubeShot {
+    Box box{Vec3d(32, 32, 32), Vec3d(30), Vec3d(45, 45, 0)};
+    std::vector<RenderObject> objects;
+    Camera cam;
+    openvdb::FloatGrid::Ptr grid;
+    CubeShot() {
+        SceneObject so;
+        so.name = "cube";
+        so.source = box;
+        auto built = buildObject(so, BuildOptions{});
+        grid = built[0].grid;
+        objects.push_back(prepareObject(built[0], so));
+        CameraSpec cs;
+        cs.eye = Vec3d(32, 32, 150);
+        cs.lookAt = Vec3d(32, 32, 32);
+        cs.fovDeg = 32;
+        cam = makeCamera(cs, 256, 256, BBoxd());
+    }
+    /// Distance (voxels) from a surface point to the nearest edge: the second
+    /// smallest gap to a face plane (the smallest is ~0 on the face).
+    double edgeDistance(const Vec3d& hit) const {
+        const Vec3d local = rotationXYZ(box.rotationDeg).transpose() * (hit - box.center);
+        double gaps[3];
+        for (int a = 0; a < 3; ++a) gaps[a] = 0.5 * box.size[a] - std::abs(local[a]);
+        std::sort(gaps, gaps + 3);
+        return gaps[1];
+    }
+};
 
 double meanError(const RenderResult& r, const std::string& name) {
     for (const auto& o : r.stats.objects)
@@ -62,24 +94,14 @@ TEST_CASE("Figure 5: the extra fields exist only for objects that ask for them")
 }
 
 TEST_CASE("irregular hits on the off-axis cube: flagged near edges, fallback lowers the edge error") {
-    SceneObject so;
-    so.name = "cube";
-    const Box box{Vec3d(32, 32, 32), Vec3d(30), Vec3d(45, 45, 0)};
-    so.source = box;
-    auto built = buildObject(so, BuildOptions{});
-    std::vector<RenderObject> objs;
-    objs.push_back(prepareObject(built[0], so));
-    CameraSpec cs;
-    cs.eye = Vec3d(32, 32, 150);
-    cs.lookAt = Vec3d(32, 32, 32);
-    cs.fovDeg = 32;
-    const Camera cam = makeCamera(cs, 256, 256, BBoxd());
+    const CubeShot shot;
+    const std::vector<RenderObject>& objs = shot.objects;
+    const Camera& cam = shot.cam;
     RenderSettings s;
     s.aov.depth = s.aov.error = s.aov.irregular = true;
     const auto with = render(objs, cam, s);
     s.irregularFallback = false;
     const auto without = render(objs, cam, s);
-    const Mat3d rot = rotationXYZ(box.rotationDeg);
     double sumWith = 0, sumWithout = 0, sumFar = 0;
     long nEdge = 0, nFar = 0, flaggedFar = 0;
     for (int y = 0; y < 256; ++y)
@@ -87,11 +109,7 @@ TEST_CASE("irregular hits on the off-axis cube: flagged near edges, fallback low
             const size_t p = size_t(y) * 256 + x;
             if (with.image.rgba[4 * p + 3] == 0.0f) continue;
             const Vec3d hit = cam.ray(x + 0.5, y + 0.5)(with.image.depth[p]);
-            const Vec3d local = rot.transpose() * (hit - box.center);
-            double gaps[3];
-            for (int a = 0; a < 3; ++a) gaps[a] = 15.0 - std::abs(local[a]);
-            std::sort(gaps, gaps + 3);
-            const double edgeDistance = gaps[1]; // voxels (voxel size 1); gaps[0] ~ 0 on the face
+            const double edgeDistance = shot.edgeDistance(hit); // voxels (voxel size 1)
             if (edgeDistance < 1.5) {
                 ++nEdge;
                 sumWith += with.image.error[p];
@@ -214,20 +232,7 @@ void probeEstimators(const char* label, const openvdb::FloatGrid& grid, const An
             combos.push_back(smoother);
             for (const Vec3d& c : combos)
                 if (c.length() > 0.0 && growth(c) > bestGrowth) { bestGrowth = growth(c); best = c; }
-            Vec3d nd = best.unit();
-            if (!(best == g))
-                for (double step : {8.0, 4.0, 2.0, 1.0, 0.5})
-                    for (int it = 0; it < 4; ++it) {
-                        Vec3d u1 = std::abs(nd[0]) < 0.9 ? Vec3d(1, 0, 0).cross(nd) : Vec3d(0, 1, 0).cross(nd);
-                        u1.normalize();
-                        const Vec3d u2 = nd.cross(u1);
-                        bool moved = false;
-                        for (const Vec3d& dir : {u1, -u1, u2, -u2}) {
-                            const Vec3d c2 = (nd * std::cos(step * M_PI / 180.0) + dir * std::sin(step * M_PI / 180.0)).unit();
-                            if (growth(c2) > bestGrowth) { bestGrowth = growth(c2); nd = c2; moved = true; }
-                        }
-                        if (!moved) break;
-                    }
+            const Vec3d nd = best == g ? g.unit() : refineFastestGrowth(best.unit(), bestGrowth, growth);
             ++n;
             sum[Central] += ang(g, nx);
             sum[Oracle] += oracle;
@@ -248,33 +253,19 @@ void probeEstimators(const char* label, const openvdb::FloatGrid& grid, const An
 
 TEST_CASE("edge normal probe" * doctest::skip()) {
     {
-        SceneObject so;
-        so.name = "cube";
-        const Box box{Vec3d(32, 32, 32), Vec3d(30), Vec3d(45, 45, 0)};
-        so.source = box;
-        auto built = buildObject(so, BuildOptions{});
-        std::vector<RenderObject> objs;
-        objs.push_back(prepareObject(built[0], so));
-        CameraSpec cs;
-        cs.eye = Vec3d(32, 32, 150);
-        cs.lookAt = Vec3d(32, 32, 32);
-        cs.fovDeg = 32;
-        const Camera cam = makeCamera(cs, 256, 256, BBoxd());
+        const CubeShot shot;
         RenderSettings s;
         s.aov.depth = true;
-        const auto r = render(objs, cam, s);
-        const Mat3d rot = rotationXYZ(box.rotationDeg);
+        const auto r = render(shot.objects, shot.cam, s);
         auto edge = [&](double lo, double hi) {
-            return [&, lo, hi](const Vec3d& hit) {
-                const Vec3d local = rot.transpose() * (hit - box.center);
-                double gaps[3];
-                for (int a = 0; a < 3; ++a) gaps[a] = 15.0 - std::abs(local[a]);
-                std::sort(gaps, gaps + 3);
-                return gaps[1] >= lo && gaps[1] < hi;
+            return [&shot, lo, hi](const Vec3d& hit) {
+                const double e = shot.edgeDistance(hit);
+                return e >= lo && e < hi;
             };
         };
-        probeEstimators("cube edges < 1.5", *built[0].grid, AnalyticSdf(box), cam, r, 256, 256, edge(0, 1.5));
-        probeEstimators("cube 1.5-3", *built[0].grid, AnalyticSdf(box), cam, r, 256, 256, edge(1.5, 3));
+        const AnalyticSdf sdf(shot.box);
+        probeEstimators("cube edges < 1.5", *shot.grid, sdf, shot.cam, r, 256, 256, edge(0, 1.5));
+        probeEstimators("cube 1.5-3", *shot.grid, sdf, shot.cam, r, 256, 256, edge(1.5, 3));
     }
     for (double rad : {1.5, 2.0, 3.0, 30.0}) {
         SceneObject so;
